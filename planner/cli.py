@@ -1,0 +1,145 @@
+"""The ``grasp-planner`` command line.
+
+Errors in the user's input print one line on stderr and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["main"]
+
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """A user error the CLI reports in one line."""
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
+def _print_json(value: Any) -> None:
+    print(json.dumps(_jsonable(value), indent=2, allow_nan=False))
+
+
+def _read_json(source: str) -> Any:
+    try:
+        text = sys.stdin.read() if source == "-" else Path(source).read_text()
+    except OSError as error:
+        raise UsageError(f"{source}: cannot read: {error.strerror}") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as error:
+        where = "stdin" if source == "-" else source
+        raise UsageError(f"{where}: invalid JSON at line {error.lineno} column {error.colno}: "
+                         f"{error.msg}") from None
+
+
+def _evaluate(args: argparse.Namespace) -> None:
+    from planner.evaluate import evaluate_grasp
+
+    result = evaluate_grasp(_read_json(args.file))
+    if not args.with_matrices:
+        result.pop("G", None)
+    _print_json(result)
+
+
+def _reproduce(args: argparse.Namespace) -> None:
+    if args.figure == "figure-11":
+        from planner.reproduce.figure11 import figure_11, plot_figure_11
+
+        fig = figure_11(args.step)
+        if args.plot:
+            plot_figure_11(fig, args.plot)
+        if args.json:
+            _print_json(fig.to_dict())
+            return
+        print("Example 3-8 / Figure 11 (Li, Hsu & Sastry 1987): measures versus theta_11")
+        print(f"{'theta11':>8} {'mu_t':>8} {'mu_w':>8} {'PM(0.5)':>8} {'PM(0.75)':>9}")
+        for i, theta in enumerate(fig.theta11_deg):
+            row = [fig.curves[k][i] for k in ("mu_t", "mu_w", "pm_0.5", "pm_0.75")]
+            print(f"{theta:8.1f} " + " ".join(f"{v:8.4f}" for v in row))
+        for key, label in (("mu_t", "mu_t"), ("pm_0.5", "PM gamma=0.5"),
+                           ("pm_0.75", "PM gamma=0.75")):
+            print(f"max {label:<14} grid {fig.grid_argmax_deg[key]:5.1f} deg   continuous "
+                  f"{fig.continuous_argmax_deg[key]:7.3f} deg (value {fig.continuous_max[key]:.4f})")
+        if args.plot:
+            print(f"plot written to {args.plot}")
+        return
+    from planner.reproduce.figures import figure_5, figure_6
+
+    result = {"figure-5": figure_5, "figure-6": figure_6}[args.figure]()
+    _print_json(result)
+
+
+def _tasks(args: argparse.Namespace) -> None:
+    from planner.tasks import get_task, task_library
+
+    if args.action == "list":
+        for task in task_library().values():
+            print(f"{task.id:<16} d={task.dimension} gamma={task.gamma:<5g} {task.title}")
+    else:
+        if not args.id:
+            raise UsageError("tasks show: give a task id (see 'grasp-planner tasks list')")
+        _print_json(get_task(args.id).to_dict())
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="grasp-planner",
+        description="Task-oriented grasp analysis after Li, Hsu & Sastry (1987).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    evaluate = sub.add_parser("evaluate", help="measures of one grasp given as JSON")
+    evaluate.add_argument("file", help="a JSON file, or - for standard input")
+    evaluate.add_argument("--with-matrices", action="store_true", help="include G in the output")
+    evaluate.set_defaults(run=_evaluate)
+
+    reproduce = sub.add_parser("reproduce", help="reproduce a figure of the paper")
+    reproduce.add_argument("figure", choices=["figure-11", "figure-5", "figure-6"])
+    reproduce.add_argument("--plot", metavar="FILE.png", help="figure-11: write the plot")
+    reproduce.add_argument("--json", action="store_true", help="figure-11: print JSON")
+    reproduce.add_argument("--step", type=float, default=6.0,
+                           help="figure-11: grid step in degrees (the paper's is 6)")
+    reproduce.set_defaults(run=_reproduce)
+
+    tasks = sub.add_parser("tasks", help="the task library")
+    tasks.add_argument("action", choices=["list", "show"])
+    tasks.add_argument("id", nargs="?")
+    tasks.set_defaults(run=_tasks)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``grasp-planner`` console script; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        args.run(args)
+    except (UsageError, ValueError) as error:
+        print(f"grasp-planner: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,257 @@
+"""Evaluate one grasp given as JSON: the schema behind ``grasp-planner evaluate``.
+
+Input (an object; unknown fields are errors)::
+
+    planar          bool, default false (d = 3 wrenches (f_x, f_y, m_z), else d = 6)
+    contacts        list of {point, normal, tangent?} in the object frame (required)
+    normals         "inward" | "outward" (required: which way the given normals point)
+    contact_model   "frictionless" | "pcwf" | "soft", default "pcwf"
+    mu              Coulomb coefficient >= 0, default 0.5
+    mu_torsion      torsional coefficient (m) >= 0, default 0 (soft fingers)
+    cone_edges      edges m of each linearised cone, integer >= 3, default 8
+    center_of_mass  the body frame origin in the object frame, default 0
+    torque_scale    length (m) dividing torques in the classic metrics, > 0; default the
+                    largest distance from the centre of mass to a contact
+    task            a task id of the library or an inline task entry, optional
+    gamma           PM weight in [0, 1], default the task's gamma, else 0.5
+    mass            object mass (kg), needed when the task has a gravity term
+    task_frame_rotation  3x3 orientation of the task frame's axes in the object frame,
+                    default identity (required for tasks given in "principal_axes")
+    J_h             n x m hand Jacobian, optional; its rows in the order of the contact
+                    coordinates (per contact: normal, tangent x, tangent y, torsion)
+
+Output: see :func:`evaluate_grasp`. All errors are ValueErrors naming the field.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from planner.contacts import ContactModel, cone_edges, contact_frames, contact_model
+from planner.grasp import force_closure, grasp_map, is_manipulable, primitive_contact_forces
+from planner.quality import (
+    epsilon_l1,
+    epsilon_linf,
+    hull_volume,
+    performance_measure,
+    singular_value_measures,
+    task_twist_measure,
+    task_wrench_cone_scale,
+    task_wrench_measure,
+)
+from planner.tasks import Task, get_task, task_from_dict
+from planner.transforms import wrench_transform
+
+__all__ = ["evaluate_grasp"]
+
+FIELDS = {
+    "planar", "contacts", "normals", "contact_model", "mu", "mu_torsion", "cone_edges",
+    "center_of_mass", "torque_scale", "task", "gamma", "mass", "task_frame_rotation", "J_h",
+}
+CONTACT_FIELDS = {"point", "normal", "tangent"}
+
+
+def _array(value: Any, field: str, shape: tuple[int | None, ...]) -> np.ndarray:
+    """A finite float array of the given shape (None: any length)."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{field}: expected numbers of shape {_shape_text(shape)}") from None
+    if array.ndim != len(shape) or any(s is not None and s != a
+                                       for s, a in zip(shape, array.shape, strict=True)):
+        raise ValueError(
+            f"{field}: expected shape {_shape_text(shape)}, got {list(array.shape)}"
+        )
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{field}: values must be finite (no NaN or infinity)")
+    return array
+
+
+def _shape_text(shape: tuple[int | None, ...]) -> str:
+    return "[" + ", ".join("any" if s is None else str(s) for s in shape) + "]"
+
+
+def _number(value: Any, field: str, *, low: float = 0.0, strict: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+        raise ValueError(f"{field}: expected a finite number, got {value!r}")
+    if value < low or (strict and value == low):
+        raise ValueError(f"{field}: must be {'>' if strict else '>='} {low:g}, got {value!r}")
+    return float(value)
+
+
+def _check_fields(data: Any, allowed: set[str], field: str, required: set[str]) -> None:
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{field}: expected an object, got {type(data).__name__}")
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise ValueError(
+            f"{field}: unknown field {unknown[0]!r}; allowed: {', '.join(sorted(allowed))}"
+        )
+    missing = sorted(required - set(data))
+    if missing:
+        raise ValueError(f"{field}: missing required field {missing[0]!r}")
+
+
+def _parse_contacts(data: Mapping, planar: bool) -> tuple[np.ndarray, np.ndarray]:
+    contacts = data["contacts"]
+    if not isinstance(contacts, list) or len(contacts) == 0:
+        raise ValueError("contacts: expected a non-empty list of {point, normal, tangent?}")
+    dim = 2 if planar else 3
+    if data.get("normals") not in ("inward", "outward"):
+        raise ValueError(f"normals: must be 'inward' or 'outward', got {data.get('normals')!r}")
+    points, frames = [], []
+    for i, contact in enumerate(contacts):
+        _check_fields(contact, CONTACT_FIELDS, f"contacts[{i}]", {"point", "normal"})
+        points.append(_array(contact["point"], f"contacts[{i}].point", (dim,)))
+        normal = _array(contact["normal"], f"contacts[{i}].normal", (dim,))
+        tangent = None
+        if "tangent" in contact:
+            if planar:
+                raise ValueError(f"contacts[{i}].tangent: planar contacts take no tangent")
+            tangent = _array(contact["tangent"], f"contacts[{i}].tangent", (3,))
+        try:
+            frames.append(contact_frames(normal, tangent, inward=data["normals"] == "inward"))
+        except ValueError as error:
+            raise ValueError(f"contacts[{i}].{error}") from None
+    return np.array(points), np.array(frames)
+
+
+def _parse_task(data: Mapping, d: int) -> Task | None:
+    if "task" not in data:
+        return None
+    spec = data["task"]
+    task = get_task(spec) if isinstance(spec, str) else task_from_dict(spec, source="task")
+    if task.dimension != d:
+        raise ValueError(f"task: {task.id!r} has dimension {task.dimension}, the grasp has d = {d}")
+    return task
+
+
+def _task_ellipsoids(data: Mapping, task: Task) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(D_A, c, D_B) of the task in body coordinates (object axes at the centre of mass)."""
+    mass = _number(data["mass"], "mass", strict=True) if "mass" in data else None
+    D_A, c, D_B = task.wrench_shape(), task.wrench_centre(mass), task.twist_shape()
+    if "task_frame_rotation" in data:
+        if task.dimension != 6:
+            raise ValueError("task_frame_rotation: only spatial tasks take a frame rotation")
+        R = _array(data["task_frame_rotation"], "task_frame_rotation", (3, 3))
+        if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            raise ValueError("task_frame_rotation: must be a rotation matrix (R^T R = I, det 1)")
+        T = wrench_transform(R, np.zeros(3))  # block diag(R, R): acts alike on twists
+        D_A, c, D_B = T @ D_A, T @ c, T @ D_B
+    elif task.frame == "principal_axes":
+        raise ValueError(
+            f"task_frame_rotation: task {task.id!r} is given in the principal axes of inertia; "
+            "give their orientation in the object frame as task_frame_rotation (3x3)"
+        )
+    return D_A, c, D_B
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+def evaluate_grasp(data: Mapping) -> dict[str, Any]:
+    """Every measure of one grasp described by the JSON schema of this module.
+
+    Returns
+    -------
+    dict
+        ``d``, ``n``, ``rank_G``, ``stable``, ``force_closure``, ``force_closure_margin``
+        (None when no normalised internal force exists), ``epsilon_l1``, ``epsilon_linf``,
+        ``hull_volume``, ``sigma_min_G``, ``isotropy``, ``wrench_volume``, ``torque_scale``,
+        ``G``; with a task ``task``, ``task_epsilon`` (the friction-cone task form, 1/alpha);
+        with J_h also ``rank_J_h``, ``manipulable``, ``mu_t_minmax``, ``mu_w_minmax``,
+        ``mu_t_volume``, ``mu_w_volume``, ``mu_t_task``, ``mu_w_task`` (Definitions 3-5 and
+        3-6 exactly, with unit balls when no task is given), ``mu_w_task_cone``, ``gamma``,
+        ``pm_minmax``, ``pm_task`` and ``pm`` (the task form when a task is given, else the
+        min-max form, as in Example 3-8).
+    """
+    _check_fields(data, FIELDS, "input", {"contacts", "normals"})
+    planar = data.get("planar", False)
+    if not isinstance(planar, bool):
+        raise ValueError(f"planar: expected true or false, got {planar!r}")
+    d = 3 if planar else 6
+    model = contact_model(data.get("contact_model", "pcwf"))
+    if planar and model is ContactModel.SOFT:
+        raise ValueError("contact_model: 'soft' has no planar form; use 'frictionless' or 'pcwf'")
+    mu = _number(data.get("mu", 0.5), "mu")
+    mu_torsion = _number(data.get("mu_torsion", 0.0), "mu_torsion")
+    edges = data.get("cone_edges", 8)
+    if isinstance(edges, bool) or not isinstance(edges, int) or edges < 3:
+        raise ValueError(f"cone_edges: expected an integer >= 3, got {edges!r}")
+    points, frames = _parse_contacts(data, planar)
+    com = _array(data.get("center_of_mass", np.zeros(points.shape[1])), "center_of_mass",
+                 (points.shape[1],))
+    k = len(points)
+    G = grasp_map(points, frames, model, com)
+    n = G.shape[1]
+
+    radius = float(np.linalg.norm(points - com, axis=1).max())
+    if "torque_scale" in data:
+        torque_scale = _number(data["torque_scale"], "torque_scale", strict=True)
+    else:
+        torque_scale = radius if radius > 0 else 1.0
+    scale = np.ones(d)
+    scale[2 if planar else 3:] = 1.0 / torque_scale
+    F = primitive_contact_forces(k, model, mu, mu_torsion, edges, planar=planar)
+    W = G @ F
+    per_contact = cone_edges(model, mu, mu_torsion, edges, planar=planar).shape[1]
+    W_scaled = scale[:, None] * W
+    closure = force_closure(G, F)
+
+    task = _parse_task(data, d)
+    J_h = None
+    if "J_h" in data:
+        J_h = _array(data["J_h"], "J_h", (n, None))
+        if J_h.shape[1] == 0:
+            raise ValueError("J_h: needs at least one column (joint)")
+    spectral = singular_value_measures(G, J_h)
+    out: dict[str, Any] = {
+        "d": d,
+        "n": n,
+        "rank_G": int(spectral["rank_G"]),
+        "stable": bool(spectral["stable"]),
+        "force_closure": closure.closure,
+        "force_closure_margin": _finite_or_none(closure.margin),
+        "epsilon_l1": float(epsilon_l1(W_scaled)),
+        "epsilon_linf": float(epsilon_linf(
+            [W_scaled[:, i * per_contact:(i + 1) * per_contact] for i in range(k)])),
+        "hull_volume": float(hull_volume(W_scaled)),
+        "sigma_min_G": float(spectral["sigma_min_G"]),
+        "isotropy": float(spectral["isotropy"]),
+        "wrench_volume": float(spectral["wrench_volume"]),
+        "torque_scale": torque_scale,
+        "G": G.tolist(),
+    }
+    D_A, c, D_B = np.eye(d), np.zeros(d), np.eye(d)
+    if task is not None:
+        D_A, c, D_B = _task_ellipsoids(data, task)
+        alpha = task_wrench_cone_scale(W, D_A, c)
+        out["task"] = task.id
+        out["task_epsilon"] = 0.0 if alpha == 0 else 1.0 / alpha
+    if J_h is None:
+        return out
+
+    gamma = _number(data["gamma"], "gamma") if "gamma" in data else (
+        task.gamma if task is not None else 0.5)
+    out |= {
+        "rank_J_h": int(spectral["rank_J_h"]),
+        "manipulable": bool(is_manipulable(G, J_h)),
+        **{key: float(spectral[key]) for key in
+           ("mu_t_minmax", "mu_w_minmax", "mu_t_volume", "mu_w_volume")},
+        "mu_t_task": float(task_twist_measure(G, J_h, D_B)),
+        "mu_w_task": float(task_wrench_measure(G, J_h, D_A, c)),
+        "gamma": gamma,
+    }
+    if task is not None:
+        cost = np.linalg.norm(J_h.T @ F, axis=0).max()
+        denominator = task_wrench_cone_scale(W, D_A, c) * cost
+        out["mu_w_task_cone"] = 0.0 if not np.isfinite(denominator) or denominator == 0 else (
+            1.0 / denominator)
+    out["pm_minmax"] = float(performance_measure(out["mu_t_minmax"], out["mu_w_minmax"], gamma))
+    out["pm_task"] = float(performance_measure(out["mu_t_task"], out["mu_w_task"], gamma))
+    out["pm"] = out["pm_task"] if task is not None else out["pm_minmax"]
+    return out

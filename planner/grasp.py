@@ -1,0 +1,293 @@
+r"""The grasp map G (2.2-4), the hand Jacobian J_h (2.2-10), the force and velocity
+relations (2.2-11) to (2.2-16), stability and manipulability (Prop. 2.4) and force
+closure (Cor. 2-5).
+
+Shapes: ``k`` contacts, ``d`` = 6 (spatial) or 3 (planar), ``n = sum n_i`` contact force
+coordinates, ``m`` joints. Functions that build or test matrices broadcast over leading
+batch axes ``...`` (N candidate grasps).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import block_diag, null_space
+from scipy.optimize import linprog
+
+from planner.contacts import ContactModel, cone_edges, wrench_basis
+from planner.tolerances import ABS_ZERO, CLOSURE_MARGIN_TOL, RANK_RTOL
+from planner.transforms import planar_wrench_transform, wrench_transform
+
+__all__ = [
+    "ForceClosure",
+    "contact_jacobian",
+    "contact_velocities",
+    "force_closure",
+    "grasp_map",
+    "hand_jacobian",
+    "internal_force_basis",
+    "is_manipulable",
+    "is_stable",
+    "joint_torques",
+    "joint_velocities",
+    "numerical_rank",
+    "object_wrench",
+    "primitive_contact_forces",
+]
+
+
+def grasp_map(
+    p_OC: np.ndarray,
+    R_OC: np.ndarray,
+    model: str | ContactModel,
+    center_of_mass: np.ndarray | None = None,
+) -> np.ndarray:
+    r"""The grasp map :math:`G = [T_{f1} B_1, \dots, T_{fk} B_k]` of (2.2-4).
+
+    :math:`T_{fi}` is the wrench transform (2.1-18) from contact frame i to the body frame
+    (origin at the centre of mass, axes those of the object frame) and :math:`B_i` the
+    basis (2.2-3). ``G x`` is the body wrench (2.2-15) of contact forces ``x``.
+
+    Parameters
+    ----------
+    p_OC : array_like, shape (..., k, 3) or planar (..., k, 2)
+        Contact points in the object frame.
+    R_OC : array_like, shape (..., k, 3, 3) or planar (..., k, 2, 2)
+        Contact frame orientations (see :func:`planner.contacts.contact_frames`).
+    model : {"frictionless", "pcwf", "soft"}
+    center_of_mass : array_like, shape (3,) or (2,), optional
+        Origin of the body frame in the object frame; default the object frame's origin.
+
+    Returns
+    -------
+    G : ndarray, shape (..., d, k * n_i)
+    """
+    p_OC, R_OC = np.asarray(p_OC, dtype=float), np.asarray(R_OC, dtype=float)
+    planar = p_OC.shape[-1] == 2
+    if center_of_mass is not None:
+        p_OC = p_OC - np.asarray(center_of_mass, dtype=float)
+    T = (planar_wrench_transform if planar else wrench_transform)(R_OC, p_OC)
+    TB = T @ wrench_basis(model, planar)  # (..., k, d, n_i)
+    return np.concatenate(np.moveaxis(TB, -3, 0), axis=-1)
+
+
+def contact_jacobian(J_bar: np.ndarray, R_CF: np.ndarray) -> np.ndarray:
+    r"""The finger Jacobian in the contact frame, :math:`J_i = \mathrm{diag}(A^T, A^T)\bar J_i`
+    (2.2-7).
+
+    Parameters
+    ----------
+    J_bar : array_like, shape (..., 6, m_i) or planar (..., 3, m_i)
+        :math:`\bar J_i` of (2.2-6): joint rates to the fingertip frame's twist ``(v, omega)``
+        in fingertip coordinates.
+    R_CF : array_like, shape (..., 3, 3) or planar (..., 2, 2)
+        Orientation of the fingertip frame in the contact frame (:math:`A_{i_i}^T` in the
+        paper's notation; the two frames share their origin).
+
+    Returns
+    -------
+    J_i : ndarray, same shape as ``J_bar``.
+    """
+    J_bar, R_CF = np.asarray(J_bar, dtype=float), np.asarray(R_CF, dtype=float)
+    if R_CF.shape[-1] == 2:
+        return np.concatenate(
+            [R_CF @ J_bar[..., :2, :], J_bar[..., 2:, :]], axis=-2
+        )
+    return np.concatenate([R_CF @ J_bar[..., :3, :], R_CF @ J_bar[..., 3:, :]], axis=-2)
+
+
+def hand_jacobian(
+    J_contact: list[np.ndarray], model: str | ContactModel, planar: bool = False
+) -> np.ndarray:
+    r"""The hand Jacobian :math:`J_h = B^T J` of (2.2-10), with J block diagonal (2.2-12).
+
+    Parameters
+    ----------
+    J_contact : list of k arrays, shapes (6, m_i) or planar (3, m_i)
+        Finger Jacobians in their contact frames, :func:`contact_jacobian`.
+    model : {"frictionless", "pcwf", "soft"}
+
+    Returns
+    -------
+    J_h : ndarray, shape (k * n_i, sum m_i); rows in the order of the contact
+        coordinates (per contact: normal, tangents, torsion).
+    """
+    if len(J_contact) == 0:
+        raise ValueError("hand_jacobian: at least one finger Jacobian is needed")
+    B = wrench_basis(model, planar)
+    blocks = []
+    for i, J in enumerate(J_contact):
+        J = np.asarray(J, dtype=float)
+        if J.ndim != 2 or J.shape[0] != B.shape[0]:
+            raise ValueError(
+                f"J_contact[{i}]: expected shape ({B.shape[0]}, m_i), got {J.shape}"
+            )
+        blocks.append(B.T @ J)
+    return block_diag(*blocks)
+
+
+def contact_velocities(G: np.ndarray, twist: np.ndarray) -> np.ndarray:
+    r""":math:`\lambda = G^T (v, \omega)` (2.2-16): contact velocities of a body twist.
+
+    ``G`` (..., d, n), ``twist`` (..., d); returns (..., n).
+    """
+    return np.einsum("...ij,...i->...j", G, twist)
+
+
+def object_wrench(G: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The body wrench ``G x`` (2.2-15) of contact forces ``x`` (..., n); returns (..., d)."""
+    return np.einsum("...ij,...j->...i", G, x)
+
+
+def joint_torques(J_h: np.ndarray, x: np.ndarray) -> np.ndarray:
+    r""":math:`\tau = J_h^T x` (2.2-14): joint torques balancing contact forces ``x``."""
+    return np.einsum("...ij,...i->...j", J_h, x)
+
+
+def joint_velocities(J_h: np.ndarray, G: np.ndarray, twist: np.ndarray) -> np.ndarray:
+    r"""The least-norm joint rates with :math:`J_h \dot\theta = G^T (v, \omega)` (2.2-11).
+
+    Raises
+    ------
+    ValueError
+        If the twist cannot be imparted without breaking contact (``G^T twist`` is not
+        in the range of ``J_h``).
+    """
+    lam = contact_velocities(G, twist)
+    theta_dot = np.linalg.lstsq(J_h, lam, rcond=None)[0]
+    residual = np.linalg.norm(J_h @ theta_dot - lam)
+    if residual > 1e-8 * max(1.0, np.linalg.norm(lam)):
+        raise ValueError(
+            "joint_velocities: this twist needs contact velocities outside the range of J_h "
+            f"(residual {residual:.3g}); the grasp cannot impart it"
+        )
+    return theta_dot
+
+
+def numerical_rank(singular_values: np.ndarray) -> np.ndarray:
+    """Rank from singular values (..., r): those above ``RANK_RTOL * sigma_max``."""
+    s = np.asarray(singular_values, dtype=float)
+    if s.shape[-1] == 0:
+        return np.zeros(s.shape[:-1], dtype=int)
+    top = s.max(axis=-1, keepdims=True)
+    return np.sum((s > RANK_RTOL * top) & (top > ABS_ZERO), axis=-1)
+
+
+def _rank(A: np.ndarray) -> np.ndarray:
+    return numerical_rank(np.linalg.svd(A, compute_uv=False))
+
+
+def is_stable(G: np.ndarray) -> np.ndarray:
+    """Prop. 2.4 (i): the grasp is stable iff G is onto, rank G = d. Batched over ``...``."""
+    G = np.asarray(G, dtype=float)
+    return _rank(G) == G.shape[-2]
+
+
+def is_manipulable(G: np.ndarray, J_h: np.ndarray) -> np.ndarray:
+    r"""Prop. 2.4 (ii): manipulable iff :math:`R(J_h) \supset R(G^T)`, i.e.
+    ``rank [J_h, G^T] == rank J_h``. Batched over ``...``."""
+    G, J_h = np.asarray(G, dtype=float), np.asarray(J_h, dtype=float)
+    return _rank(np.concatenate([J_h, np.swapaxes(G, -1, -2)], axis=-1)) == _rank(J_h)
+
+
+def internal_force_basis(G: np.ndarray) -> np.ndarray:
+    r"""An orthonormal basis of the internal forces :math:`\eta(G)`, the null space of G
+    (Section 2.2, remark 4). Shape (n, n - rank G)."""
+    return null_space(np.asarray(G, dtype=float), rcond=RANK_RTOL)
+
+
+def primitive_contact_forces(
+    k: int,
+    model: str | ContactModel,
+    mu: float | np.ndarray = 0.0,
+    mu_torsion: float | np.ndarray = 0.0,
+    edges: int = 8,
+    *,
+    planar: bool = False,
+    circumscribed: bool = False,
+) -> np.ndarray:
+    r"""All contacts' primitive forces as columns of one block-diagonal matrix.
+
+    ``mu`` and ``mu_torsion`` may be per contact (shape (k,)). ``G @ F`` gives the
+    primitive wrenches whose positive span is :math:`G K` with linearised cones.
+
+    Returns
+    -------
+    F : ndarray, shape (n, k * P_i)
+    """
+    mu = np.broadcast_to(np.asarray(mu, dtype=float), (k,))
+    mu_torsion = np.broadcast_to(np.asarray(mu_torsion, dtype=float), (k,))
+    return block_diag(
+        *[
+            cone_edges(model, mu[i], mu_torsion[i], edges, planar=planar,
+                       circumscribed=circumscribed)
+            for i in range(k)
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class ForceClosure:
+    """The result of :func:`force_closure`.
+
+    Attributes
+    ----------
+    closure : bool
+        Whether :math:`G K = R^d` (Cor. 2-5 with J_h onto) for the linearised cones.
+    margin : float
+        ``P * t*`` where ``t*`` is the largest t with an internal force
+        :math:`x = F\\lambda`, ``G x = 0``, ``sum(lambda) = 1`` and every ``lambda_j >= t``:
+        1 when the uniform mix of all P primitive forces is internal, positive exactly
+        for closure, negative when some primitive must pull; ``-inf`` when no normalised
+        internal force exists at all.
+    internal_force : ndarray, shape (n,) or None
+        The maximising internal force ``F lambda`` (None when the LP is infeasible).
+    rank : int
+        Rank of the primitive wrench matrix ``G F``.
+    """
+
+    closure: bool
+    margin: float
+    internal_force: np.ndarray | None
+    rank: int
+
+
+def force_closure(G: np.ndarray, F: np.ndarray) -> ForceClosure:
+    r"""Force closure with linearised cones (Cor. 2-5), as a linear program with a margin.
+
+    :math:`G K = R^d` iff the primitive wrenches ``W = G F`` positively span R^d, i.e.
+    ``rank W = d`` and some strictly positive combination of them vanishes. The LP
+
+    .. math:: \max t \quad \text{s.t.}\quad W\lambda = 0,\ \mathbf 1^T\lambda = 1,\
+              \lambda_j \ge t
+
+    (solved by HiGHS) finds the internal force deepest inside the cones.
+
+    Parameters
+    ----------
+    G : array_like, shape (d, n)
+    F : array_like, shape (n, P), from :func:`primitive_contact_forces`.
+    """
+    G, F = np.asarray(G, dtype=float), np.asarray(F, dtype=float)
+    if G.ndim != 2 or F.ndim != 2 or G.shape[1] != F.shape[0]:
+        raise ValueError(f"force_closure: G {G.shape} and F {F.shape} do not chain")
+    W = G @ F
+    d, P = W.shape
+    rank = int(_rank(W))
+    c = np.zeros(P + 1)
+    c[-1] = -1.0
+    A_eq = np.zeros((d + 1, P + 1))
+    A_eq[:d, :P], A_eq[d, :P] = W, 1.0
+    b_eq = np.zeros(d + 1)
+    b_eq[d] = 1.0
+    A_ub = np.hstack([-np.eye(P), np.ones((P, 1))])
+    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(P), A_eq=A_eq, b_eq=b_eq,
+                  bounds=[(None, None)] * (P + 1), method="highs")
+    if res.status == 2:  # infeasible: no normalised internal force
+        return ForceClosure(False, -np.inf, None, rank)
+    if res.status != 0:
+        raise RuntimeError(f"force_closure: the LP solver failed: {res.message}")
+    margin = float(P * res.x[-1])
+    closure = bool(rank == d and margin > CLOSURE_MARGIN_TOL)
+    return ForceClosure(closure, margin, F @ res.x[:P], rank)

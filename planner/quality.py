@@ -1,0 +1,382 @@
+r"""Grasp quality measures: the paper's Section 3 and the classic measures users compare with.
+
+Notation (DESIGN.md section 5): G is d x n with singular values :math:`\delta_j`, J_h is
+n x m with singular values :math:`\sigma_i`. Every function of G and J_h broadcasts over
+leading batch axes (N candidate grasps) and makes one LAPACK call per stack; the
+hull-based measures (Ferrari-Canny and the friction-cone task form) call qhull once per
+grasp, which is inherent to them.
+
+Min-max (3.1-4), (3.1-5), with :math:`\sigma_{\min}` read as the smallest of the n (for
+J_h) or d (for G) singular values of the map onto its codomain, zero when the map is not
+onto::
+
+    mu_t = sigma_n(J_h) / delta_1(G)        mu_w = delta_d(G) / sigma_1(J_h)
+
+Volume (3.1-4b), (3.1-5b) as corrected (DESIGN.md erratum 2)::
+
+    mu_t_volume = prod sigma_i / prod delta_j      mu_w_volume = prod delta_j / prod sigma_i
+
+defined for stable grasps with J_h onto (rank G = d, rank J_h = n) and 0 otherwise.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from planner.grasp import numerical_rank
+from planner.tolerances import ABS_ZERO, HULL_PLANE_TOL, RANK_RTOL
+
+__all__ = [
+    "epsilon_l1",
+    "epsilon_linf",
+    "hull_volume",
+    "max_norm_over_ball",
+    "performance_measure",
+    "singular_value_measures",
+    "task_twist_measure",
+    "task_wrench_cone_scale",
+    "task_wrench_measure",
+    "wrench_hull",
+]
+
+
+def _kth_or_zero(s: np.ndarray, k: int) -> np.ndarray:
+    """The k-th largest singular value (1-based) of a stack, 0 where there are fewer."""
+    return s[..., k - 1] if s.shape[-1] >= k else np.zeros(s.shape[:-1])
+
+
+def _ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    return np.divide(num, den, out=np.zeros(np.broadcast_shapes(num.shape, den.shape)),
+                     where=den > ABS_ZERO)
+
+
+def singular_value_measures(
+    G: np.ndarray, J_h: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
+    r"""Every measure that is a function of the singular values of G and J_h.
+
+    One ``numpy.linalg.svd`` call on the stack of G and one on the stack of J_h.
+
+    Parameters
+    ----------
+    G : array_like, shape (..., d, n)
+    J_h : array_like, shape (..., n, m), optional
+
+    Returns
+    -------
+    dict of arrays of shape (...):
+        ``rank_G``; ``stable`` (Prop. 2.4 (i)); ``sigma_min_G`` :math:`\delta_d`;
+        ``isotropy`` :math:`\delta_d/\delta_1`; ``wrench_volume``
+        :math:`\sqrt{\prod_j \delta_j}`; and with J_h: ``rank_J_h``, ``mu_t_minmax``,
+        ``mu_w_minmax`` (3.1-4), (3.1-5), ``mu_t_volume``, ``mu_w_volume``
+        (3.1-4b), (3.1-5b) as corrected.
+    """
+    G = np.asarray(G, dtype=float)
+    d, n = G.shape[-2:]
+    sG = np.linalg.svd(G, compute_uv=False)
+    rank_G = numerical_rank(sG)
+    stable = rank_G == d
+    delta_max, delta_min = sG[..., 0], _kth_or_zero(sG, d) * stable
+    out = {
+        "rank_G": rank_G,
+        "stable": stable,
+        "sigma_min_G": delta_min,
+        "isotropy": _ratio(delta_min, delta_max),
+        "wrench_volume": np.sqrt(np.prod(sG, axis=-1)) * stable,
+    }
+    if J_h is None:
+        return out
+    J_h = np.asarray(J_h, dtype=float)
+    if J_h.shape[-2] != n:
+        raise ValueError(f"J_h: expected {n} rows (the columns of G), got shape {J_h.shape}")
+    sJ = np.linalg.svd(J_h, compute_uv=False)
+    rank_J = numerical_rank(sJ)
+    onto = rank_J == n
+    sigma_max, sigma_min = sJ[..., 0], _kth_or_zero(sJ, n) * onto
+    both = stable & onto
+    prod_J, prod_G = np.prod(sJ, axis=-1), np.prod(sG, axis=-1)
+    out |= {
+        "rank_J_h": rank_J,
+        "mu_t_minmax": _ratio(sigma_min, delta_max),
+        "mu_w_minmax": _ratio(delta_min, sigma_max),
+        "mu_t_volume": np.where(both, _ratio(prod_J, prod_G), 0.0),
+        "mu_w_volume": np.where(both, _ratio(prod_G, prod_J), 0.0),
+    }
+    return out
+
+
+def _range_basis(J_h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The SVD of J_h with U's columns beyond rank J_h zeroed (an orthonormal basis of
+    R(J_h), padded), the singular values, their reciprocals (zero beyond the rank) and V^T."""
+    U, s, Vt = np.linalg.svd(J_h, full_matrices=True)
+    keep = s > RANK_RTOL * s[..., :1]
+    keep &= s[..., :1] > ABS_ZERO
+    n = J_h.shape[-2]
+    mask = np.zeros((*s.shape[:-1], n), dtype=bool)
+    mask[..., : s.shape[-1]] = keep
+    s_inv = np.divide(1.0, s, out=np.zeros_like(s), where=keep)
+    return U * mask[..., None, :], s, s_inv, Vt
+
+
+def task_twist_measure(G: np.ndarray, J_h: np.ndarray, D_B: np.ndarray) -> np.ndarray:
+    r"""The twist-space task measure of Definition 3-5 (3.1-1), exactly.
+
+    With the task ellipsoid :math:`B_\beta = \{D_B u : |u| \le \beta\}`,
+    :math:`\mu_t = \sup\{\beta : J_h(O_1^m) \supset G^T(B_\beta)\}
+    = 1 / \|J_h^+ G^T D_B\|_2` when :math:`R(G^T D_B) \subset R(J_h)`, and 0 otherwise.
+    For :math:`D_B = I` and J_h onto it is bounded below by (3.1-4) (erratum 4).
+
+    Parameters
+    ----------
+    G : array_like, shape (..., d, n)
+    J_h : array_like, shape (..., n, m)
+    D_B : array_like, shape (..., d, d), invertible shape matrix of the task.
+
+    Returns
+    -------
+    mu_t : ndarray, shape (...)
+    """
+    G, J_h, D_B = (np.asarray(a, dtype=float) for a in (G, J_h, D_B))
+    U_r, s, s_inv, Vt = _range_basis(J_h)
+    GtD = np.swapaxes(G, -1, -2) @ D_B  # (..., n, d)
+    coords = np.swapaxes(U_r, -1, -2) @ GtD  # components in R(J_h)
+    residual = np.linalg.norm(GtD - U_r @ coords, axis=(-2, -1))
+    inside = residual <= 1e-9 * np.maximum(np.linalg.norm(GtD, axis=(-2, -1)), ABS_ZERO)
+    r = s.shape[-1]
+    M = np.swapaxes(Vt[..., :r, :], -1, -2) @ (s_inv[..., :, None] * coords[..., :r, :])  # J_h^+ G^T D_B
+    norm = np.linalg.svd(M, compute_uv=False)[..., 0]
+    return np.where(inside, _ratio(np.ones_like(norm), norm), 0.0)
+
+
+def max_norm_over_ball(a: np.ndarray, B: np.ndarray, iterations: int = 80) -> np.ndarray:
+    r""":math:`\max_{|u| \le 1} |a + B u|`, exactly: a trust-region subproblem.
+
+    The maximum of the convex :math:`f(u) = |a + Bu|^2` lies on the sphere. With
+    :math:`H = B^T B = V \mathrm{diag}(h) V^T` and :math:`g = V^T B^T a` the maximiser is
+    :math:`u = V (\lambda I - \mathrm{diag}(h))^{-1} g` with :math:`\lambda \ge h_{\max}` the
+    root of :math:`\sum_i g_i^2 / (\lambda - h_i)^2 = 1`, bracketed in
+    :math:`[h_{\max}, h_{\max} + |g|]` and found by bisection to machine precision; in the
+    "hard case" (no root above :math:`h_{\max}`) the eigenvector of :math:`h_{\max}` completes
+    u to the sphere.
+
+    Parameters
+    ----------
+    a : array_like, shape (..., p)
+    B : array_like, shape (..., p, q)
+
+    Returns
+    -------
+    value : ndarray, shape (...)
+    """
+    a, B = np.asarray(a, dtype=float), np.asarray(B, dtype=float)
+    h, V = np.linalg.eigh(np.swapaxes(B, -1, -2) @ B)
+    g = np.einsum("...ji,...j->...i", V, np.einsum("...ji,...j->...i", B, a))
+    h_max = h[..., -1:]
+    lo, hi = h_max[..., 0], h_max[..., 0] + np.linalg.norm(g, axis=-1)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        gap = np.maximum(mid[..., None] - h, 0.0)
+        phi = np.sum(np.divide(g**2, gap**2, out=np.full_like(g, np.inf), where=gap > 0), -1)
+        phi = np.where(np.sum(g**2, -1) == 0, 0.0, phi)
+        too_small = phi > 1.0  # mid lies left of the root
+        lo, hi = np.where(too_small, mid, lo), np.where(too_small, hi, mid)
+    gap = hi[..., None] - h
+    w = np.divide(g, gap, out=np.zeros_like(g), where=gap > 0)
+    w_norm2 = np.sum(w**2, axis=-1)
+    w[..., -1] += np.sqrt(np.maximum(0.0, 1.0 - w_norm2)) * np.where(w[..., -1] < 0, -1.0, 1.0)
+    w /= np.maximum(1.0, np.linalg.norm(w, axis=-1, keepdims=True))
+    u = np.einsum("...ij,...j->...i", V, w)
+    return np.linalg.norm(a + np.einsum("...ij,...j->...i", B, u), axis=-1)
+
+
+def task_wrench_measure(
+    G: np.ndarray, J_h: np.ndarray, D_A: np.ndarray, center: np.ndarray | None = None
+) -> np.ndarray:
+    r"""The wrench-space task measure of Definition 3-6 (3.1-2), (3.1-3), with K = R^n.
+
+    The task ellipsoid is :math:`A = c + \{D_A u : |u| \le 1\}`. With :math:`U_r` an
+    orthonormal basis of :math:`R(J_h)` and :math:`M = G U_r`, the least contact force in
+    :math:`R(J_h)` producing a wrench w has norm :math:`|M^+ w|`, so
+
+    .. math:: \alpha = \max_{|u| \le 1} |M^+ (c + D_A u)|, \qquad
+              \mathrm{Cost} = \alpha\, \sigma_{\max}(J_h), \qquad \mu_w = 1/\mathrm{Cost},
+
+    the maximum solved exactly by :func:`max_norm_over_ball`; :math:`\mu_w = 0` when M is
+    not onto. For c = 0, D_A = I and J_h onto, this is (3.1-5).
+
+    Parameters
+    ----------
+    G : array_like, shape (..., d, n)
+    J_h : array_like, shape (..., n, m)
+    D_A : array_like, shape (..., d, d)
+    center : array_like, shape (..., d), optional; default 0.
+
+    Returns
+    -------
+    mu_w : ndarray, shape (...)
+    """
+    G, J_h, D_A = (np.asarray(x, dtype=float) for x in (G, J_h, D_A))
+    d = G.shape[-2]
+    c = np.zeros(d) if center is None else np.asarray(center, dtype=float)
+    U_r, s, _, _ = _range_basis(J_h)
+    M = G @ U_r  # (..., d, n)
+    UM, sM, VMt = np.linalg.svd(M, full_matrices=False)
+    onto = numerical_rank(sM) == d
+    sM_inv = np.divide(1.0, sM, out=np.zeros_like(sM), where=sM > RANK_RTOL * sM[..., :1])
+    M_pinv = np.swapaxes(VMt, -1, -2) @ (sM_inv[..., :, None] * np.swapaxes(UM, -1, -2))
+    alpha = max_norm_over_ball(np.einsum("...ij,...j->...i", M_pinv, c), M_pinv @ D_A)
+    return np.where(onto, _ratio(np.ones_like(alpha), alpha * s[..., 0]), 0.0)
+
+
+def wrench_hull(W: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    r"""Facets :math:`a_k \cdot w \le b_k` (unit :math:`a_k`) of the convex hull of the
+    columns of W, or None when the hull is not full-dimensional.
+
+    Parameters
+    ----------
+    W : array_like, shape (d, P)
+    """
+    hull = _hull(np.asarray(W, dtype=float).T)
+    return None if hull is None else (hull.equations[:, :-1], -hull.equations[:, -1])
+
+
+def _hull(points: np.ndarray) -> ConvexHull | None:
+    """qhull of (P, d) points; None when they do not span d dimensions. Nearly degenerate
+    input that defeats qhull's exact merging is retried joggled ("QJ", error ~1e-11)."""
+    if len(points) <= points.shape[1] or np.linalg.matrix_rank(
+        points[1:] - points[0], tol=RANK_RTOL * max(np.abs(points).max(), ABS_ZERO)
+    ) < points.shape[1]:
+        return None
+    try:
+        return ConvexHull(points)
+    except QhullError:
+        return ConvexHull(points, qhull_options="QJ")
+
+
+def _per_grasp(func, W: np.ndarray) -> np.ndarray:
+    W = np.asarray(W, dtype=float)
+    if W.ndim == 2:
+        return np.asarray(func(W))
+    flat = W.reshape(-1, *W.shape[-2:])
+    return np.array([func(w) for w in flat]).reshape(W.shape[:-2])
+
+
+def _epsilon(W: np.ndarray) -> float:
+    facets = wrench_hull(W)
+    return 0.0 if facets is None else max(0.0, float(facets[1].min()))
+
+
+def epsilon_l1(W: np.ndarray) -> np.ndarray:
+    r"""Ferrari-Canny epsilon with the L1 grasp wrench space (sum of normal forces <= 1).
+
+    The radius of the largest origin-centred ball inside :math:`\mathrm{conv}\{w_j\}` of the
+    primitive wrenches (torques already divided by the torque scale); 0 when the origin is
+    not inside, so ``epsilon_l1 > 0`` is force closure.
+
+    Parameters
+    ----------
+    W : array_like, shape (..., d, P); one qhull call per grasp.
+    """
+    return _per_grasp(_epsilon, W)
+
+
+def hull_volume(W: np.ndarray) -> np.ndarray:
+    """Volume of the L1 grasp wrench space conv{w_j}; 0 when not full-dimensional.
+
+    W : array_like, shape (..., d, P).
+    """
+
+    def volume(w: np.ndarray) -> float:
+        hull = _hull(w.T)
+        return 0.0 if hull is None else float(hull.volume)
+
+    return _per_grasp(volume, W)
+
+
+def epsilon_linf(W_contacts: list[np.ndarray]) -> float:
+    r"""Ferrari-Canny epsilon with the L-infinity grasp wrench space (each normal force <= 1).
+
+    The wrench space is the Minkowski sum over contacts of
+    :math:`\mathrm{conv}(\{0\} \cup \{w_{ij}\}_j)`: every finger pushes with a normal force
+    between 0 and 1. The sum is pruned to hull vertices after each contact.
+
+    Parameters
+    ----------
+    W_contacts : list of k arrays, shapes (d, P_i): each contact's primitive wrenches.
+    """
+    if len(W_contacts) == 0:
+        raise ValueError("epsilon_linf: at least one contact is needed")
+    d = np.asarray(W_contacts[0]).shape[0]
+    points = np.zeros((1, d))
+    for W_i in W_contacts:
+        options = np.vstack([np.zeros((1, d)), np.asarray(W_i, dtype=float).T])
+        points = (points[:, None, :] + options[None, :, :]).reshape(-1, d)
+        hull = _hull(points)
+        points = np.unique(points.round(12), axis=0) if hull is None else points[hull.vertices]
+    return _epsilon(points.T)
+
+
+def task_wrench_cone_scale(
+    W: np.ndarray, D_A: np.ndarray, center: np.ndarray | None = None
+) -> float:
+    r"""The smallest :math:`\alpha` with :math:`\alpha\,\mathrm{conv}(\{0\} \cup \{w_j\}) \supset A`.
+
+    Definition 3-6 with the friction cones K and the ball :math:`O_\gamma` replaced by
+    contact forces whose normal components sum to at most :math:`\gamma` (DESIGN.md section
+    5): the reachable wrenches are the hull of the primitive wrenches and the origin, with
+    facets :math:`a_k \cdot w \le b_k`, and the ellipsoid :math:`A = c + D_A(\text{ball})`
+    fits iff :math:`a_k \cdot c + |D_A^T a_k| \le \alpha b_k` for all k, so
+
+    .. math:: \alpha = \max_k (a_k \cdot c + |D_A^T a_k|) / b_k .
+
+    Facets through the origin (:math:`b_k = 0`) allow any :math:`\alpha` if the ellipsoid
+    lies on their inner side and none otherwise. With c = 0, D_A = I, 1/alpha is the
+    Ferrari-Canny epsilon (:func:`epsilon_l1`).
+
+    Parameters
+    ----------
+    W : array_like, shape (d, P), primitive wrenches in the task's frame and units.
+    D_A : array_like, shape (d, d)
+    center : array_like, shape (d,), optional
+
+    Returns
+    -------
+    alpha : float; ``inf`` when no scaling of the hull contains the ellipsoid.
+    """
+    W, D_A = np.asarray(W, dtype=float), np.asarray(D_A, dtype=float)
+    c = np.zeros(W.shape[0]) if center is None else np.asarray(center, dtype=float)
+    facets = wrench_hull(np.hstack([np.zeros((W.shape[0], 1)), W]))
+    if facets is None:
+        return np.inf
+    a, b = facets
+    need = a @ c + np.linalg.norm(a @ D_A, axis=-1)
+    through_origin = b <= HULL_PLANE_TOL
+    if np.any(through_origin & (need > HULL_PLANE_TOL)):
+        return np.inf
+    ratios = need[~through_origin] / b[~through_origin]
+    return float(max(0.0, ratios.max())) if ratios.size else 0.0
+
+
+def performance_measure(
+    mu_t: np.ndarray, mu_w: np.ndarray, gamma: float, normalise: bool = False
+) -> np.ndarray:
+    r"""The performance measure PM of (3.1-6), :math:`\gamma\mu_t + (1-\gamma)\mu_w`.
+
+    Parameters
+    ----------
+    mu_t, mu_w : array_like, shape (...)
+    gamma : float in [0, 1]; > 0.5 motion oriented, < 0.5 stability oriented.
+    normalise : bool
+        Raw by default (the paper's Example 3-8 uses raw values). With ``True`` each
+        measure is first divided by its maximum over the batch, so that a set of
+        candidates is ranked on comparable scales whatever the units of the two spaces.
+    """
+    gamma = float(gamma)
+    if not 0.0 <= gamma <= 1.0 or not np.isfinite(gamma):
+        raise ValueError(f"gamma: must lie in [0, 1], got {gamma}")
+    mu_t, mu_w = np.asarray(mu_t, dtype=float), np.asarray(mu_w, dtype=float)
+    if normalise:
+        mu_t = _ratio(mu_t, np.max(mu_t, initial=0.0) * np.ones_like(mu_t))
+        mu_w = _ratio(mu_w, np.max(mu_w, initial=0.0) * np.ones_like(mu_w))
+    return gamma * mu_t + (1.0 - gamma) * mu_w

@@ -1,0 +1,1 @@
+"""The paper's worked examples and figures, as functions the CLI and the tests call."""

@@ -50,8 +50,9 @@ def _read_json(source: str) -> Any:
         return json.loads(text)
     except json.JSONDecodeError as error:
         where = "stdin" if source == "-" else source
-        raise UsageError(f"{where}: invalid JSON at line {error.lineno} column {error.colno}: "
-                         f"{error.msg}") from None
+        raise UsageError(
+            f"{where}: invalid JSON at line {error.lineno} column {error.colno}: {error.msg}"
+        ) from None
 
 
 def _evaluate(args: argparse.Namespace) -> None:
@@ -78,10 +79,15 @@ def _reproduce(args: argparse.Namespace) -> None:
         for i, theta in enumerate(fig.theta11_deg):
             row = [fig.curves[k][i] for k in ("mu_t", "mu_w", "pm_0.5", "pm_0.75")]
             print(f"{theta:8.1f} " + " ".join(f"{v:8.4f}" for v in row))
-        for key, label in (("mu_t", "mu_t"), ("pm_0.5", "PM gamma=0.5"),
-                           ("pm_0.75", "PM gamma=0.75")):
-            print(f"max {label:<14} grid {fig.grid_argmax_deg[key]:5.1f} deg   continuous "
-                  f"{fig.continuous_argmax_deg[key]:7.3f} deg (value {fig.continuous_max[key]:.4f})")
+        for key, label in (
+            ("mu_t", "mu_t"),
+            ("pm_0.5", "PM gamma=0.5"),
+            ("pm_0.75", "PM gamma=0.75"),
+        ):
+            print(
+                f"max {label:<14} grid {fig.grid_argmax_deg[key]:5.1f} deg   continuous "
+                f"{fig.continuous_argmax_deg[key]:7.3f} deg (value {fig.continuous_max[key]:.4f})"
+            )
         if args.plot:
             print(f"plot written to {args.plot}")
         return
@@ -119,8 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("figure", choices=["figure-11", "figure-5", "figure-6"])
     reproduce.add_argument("--plot", metavar="FILE.png", help="figure-11: write the plot")
     reproduce.add_argument("--json", action="store_true", help="figure-11: print JSON")
-    reproduce.add_argument("--step", type=float, default=6.0,
-                           help="figure-11: grid step in degrees (the paper's is 6)")
+    reproduce.add_argument(
+        "--step", type=float, default=6.0, help="figure-11: grid step in degrees (the paper's is 6)"
+    )
     reproduce.set_defaults(run=_reproduce)
 
     tasks = sub.add_parser("tasks", help="the task library")

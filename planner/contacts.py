@@ -129,8 +129,10 @@ def contact_frames(
     z = _unit(normals, "normals") * (1.0 if inward else -1.0)
     if z.shape[-1] == 2:
         if tangents is not None:
-            raise ValueError("tangents: planar contact frames take no tangent (it is the normal "
-                             "turned by +90 degrees)")
+            raise ValueError(
+                "tangents: planar contact frames take no tangent (it is the normal "
+                "turned by +90 degrees)"
+            )
         return np.stack([z, np.stack([-z[..., 1], z[..., 0]], axis=-1)], axis=-1)
     if tangents is None:
         axis = np.argmin(np.abs(z), axis=-1)

@@ -15,8 +15,8 @@ Input (an object; unknown fields are errors)::
     task            a task id of the library or an inline task entry, optional
     gamma           PM weight in [0, 1], default the task's gamma, else 0.5
     mass            object mass (kg), needed when the task has a gravity term
-    task_frame_rotation  3x3 orientation of the task frame's axes in the object frame,
-                    default identity (required for tasks given in "principal_axes")
+    task_frame_rotation  orientation of the task frame's axes in the object frame (3x3,
+                    planar 2x2), default identity; required for "principal_axes" tasks
     J_h             n x m hand Jacobian, optional; its rows in the order of the contact
                     coordinates (per contact: normal, tangent x, tangent y, torsion)
 
@@ -43,13 +43,25 @@ from planner.quality import (
     task_wrench_measure,
 )
 from planner.tasks import Task, get_task, task_from_dict
-from planner.transforms import wrench_transform
+from planner.transforms import planar_wrench_transform, wrench_transform
 
 __all__ = ["evaluate_grasp"]
 
 FIELDS = {
-    "planar", "contacts", "normals", "contact_model", "mu", "mu_torsion", "cone_edges",
-    "center_of_mass", "torque_scale", "task", "gamma", "mass", "task_frame_rotation", "J_h",
+    "planar",
+    "contacts",
+    "normals",
+    "contact_model",
+    "mu",
+    "mu_torsion",
+    "cone_edges",
+    "center_of_mass",
+    "torque_scale",
+    "task",
+    "gamma",
+    "mass",
+    "task_frame_rotation",
+    "J_h",
 }
 CONTACT_FIELDS = {"point", "normal", "tangent"}
 
@@ -60,11 +72,10 @@ def _array(value: Any, field: str, shape: tuple[int | None, ...]) -> np.ndarray:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise ValueError(f"{field}: expected numbers of shape {_shape_text(shape)}") from None
-    if array.ndim != len(shape) or any(s is not None and s != a
-                                       for s, a in zip(shape, array.shape, strict=True)):
-        raise ValueError(
-            f"{field}: expected shape {_shape_text(shape)}, got {list(array.shape)}"
-        )
+    if array.ndim != len(shape) or any(
+        s is not None and s != a for s, a in zip(shape, array.shape, strict=True)
+    ):
+        raise ValueError(f"{field}: expected shape {_shape_text(shape)}, got {list(array.shape)}")
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{field}: values must be finite (no NaN or infinity)")
     return array
@@ -134,17 +145,22 @@ def _task_ellipsoids(data: Mapping, task: Task) -> tuple[np.ndarray, np.ndarray,
     mass = _number(data["mass"], "mass", strict=True) if "mass" in data else None
     D_A, c, D_B = task.wrench_shape(), task.wrench_centre(mass), task.twist_shape()
     if "task_frame_rotation" in data:
-        if task.dimension != 6:
-            raise ValueError("task_frame_rotation: only spatial tasks take a frame rotation")
-        R = _array(data["task_frame_rotation"], "task_frame_rotation", (3, 3))
-        if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        dim = 3 if task.dimension == 6 else 2
+        R = _array(data["task_frame_rotation"], "task_frame_rotation", (dim, dim))
+        if not np.allclose(R.T @ R, np.eye(dim), atol=1e-6) or np.linalg.det(R) < 0:
             raise ValueError("task_frame_rotation: must be a rotation matrix (R^T R = I, det 1)")
-        T = wrench_transform(R, np.zeros(3))  # block diag(R, R): acts alike on twists
+        # a pure rotation acts alike on wrenches and twists: diag(R, R), planar diag(R, 1)
+        T = (
+            wrench_transform(R, np.zeros(3))
+            if dim == 3
+            else planar_wrench_transform(R, np.zeros(2))
+        )
         D_A, c, D_B = T @ D_A, T @ c, T @ D_B
     elif task.frame == "principal_axes":
         raise ValueError(
             f"task_frame_rotation: task {task.id!r} is given in the principal axes of inertia; "
-            "give their orientation in the object frame as task_frame_rotation (3x3)"
+            f"give their orientation in the object frame as task_frame_rotation "
+            f"({'3x3' if task.dimension == 6 else '2x2'})"
         )
     return D_A, c, D_B
 
@@ -183,8 +199,9 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
     if isinstance(edges, bool) or not isinstance(edges, int) or edges < 3:
         raise ValueError(f"cone_edges: expected an integer >= 3, got {edges!r}")
     points, frames = _parse_contacts(data, planar)
-    com = _array(data.get("center_of_mass", np.zeros(points.shape[1])), "center_of_mass",
-                 (points.shape[1],))
+    com = _array(
+        data.get("center_of_mass", np.zeros(points.shape[1])), "center_of_mass", (points.shape[1],)
+    )
     k = len(points)
     G = grasp_map(points, frames, model, com)
     n = G.shape[1]
@@ -195,7 +212,7 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
     else:
         torque_scale = radius if radius > 0 else 1.0
     scale = np.ones(d)
-    scale[2 if planar else 3:] = 1.0 / torque_scale
+    scale[2 if planar else 3 :] = 1.0 / torque_scale
     F = primitive_contact_forces(k, model, mu, mu_torsion, edges, planar=planar)
     W = G @ F
     per_contact = cone_edges(model, mu, mu_torsion, edges, planar=planar).shape[1]
@@ -217,8 +234,9 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
         "force_closure": closure.closure,
         "force_closure_margin": _finite_or_none(closure.margin),
         "epsilon_l1": float(epsilon_l1(W_scaled)),
-        "epsilon_linf": float(epsilon_linf(
-            [W_scaled[:, i * per_contact:(i + 1) * per_contact] for i in range(k)])),
+        "epsilon_linf": float(
+            epsilon_linf([W_scaled[:, i * per_contact : (i + 1) * per_contact] for i in range(k)])
+        ),
         "hull_volume": float(hull_volume(W_scaled)),
         "sigma_min_G": float(spectral["sigma_min_G"]),
         "isotropy": float(spectral["isotropy"]),
@@ -235,13 +253,18 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
     if J_h is None:
         return out
 
-    gamma = _number(data["gamma"], "gamma") if "gamma" in data else (
-        task.gamma if task is not None else 0.5)
+    gamma = (
+        _number(data["gamma"], "gamma")
+        if "gamma" in data
+        else (task.gamma if task is not None else 0.5)
+    )
     out |= {
         "rank_J_h": int(spectral["rank_J_h"]),
         "manipulable": bool(is_manipulable(G, J_h)),
-        **{key: float(spectral[key]) for key in
-           ("mu_t_minmax", "mu_w_minmax", "mu_t_volume", "mu_w_volume")},
+        **{
+            key: float(spectral[key])
+            for key in ("mu_t_minmax", "mu_w_minmax", "mu_t_volume", "mu_w_volume")
+        },
         "mu_t_task": float(task_twist_measure(G, J_h, D_B)),
         "mu_w_task": float(task_wrench_measure(G, J_h, D_A, c)),
         "gamma": gamma,
@@ -249,8 +272,9 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
     if task is not None:
         cost = np.linalg.norm(J_h.T @ F, axis=0).max()
         denominator = task_wrench_cone_scale(W, D_A, c) * cost
-        out["mu_w_task_cone"] = 0.0 if not np.isfinite(denominator) or denominator == 0 else (
-            1.0 / denominator)
+        out["mu_w_task_cone"] = (
+            0.0 if not np.isfinite(denominator) or denominator == 0 else (1.0 / denominator)
+        )
     out["pm_minmax"] = float(performance_measure(out["mu_t_minmax"], out["mu_w_minmax"], gamma))
     out["pm_task"] = float(performance_measure(out["mu_t_task"], out["mu_w_task"], gamma))
     out["pm"] = out["pm_task"] if task is not None else out["pm_minmax"]

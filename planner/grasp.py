@@ -91,9 +91,7 @@ def contact_jacobian(J_bar: np.ndarray, R_CF: np.ndarray) -> np.ndarray:
     """
     J_bar, R_CF = np.asarray(J_bar, dtype=float), np.asarray(R_CF, dtype=float)
     if R_CF.shape[-1] == 2:
-        return np.concatenate(
-            [R_CF @ J_bar[..., :2, :], J_bar[..., 2:, :]], axis=-2
-        )
+        return np.concatenate([R_CF @ J_bar[..., :2, :], J_bar[..., 2:, :]], axis=-2)
     return np.concatenate([R_CF @ J_bar[..., :3, :], R_CF @ J_bar[..., 3:, :]], axis=-2)
 
 
@@ -120,9 +118,7 @@ def hand_jacobian(
     for i, J in enumerate(J_contact):
         J = np.asarray(J, dtype=float)
         if J.ndim != 2 or J.shape[0] != B.shape[0]:
-            raise ValueError(
-                f"J_contact[{i}]: expected shape ({B.shape[0]}, m_i), got {J.shape}"
-            )
+            raise ValueError(f"J_contact[{i}]: expected shape ({B.shape[0]}, m_i), got {J.shape}")
         blocks.append(B.T @ J)
     return block_diag(*blocks)
 
@@ -220,8 +216,9 @@ def primitive_contact_forces(
     mu_torsion = np.broadcast_to(np.asarray(mu_torsion, dtype=float), (k,))
     return block_diag(
         *[
-            cone_edges(model, mu[i], mu_torsion[i], edges, planar=planar,
-                       circumscribed=circumscribed)
+            cone_edges(
+                model, mu[i], mu_torsion[i], edges, planar=planar, circumscribed=circumscribed
+            )
             for i in range(k)
         ]
     )
@@ -282,8 +279,15 @@ def force_closure(G: np.ndarray, F: np.ndarray) -> ForceClosure:
     b_eq = np.zeros(d + 1)
     b_eq[d] = 1.0
     A_ub = np.hstack([-np.eye(P), np.ones((P, 1))])
-    res = linprog(c, A_ub=A_ub, b_ub=np.zeros(P), A_eq=A_eq, b_eq=b_eq,
-                  bounds=[(None, None)] * (P + 1), method="highs")
+    res = linprog(
+        c,
+        A_ub=A_ub,
+        b_ub=np.zeros(P),
+        A_eq=A_eq,
+        b_eq=b_eq,
+        bounds=[(None, None)] * (P + 1),
+        method="highs",
+    )
     if res.status == 2:  # infeasible: no normalised internal force
         return ForceClosure(False, -np.inf, None, rank)
     if res.status != 0:

@@ -47,13 +47,12 @@ def _kth_or_zero(s: np.ndarray, k: int) -> np.ndarray:
 
 
 def _ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
-    return np.divide(num, den, out=np.zeros(np.broadcast_shapes(num.shape, den.shape)),
-                     where=den > ABS_ZERO)
+    return np.divide(
+        num, den, out=np.zeros(np.broadcast_shapes(num.shape, den.shape)), where=den > ABS_ZERO
+    )
 
 
-def singular_value_measures(
-    G: np.ndarray, J_h: np.ndarray | None = None
-) -> dict[str, np.ndarray]:
+def singular_value_measures(G: np.ndarray, J_h: np.ndarray | None = None) -> dict[str, np.ndarray]:
     r"""Every measure that is a function of the singular values of G and J_h.
 
     One ``numpy.linalg.svd`` call on the stack of G and one on the stack of J_h.
@@ -144,7 +143,9 @@ def task_twist_measure(G: np.ndarray, J_h: np.ndarray, D_B: np.ndarray) -> np.nd
     residual = np.linalg.norm(GtD - U_r @ coords, axis=(-2, -1))
     inside = residual <= 1e-9 * np.maximum(np.linalg.norm(GtD, axis=(-2, -1)), ABS_ZERO)
     r = s.shape[-1]
-    M = np.swapaxes(Vt[..., :r, :], -1, -2) @ (s_inv[..., :, None] * coords[..., :r, :])  # J_h^+ G^T D_B
+    M = np.swapaxes(Vt[..., :r, :], -1, -2) @ (
+        s_inv[..., :, None] * coords[..., :r, :]
+    )  # J_h^+ G^T D_B
     norm = np.linalg.svd(M, compute_uv=False)[..., 0]
     return np.where(inside, _ratio(np.ones_like(norm), norm), 0.0)
 
@@ -244,9 +245,13 @@ def wrench_hull(W: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
 def _hull(points: np.ndarray) -> ConvexHull | None:
     """qhull of (P, d) points; None when they do not span d dimensions. Nearly degenerate
     input that defeats qhull's exact merging is retried joggled ("QJ", error ~1e-11)."""
-    if len(points) <= points.shape[1] or np.linalg.matrix_rank(
-        points[1:] - points[0], tol=RANK_RTOL * max(np.abs(points).max(), ABS_ZERO)
-    ) < points.shape[1]:
+    if (
+        len(points) <= points.shape[1]
+        or np.linalg.matrix_rank(
+            points[1:] - points[0], tol=RANK_RTOL * max(np.abs(points).max(), ABS_ZERO)
+        )
+        < points.shape[1]
+    ):
         return None
     try:
         return ConvexHull(points)
@@ -320,7 +325,8 @@ def epsilon_linf(W_contacts: list[np.ndarray]) -> float:
 def task_wrench_cone_scale(
     W: np.ndarray, D_A: np.ndarray, center: np.ndarray | None = None
 ) -> float:
-    r"""The smallest :math:`\alpha` with :math:`\alpha\,\mathrm{conv}(\{0\} \cup \{w_j\}) \supset A`.
+    r"""The smallest :math:`\alpha` with
+    :math:`\alpha\,\mathrm{conv}(\{0\} \cup \{w_j\}) \supset A`.
 
     Definition 3-6 with the friction cones K and the ball :math:`O_\gamma` replaced by
     contact forces whose normal components sum to at most :math:`\gamma` (DESIGN.md section

@@ -53,14 +53,20 @@ def example_3_8_hand_jacobian(
     """
     t11, t12, t21, t22 = finger_angles(theta11)
     c, s = np.cos(alpha), np.sin(alpha)
-    finger1 = np.stack([
-        np.stack([-l1 * np.sin(t11) - l2 * np.sin(t11 + t12), -l2 * np.sin(t11 + t12)], -1),
-        np.stack([l1 * np.cos(t11) + l2 * np.cos(t11 + t12), l2 * np.cos(t11 + t12)], -1),
-    ], -2)
-    finger2 = np.stack([
-        np.stack([-l1 * np.sin(t21) - l2 * np.sin(t21 - t22), l2 * np.sin(t21 - t22)], -1),
-        np.stack([l1 * np.cos(t21) + l2 * np.cos(t21 - t22), -l2 * np.cos(t21 - t22)], -1),
-    ], -2)
+    finger1 = np.stack(
+        [
+            np.stack([-l1 * np.sin(t11) - l2 * np.sin(t11 + t12), -l2 * np.sin(t11 + t12)], -1),
+            np.stack([l1 * np.cos(t11) + l2 * np.cos(t11 + t12), l2 * np.cos(t11 + t12)], -1),
+        ],
+        -2,
+    )
+    finger2 = np.stack(
+        [
+            np.stack([-l1 * np.sin(t21) - l2 * np.sin(t21 - t22), l2 * np.sin(t21 - t22)], -1),
+            np.stack([l1 * np.cos(t21) + l2 * np.cos(t21 - t22), -l2 * np.cos(t21 - t22)], -1),
+        ],
+        -2,
+    )
     J1 = np.array([[c, -s], [s, c]]) @ finger1
     J2 = np.array([[-c, s], [-s, -c]]) @ finger2
     J_h = np.zeros((*np.shape(theta11), 4, 4))
@@ -107,8 +113,12 @@ def figure_11(step_deg: float = 6.0) -> Figure11:
     grid_argmax = {k: float(grid[np.argmax(v)]) for k, v in curves.items() if k != "mu_w"}
     cont_arg, cont_max = {}, {}
     for key in grid_argmax:
-        best = minimize_scalar(lambda t, key=key: -measures(t)[key], bounds=(1e-6, np.pi / 2),
-                               method="bounded", options={"xatol": 1e-10})
+        best = minimize_scalar(
+            lambda t, key=key: -measures(t)[key],
+            bounds=(1e-6, np.pi / 2),
+            method="bounded",
+            options={"xatol": 1e-10},
+        )
         cont_arg[key], cont_max[key] = float(np.degrees(best.x)), float(-best.fun)
     return Figure11(grid, curves, grid_argmax, cont_arg, cont_max)
 
@@ -122,8 +132,12 @@ def plot_figure_11(fig11: Figure11, path: str) -> None:
 
     fine = np.linspace(0.0, 90.0, 361)
     curves = measures(np.radians(fine))
-    labels = {"mu_t": r"$\mu_t$ (3.1-4)", "mu_w": r"$\mu_w$ (3.1-5)",
-              "pm_0.5": r"PM, $\gamma=0.5$", "pm_0.75": r"PM, $\gamma=0.75$"}
+    labels = {
+        "mu_t": r"$\mu_t$ (3.1-4)",
+        "mu_w": r"$\mu_w$ (3.1-5)",
+        "pm_0.5": r"PM, $\gamma=0.5$",
+        "pm_0.75": r"PM, $\gamma=0.75$",
+    }
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
     for key, label in labels.items():
         (line,) = ax.plot(fine, curves[key], label=label)

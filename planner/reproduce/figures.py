@@ -23,9 +23,7 @@ from planner.grasp import (
 __all__ = ["figure_5", "figure_6", "revolute_tip_jacobian"]
 
 
-def revolute_tip_jacobian(
-    axes: np.ndarray, anchors: np.ndarray, tip: np.ndarray
-) -> np.ndarray:
+def revolute_tip_jacobian(axes: np.ndarray, anchors: np.ndarray, tip: np.ndarray) -> np.ndarray:
     r"""The Jacobian of a serial chain of revolute joints at its tip, in base axes.
 
     Column j is :math:`(w_j \times (p - q_j),\ w_j)` for joint axis :math:`w_j` through
@@ -60,13 +58,20 @@ def figure_5() -> dict:
     frames = contact_frames(-points)
     G = grasp_map(points, frames, "pcwf")
     pivots = np.array([[1.0, -1.0], [-1.0, -1.0]])
-    J = [contact_jacobian(revolute_tip_jacobian(None, pivots[i:i + 1], points[i]), frames[i].T)
-         for i in range(2)]
+    J = [
+        contact_jacobian(revolute_tip_jacobian(None, pivots[i : i + 1], points[i]), frames[i].T)
+        for i in range(2)
+    ]
     J_h = hand_jacobian(J, "pcwf", planar=True)
     x_witness = np.linalg.lstsq(G, np.array([0.0, 1.0, 0.0]), rcond=None)[0]
-    return {"G": G, "J_h": J_h, "stable": bool(is_stable(G)),
-            "manipulable": bool(is_manipulable(G, J_h)), "x_witness": x_witness,
-            "witness_torque": joint_torques(J_h, x_witness)}
+    return {
+        "G": G,
+        "J_h": J_h,
+        "stable": bool(is_stable(G)),
+        "manipulable": bool(is_manipulable(G, J_h)),
+        "x_witness": x_witness,
+        "witness_torque": joint_torques(J_h, x_witness),
+    }
 
 
 def figure_6(a: float = 0.5) -> dict:
@@ -87,6 +92,11 @@ def figure_6(a: float = 0.5) -> dict:
         J.append(contact_jacobian(revolute_tip_jacobian(axes, anchors, points[i]), frames[i].T))
     J_h = hand_jacobian(J, "pcwf")
     twist_witness = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0])
-    return {"G": G, "J_h": J_h, "stable": bool(is_stable(G)),
-            "manipulable": bool(is_manipulable(G, J_h)), "twist_witness": twist_witness,
-            "witness_contact_velocity": G.T @ twist_witness}
+    return {
+        "G": G,
+        "J_h": J_h,
+        "stable": bool(is_stable(G)),
+        "manipulable": bool(is_manipulable(G, J_h)),
+        "twist_witness": twist_witness,
+        "witness_contact_velocity": G.T @ twist_witness,
+    }

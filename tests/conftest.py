@@ -1,0 +1,38 @@
+"""Shared fixtures and strategies."""
+
+import numpy as np
+import pytest
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from planner.transforms import rotation_about
+
+finite = st.floats(-10, 10, allow_nan=False, allow_infinity=False)
+vectors3 = arrays(float, 3, elements=finite)
+
+
+@st.composite
+def rotations(draw):
+    """Rotations drawn by axis and angle, the axis kept away from zero."""
+    axis = draw(
+        arrays(float, 3, elements=st.floats(-1, 1)).filter(lambda a: np.linalg.norm(a) > 1e-3)
+    )
+    return rotation_about(axis, draw(st.floats(-np.pi, np.pi)))
+
+
+def random_rotation(rng):
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261213)

@@ -1,0 +1,308 @@
+"""Section 3 quality measures and the classic ones: closed forms, exact task measures
+against brute force, batched against single-grasp paths, invariances."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from planner.contacts import cone_edges, contact_frames
+from planner.grasp import grasp_map, primitive_contact_forces
+from planner.quality import (
+    epsilon_l1,
+    epsilon_linf,
+    hull_volume,
+    max_norm_over_ball,
+    performance_measure,
+    singular_value_measures,
+    task_twist_measure,
+    task_wrench_cone_scale,
+    task_wrench_measure,
+    wrench_hull,
+)
+from tests.conftest import random_rotation
+
+
+def unit_sphere(rng, count, dim):
+    u = rng.normal(size=(count, dim))
+    return u / np.linalg.norm(u, axis=1, keepdims=True)
+
+
+def random_grasp(rng, k=3, model="pcwf"):
+    p = rng.normal(size=(k, 3))
+    return grasp_map(p, contact_frames(-p + 0.5 * rng.normal(size=(k, 3))), model)
+
+
+# ---- singular-value measures (3.1-4), (3.1-5), (3.1-4b), (3.1-5b) ----------------------
+
+
+def test_single_manipulator_remark_after_prop_3_7(rng):
+    """G = I: the min-max measures are sigma_min(J_h) and 1 / sigma_max(J_h)."""
+    J = rng.normal(size=(6, 6))
+    s = np.linalg.svd(J, compute_uv=False)
+    m = singular_value_measures(np.eye(6), J)
+    assert np.isclose(m["mu_t_minmax"], s[-1]) and np.isclose(m["mu_w_minmax"], 1 / s[0])
+
+
+def test_minmax_and_volume_closed_forms(rng):
+    G = np.diag([3.0, 2.0, 1.0]) @ np.hstack([np.eye(3), np.zeros((3, 1))])
+    J = np.diag([4.0, 0.5, 2.0, 1.0])
+    m = singular_value_measures(G, J)
+    assert np.isclose(m["mu_t_minmax"], 0.5 / 3) and np.isclose(m["mu_w_minmax"], 1 / 4)
+    assert np.isclose(m["mu_t_volume"], 4.0 / 6) and np.isclose(m["mu_w_volume"], 6 / 4.0)
+    assert np.isclose(m["sigma_min_G"], 1) and np.isclose(m["isotropy"], 1 / 3)
+    assert np.isclose(m["wrench_volume"], np.sqrt(6))
+    assert m["stable"] and m["rank_G"] == 3 and m["rank_J_h"] == 4
+
+
+def test_volume_measures_are_reciprocal_for_square_J_h(rng):
+    """Erratum 2: with J_h square (both onto) the corrected volume measures are reciprocal."""
+    G = np.stack([random_grasp(rng) for _ in range(20)])
+    J = rng.normal(size=(20, 9, 9))
+    m = singular_value_measures(G, J)
+    assert np.allclose(m["mu_t_volume"] * m["mu_w_volume"], 1.0)
+
+
+def test_degenerate_grasps_score_zero(rng):
+    G = random_grasp(rng, k=2)  # rank 5: not stable
+    J = rng.normal(size=(6, 6))
+    m = singular_value_measures(G, J)
+    assert not m["stable"] and m["mu_w_minmax"] == 0 and m["mu_t_volume"] == 0
+    assert m["mu_w_volume"] == 0 and m["sigma_min_G"] == 0 and m["wrench_volume"] == 0
+    G3 = random_grasp(rng)
+    thin = rng.normal(size=(9, 6))  # J_h not onto R^9
+    m = singular_value_measures(G3, thin)
+    assert m["mu_t_minmax"] == 0 and m["mu_t_volume"] == 0 and m["mu_w_minmax"] > 0
+    with pytest.raises(ValueError, match="J_h: expected 9 rows"):
+        singular_value_measures(G3, thin.T)
+
+
+def test_batched_equals_single_grasp_path(rng):
+    G = np.stack([random_grasp(rng) for _ in range(30)])
+    J = rng.normal(size=(30, 9, 9))
+    batch = singular_value_measures(G, J)
+    D_B, D_A = np.diag(rng.uniform(0.5, 2, 6)), np.diag(rng.uniform(0.5, 2, 6))
+    c = rng.normal(size=6)
+    mt, mw = task_twist_measure(G, J, D_B), task_wrench_measure(G, J, D_A, c)
+    for i in range(30):
+        single = singular_value_measures(G[i], J[i])
+        for key, value in single.items():
+            assert np.isclose(batch[key][i], value), key
+        assert np.isclose(mt[i], task_twist_measure(G[i], J[i], D_B))
+        assert np.isclose(mw[i], task_wrench_measure(G[i], J[i], D_A, c))
+
+
+def test_measures_invariant_under_rigid_motion_of_the_object(rng):
+    p = rng.normal(size=(3, 3))
+    R_OC = contact_frames(-p)
+    Rm, t = random_rotation(rng), rng.normal(size=3)
+    G = grasp_map(p, R_OC, "pcwf")
+    G2 = grasp_map(p @ Rm.T + t, Rm @ R_OC, "pcwf", t)
+    J = rng.normal(size=(9, 9))
+    a, b = singular_value_measures(G, J), singular_value_measures(G2, J)
+    for key in a:
+        assert np.isclose(a[key], b[key]), key
+    block = np.kron(np.eye(2), Rm)  # the task ellipsoids move with the object
+    D, c = np.diag(rng.uniform(0.5, 2, 6)), rng.normal(size=6)
+    assert np.isclose(task_twist_measure(G, J, D), task_twist_measure(G2, J, block @ D))
+    assert np.isclose(
+        task_wrench_measure(G, J, D, c), task_wrench_measure(G2, J, block @ D, block @ c)
+    )
+
+
+# ---- exact task measures, Definitions 3-5 and 3-6 ---------------------------------------
+
+
+def test_twist_task_measure_reduces_to_3_1_4_when_directions_align():
+    G = np.hstack([np.diag([2.0, 1.0, 1.0]), np.zeros((3, 1))])
+    J = np.diag([1.0, 3.0, 3.0, 3.0])  # sigma_min(J_h) along G's sigma_max direction
+    assert np.isclose(task_twist_measure(G, J, np.eye(3)), 1 / 2)
+    assert np.isclose(singular_value_measures(G, J)["mu_t_minmax"], 1 / 2)
+
+
+def test_twist_task_measure_bounds_prop_3_7_from_above(rng):
+    """Erratum 4: sigma_min(J_h)/sigma_max(G) is a lower bound of the exact value."""
+    G = np.stack([random_grasp(rng) for _ in range(40)])
+    J = rng.normal(size=(40, 9, 9))
+    exact = task_twist_measure(G, J, np.eye(6))
+    bound = singular_value_measures(G, J)["mu_t_minmax"]
+    assert np.all(bound <= exact * (1 + 1e-12)) and np.any(bound < 0.9 * exact)
+
+
+def test_twist_task_measure_against_brute_force_containment(rng):
+    """Sample the task ellipsoid's boundary: every point of G^T(B_mu) needs joint rates of
+    norm <= 1 (containment), and some need almost exactly 1 (mu is the supremum)."""
+    G, J = random_grasp(rng), rng.normal(size=(9, 9))
+    D = np.diag(rng.uniform(0.2, 3, 6))
+    mu = task_twist_measure(G, J, D)
+    u = unit_sphere(rng, 200_000, 6)
+    rates = np.linalg.solve(J, (G.T @ D @ (mu * u).T))
+    norms = np.linalg.norm(rates, axis=0)
+    assert norms.max() <= 1 + 1e-9 and norms.max() > 0.99
+
+
+def test_twist_task_measure_is_zero_outside_the_range_of_J_h(rng):
+    G = random_grasp(rng)
+    thin = rng.normal(size=(9, 5))  # R(J_h) cannot hold the 6-dim R(G^T)
+    assert task_twist_measure(G, thin, np.eye(6)) == 0
+    J = np.hstack([G.T, rng.normal(size=(9, 1))])  # R(J_h) contains R(G^T)
+    assert task_twist_measure(G, J, np.eye(6)) > 0
+
+
+def test_wrench_task_measure_reduces_to_3_1_5(rng):
+    G = np.stack([random_grasp(rng) for _ in range(20)])
+    J = rng.normal(size=(20, 9, 9))
+    exact = task_wrench_measure(G, J, np.eye(6))
+    assert np.allclose(exact, singular_value_measures(G, J)["mu_w_minmax"])
+
+
+def test_wrench_task_measure_off_centre_against_sampling(rng):
+    """alpha = max |M^+ (c + D_A u)|: sampling the ellipsoid never exceeds it and comes close."""
+    G, J = random_grasp(rng), rng.normal(size=(9, 9))
+    D, c = np.diag(rng.uniform(0.2, 2, 6)), rng.normal(size=6) * 2
+    mu_w = task_wrench_measure(G, J, D, c)
+    alpha = 1 / (mu_w * np.linalg.svd(J, compute_uv=False)[0])
+    u = unit_sphere(rng, 200_000, 6)
+    sampled = np.linalg.norm(np.linalg.pinv(G) @ (c[:, None] + D @ u.T), axis=0).max()
+    assert sampled <= alpha * (1 + 1e-9) and sampled > 0.995 * alpha
+
+
+def test_wrench_task_measure_restricted_to_range_of_J_h(rng):
+    """With R(J_h) a proper subspace, the least force lies in R(J_h), not in R^n."""
+    G = random_grasp(rng)
+    basis = np.linalg.qr(rng.normal(size=(9, 7)))[0]
+    J = basis @ rng.normal(size=(7, 7))
+    mu_w = task_wrench_measure(G, J, np.eye(6))
+    M = G @ basis
+    expected = np.linalg.svd(M, compute_uv=False)[-1] / np.linalg.svd(J, compute_uv=False)[0]
+    assert np.isclose(mu_w, expected)
+    assert task_wrench_measure(G, basis[:, :5], np.eye(6)) == 0  # G U_r not onto
+
+
+def test_max_norm_over_ball_hard_case_closed_form():
+    """B = diag(2, 1), a = (0, 0.1): f(u) = 4.01 - 3 u2^2 + 0.2 u2 on the circle, maximal at
+    u2 = 1/30 -- the gradient has no component along the top eigenvector (the hard case)."""
+    value = max_norm_over_ball(np.array([0.0, 0.1]), np.diag([2.0, 1.0]))
+    assert np.isclose(value, math.sqrt(4.01 - 3 / 900 + 0.2 / 30), rtol=1e-12)
+    assert np.isclose(max_norm_over_ball(np.zeros(3), np.diag([1.0, 5.0, 2.0])), 5.0)
+    assert np.isclose(max_norm_over_ball(np.array([3.0, 0]), np.zeros((2, 2))), 3.0)
+
+
+def test_max_norm_over_ball_against_multistart_optimiser(rng):
+    for _ in range(10):
+        a, B = rng.normal(size=5), rng.normal(size=(5, 3))
+        exact = max_norm_over_ball(a, B)
+        best = 0.0
+        for start in unit_sphere(rng, 8, 3):
+            res = minimize(
+                lambda u, a=a, B=B: -np.sum((a + B @ u) ** 2),
+                start,
+                method="SLSQP",
+                constraints=[{"type": "eq", "fun": lambda u: 1 - u @ u}],
+            )
+            u = res.x / max(1.0, np.linalg.norm(res.x))
+            best = max(best, np.linalg.norm(a + B @ u))
+        assert np.isclose(exact, best, rtol=1e-6)
+
+
+# ---- hull measures: Ferrari-Canny, hull volume, the friction-cone task form --------------
+
+
+def test_epsilon_and_volume_closed_forms_on_polytopes():
+    for d in (3, 6):
+        cross = np.hstack([np.eye(d), -np.eye(d)])
+        assert np.isclose(epsilon_l1(cross), 1 / np.sqrt(d))
+        assert np.isclose(hull_volume(cross), 2**d / math.factorial(d))
+        cube = np.array(np.meshgrid(*[[-1.0, 1.0]] * d)).reshape(d, -1)
+        assert np.isclose(epsilon_l1(cube), 1.0) and np.isclose(hull_volume(cube), 2.0**d)
+    shifted = np.hstack([np.eye(3), -np.eye(3)]) + np.array([[2.0], [0], [0]])
+    assert epsilon_l1(shifted) == 0  # origin outside
+    assert wrench_hull(np.eye(3)[:, :2]) is None and hull_volume(np.eye(3)[:, :2]) == 0
+
+
+def test_epsilon_linf_between_l1_and_k_times_l1(rng):
+    """Every L1 wrench is an L-infinity wrench, and L-infinity wrenches are within k L1."""
+    checked = 0
+    for _ in range(25):
+        G = random_grasp(rng, k=3)
+        W = [G[:, 3 * i : 3 * i + 3] @ cone_edges("pcwf", 1.0, edges=4) for i in range(3)]
+        e1, einf = float(epsilon_l1(np.hstack(W))), epsilon_linf(W)
+        assert e1 - 1e-7 <= einf <= 3 * e1 + 1e-7  # qhull's joggle on degenerate sums
+        checked += e1 > 0
+    assert checked > 3
+
+
+def test_epsilon_and_hull_invariant_under_rigid_motion(rng):
+    p = rng.normal(size=(4, 3))
+    n = -p + 0.3 * rng.normal(size=(4, 3))
+    Rm, t = random_rotation(rng), rng.normal(size=3)
+    F = primitive_contact_forces(4, "pcwf", 0.5)
+    R_OC = contact_frames(n)  # the cone edges turn with the frames' tangents
+    W = grasp_map(p, R_OC, "pcwf") @ F
+    W2 = grasp_map(p @ Rm.T + t, Rm @ R_OC, "pcwf", t) @ F
+    assert np.isclose(epsilon_l1(W), epsilon_l1(W2)) and epsilon_l1(W) > 0
+    assert np.isclose(hull_volume(W), hull_volume(W2))
+
+
+def test_epsilon_batched_matches_single(rng):
+    F = primitive_contact_forces(3, "pcwf", 0.5)
+    W = np.stack([random_grasp(rng) @ F for _ in range(6)])
+    assert np.allclose(epsilon_l1(W), [epsilon_l1(w) for w in W])
+    assert epsilon_l1(W.reshape(2, 3, 6, 24)).shape == (2, 3)
+
+
+def test_cone_task_form_with_unit_ball_is_epsilon(rng):
+    F = primitive_contact_forces(3, "pcwf", 0.7)
+    for _ in range(10):
+        W = random_grasp(rng) @ F
+        eps = float(epsilon_l1(W))
+        alpha = task_wrench_cone_scale(W, np.eye(6))
+        assert (eps == 0 and alpha == np.inf) or np.isclose(1 / alpha, eps)
+
+
+def test_cone_task_form_off_centre_against_sampling(rng):
+    """Points of the ellipsoid lie in alpha * conv(0, W) and some lie on its boundary."""
+    F = primitive_contact_forces(4, "pcwf", 0.8)
+    while True:
+        W = random_grasp(rng, k=4) @ F
+        if epsilon_l1(W) > 0:
+            break
+    D, c = np.diag(rng.uniform(0.1, 1, 6)), 0.3 * rng.normal(size=6)
+    alpha = task_wrench_cone_scale(W, D, c)
+    a, b = wrench_hull(np.hstack([np.zeros((6, 1)), W]))
+    points = c[:, None] + D @ unit_sphere(rng, 100_000, 6).T
+    worst = ((a @ points) / b[:, None]).max()
+    assert worst <= alpha * (1 + 1e-9) and worst > 0.99 * alpha
+
+
+def test_cone_task_form_lifting_without_force_closure():
+    """Two frictionless fingers from below hold a planar object's weight: no closure, yet
+    a task that only asks for upward force (gravity offset) is served."""
+    points = np.array([[0.5, -0.5], [-0.5, -0.5]])
+    G = grasp_map(points, contact_frames(np.array([[0.0, 1.0], [0.0, 1.0]])), "frictionless")
+    W = G @ primitive_contact_forces(2, "frictionless", planar=True)
+    assert epsilon_l1(W) == 0
+    assert task_wrench_cone_scale(W, np.eye(3)) == np.inf
+    # a thin ellipsoid around an upward force of 2 N: f_y in [1.9, 2.1], little moment
+    D, c = np.diag([1e-3, 0.1, 1e-3]), np.array([0.0, 2.0, 0.0])
+    # conv(0, W) is a triangle in the (f_y, m_z) plane only: still not full-dimensional
+    assert task_wrench_cone_scale(W, D, c) == np.inf
+    points3 = np.array([[0.5, -0.5], [-0.5, -0.5], [0.0, -0.5]])
+    G3 = grasp_map(points3, contact_frames(np.tile([0.0, 1.0], (3, 1))), "pcwf")
+    W3 = G3 @ primitive_contact_forces(3, "pcwf", 0.5, planar=True)
+    alpha = task_wrench_cone_scale(W3, D, c)
+    assert epsilon_l1(W3) == 0 and np.isfinite(alpha)
+    assert np.isclose(alpha, 2.1, rtol=0.01)  # the normal forces must sum to about 2.1 N
+
+
+# ---- PM (3.1-6) ----------------------------------------------------------------------
+
+
+def test_performance_measure():
+    assert np.isclose(performance_measure(0.4, 1.0, 0.75), 0.55)
+    mu_t, mu_w = np.array([1.0, 2.0]), np.array([10.0, 5.0])
+    assert np.allclose(performance_measure(mu_t, mu_w, 0.5, normalise=True), [0.75, 0.75])
+    for gamma in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match=r"gamma: must lie in \[0, 1\]"):
+            performance_measure(1.0, 1.0, gamma)

@@ -244,7 +244,8 @@ def wrench_hull(W: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
 
 def _hull(points: np.ndarray) -> ConvexHull | None:
     """qhull of (P, d) points; None when they do not span d dimensions. Nearly degenerate
-    input that defeats qhull's exact merging is retried joggled ("QJ", error ~1e-11)."""
+    input that defeats qhull's exact merging is retried allowing wide merges ("Q12") and,
+    failing that, joggled ("QJ")."""
     if (
         len(points) <= points.shape[1]
         or np.linalg.matrix_rank(
@@ -253,10 +254,12 @@ def _hull(points: np.ndarray) -> ConvexHull | None:
         < points.shape[1]
     ):
         return None
-    try:
-        return ConvexHull(points)
-    except QhullError:
-        return ConvexHull(points, qhull_options="QJ")
+    for options in (None, "Qx Q12", "QJ"):
+        try:
+            return ConvexHull(points, qhull_options=options)
+        except QhullError:
+            continue
+    return None
 
 
 def _per_grasp(func, W: np.ndarray) -> np.ndarray:
@@ -299,27 +302,62 @@ def hull_volume(W: np.ndarray) -> np.ndarray:
     return _per_grasp(volume, W)
 
 
-def epsilon_linf(W_contacts: list[np.ndarray]) -> float:
+def epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> float:
     r"""Ferrari-Canny epsilon with the L-infinity grasp wrench space (each normal force <= 1).
 
-    The wrench space is the Minkowski sum over contacts of
-    :math:`\mathrm{conv}(\{0\} \cup \{w_{ij}\}_j)`: every finger pushes with a normal force
-    between 0 and 1. The sum is pruned to hull vertices after each contact.
+    The wrench space is the Minkowski sum :math:`P = \bigoplus_i
+    \mathrm{conv}(\{0\} \cup \{w_{ij}\}_j)`: every finger pushes with a normal force between
+    0 and 1. Its hull has up to :math:`\prod_i (P_i + 1)` vertices, too many to enumerate
+    (4 contacts x 8 edges: 6561 points in 6-D), so epsilon is found from the support function
+    :math:`h(u) = \sum_i \max(0, \max_j u \cdot w_{ij})` alone, by expanding an inner
+    polytope (the "expanding polytope" idea of collision detection): take the facet
+    :math:`a \cdot w \le b` of the inner hull nearest the origin; since the inner hull lies in
+    P, :math:`b \le \epsilon \le h(a)`; stop when the bracket is below ``rtol`` times the
+    wrench scale, else add the support point of :math:`a` (a vertex of P) and repeat.
 
     Parameters
     ----------
     W_contacts : list of k arrays, shapes (d, P_i): each contact's primitive wrenches.
+    rtol : float
+        Relative width of the final bracket on epsilon.
     """
     if len(W_contacts) == 0:
         raise ValueError("epsilon_linf: at least one contact is needed")
-    d = np.asarray(W_contacts[0]).shape[0]
-    points = np.zeros((1, d))
-    for W_i in W_contacts:
-        options = np.vstack([np.zeros((1, d)), np.asarray(W_i, dtype=float).T])
-        points = (points[:, None, :] + options[None, :, :]).reshape(-1, d)
+    W_contacts = [np.asarray(W, dtype=float) for W in W_contacts]
+    d = W_contacts[0].shape[0]
+    tol = rtol * max(sum(float(np.abs(W).max(initial=0.0)) for W in W_contacts), ABS_ZERO)
+
+    def support(u: np.ndarray) -> tuple[float, np.ndarray]:
+        values = [u @ W for W in W_contacts]
+        best = [int(np.argmax(v)) for v in values]
+        active = [i for i, v in enumerate(values) if v[best[i]] > 0]
+        point = sum((W_contacts[i][:, best[i]] for i in active), np.zeros(d))
+        return float(sum(values[i][best[i]] for i in active)), point
+
+    directions = np.vstack([np.eye(d), -np.eye(d), _spread_directions(d)])
+    for count in (2 * d, len(directions)):
+        points = np.unique(np.array([support(u)[1] for u in directions[:count]]), axis=0)
         hull = _hull(points)
-        points = np.unique(points.round(12), axis=0) if hull is None else points[hull.vertices]
-    return _epsilon(points.T)
+        if hull is not None:
+            break
+    else:  # P is not full-dimensional: the origin is on its boundary
+        return 0.0
+    while True:
+        a, b = hull.equations[:, :-1], -hull.equations[:, -1]
+        nearest = int(np.argmin(b))
+        h, point = support(a[nearest])
+        if h <= tol:  # P lies in the half-space a . w <= 0: the origin is not inside
+            return 0.0
+        if h - b[nearest] <= tol:
+            return max(0.0, float(b[nearest]))
+        points = np.vstack([points, point])
+        hull = _hull(points)
+
+
+def _spread_directions(d: int, count: int = 64) -> np.ndarray:
+    """Fixed, well-spread unit directions (a seeded sample), shape (count, d)."""
+    u = np.random.default_rng(0).normal(size=(count, d))
+    return u / np.linalg.norm(u, axis=1, keepdims=True)
 
 
 def task_wrench_cone_scale(

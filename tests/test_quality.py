@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 from scipy.optimize import minimize
+from scipy.spatial import ConvexHull
 
 from planner.contacts import cone_edges, contact_frames
 from planner.grasp import grasp_map, primitive_contact_forces
@@ -221,16 +222,34 @@ def test_epsilon_and_volume_closed_forms_on_polytopes():
     assert wrench_hull(np.eye(3)[:, :2]) is None and hull_volume(np.eye(3)[:, :2]) == 0
 
 
-def test_epsilon_linf_between_l1_and_k_times_l1(rng):
-    """Every L1 wrench is an L-infinity wrench, and L-infinity wrenches are within k L1."""
-    checked = 0
-    for _ in range(25):
-        G = random_grasp(rng, k=3)
-        W = [G[:, 3 * i : 3 * i + 3] @ cone_edges("pcwf", 1.0, edges=4) for i in range(3)]
+def minkowski_epsilon(W_contacts):
+    """Reference L-infinity epsilon: enumerate the whole Minkowski sum and take its hull."""
+    d = W_contacts[0].shape[0]
+    points = np.zeros((1, d))
+    for W in W_contacts:
+        options = np.vstack([np.zeros((1, d)), W.T])
+        points = (points[:, None, :] + options[None, :, :]).reshape(-1, d)
+    hull = ConvexHull(points, qhull_options="Qx Q12")
+    return max(0.0, float((-hull.equations[:, -1]).min()))
+
+
+def test_epsilon_linf_against_the_enumerated_minkowski_sum(rng):
+    """The support-function method against the brute-force hull, and the bounds
+    eps_1 <= eps_inf <= k eps_1 (every L1 wrench is an L-infinity wrench; L-infinity
+    wrenches have normal forces summing to at most k)."""
+    closures = 0
+    for trial in range(12):
+        k = 3 if trial % 2 else 4
+        G = random_grasp(rng, k=k)
+        W = [G[:, 3 * i : 3 * i + 3] @ cone_edges("pcwf", 1.0, edges=3) for i in range(k)]
         e1, einf = float(epsilon_l1(np.hstack(W))), epsilon_linf(W)
-        assert e1 - 1e-7 <= einf <= 3 * e1 + 1e-7  # qhull's joggle on degenerate sums
-        checked += e1 > 0
-    assert checked > 3
+        assert np.isclose(einf, minkowski_epsilon(W), rtol=1e-8, atol=1e-10)
+        assert e1 - 1e-12 <= einf <= k * e1 + 1e-12
+        closures += e1 > 0
+    assert closures >= 3
+    with pytest.raises(ValueError, match="at least one contact"):
+        epsilon_linf([])
+    assert epsilon_linf([np.eye(6)[:, :3]]) == 0.0  # not full-dimensional
 
 
 def test_epsilon_and_hull_invariant_under_rigid_motion(rng):

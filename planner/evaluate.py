@@ -125,8 +125,9 @@ def _parse_contacts(data: Mapping, planar: bool) -> tuple[np.ndarray, np.ndarray
             tangent = _array(contact["tangent"], f"contacts[{i}].tangent", (3,))
         try:
             frames.append(contact_frames(normal, tangent, inward=data["normals"] == "inward"))
-        except ValueError as error:
-            raise ValueError(f"contacts[{i}].{error}") from None
+        except ValueError as error:  # "normals: ..." -> "contacts[i].normal: ..."
+            field, _, detail = str(error).partition(": ")
+            raise ValueError(f"contacts[{i}].{field.removesuffix('s')}: {detail}") from None
     return np.array(points), np.array(frames)
 
 

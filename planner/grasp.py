@@ -65,6 +65,18 @@ def grasp_map(
     """
     p_OC, R_OC = np.asarray(p_OC, dtype=float), np.asarray(R_OC, dtype=float)
     planar = p_OC.shape[-1] == 2
+    dim = p_OC.shape[-1]
+    if p_OC.ndim < 2 or dim not in (2, 3) or p_OC.shape[-2] == 0:
+        raise ValueError(
+            f"p_OC: expected shape (..., k, 3) or (..., k, 2) with k >= 1, got {p_OC.shape}"
+        )
+    if R_OC.shape[-3:] != (*p_OC.shape[-2:], dim):
+        raise ValueError(
+            f"R_OC: expected shape (..., {p_OC.shape[-2]}, {dim}, {dim}) to match "
+            f"p_OC {p_OC.shape}, got {R_OC.shape}"
+        )
+    if not (np.all(np.isfinite(p_OC)) and np.all(np.isfinite(R_OC))):
+        raise ValueError("grasp_map: contact points and frames must be finite")
     if center_of_mass is not None:
         p_OC = p_OC - np.asarray(center_of_mass, dtype=float)
     T = (planar_wrench_transform if planar else wrench_transform)(R_OC, p_OC)

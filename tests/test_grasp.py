@@ -221,3 +221,46 @@ def test_skew_moment_row_of_planar_map_matches_spatial():
         lever = skew(np.concatenate([p2[i], [0]]))
         for j in range(2):
             assert np.allclose(Gp[:, 2 * i + j], [*f[j][:2], (lever @ f[j])[2]])
+
+
+def test_grasp_map_closed_form_on_a_sphere():
+    """Six contacts at the octahedron vertices of a sphere of radius r:
+    G G^T = sum_i [[I, -S(p_i)], [S(p_i), |p_i|^2 I - p_i p_i^T]] = diag(6 I, 4 r^2 I)."""
+    r = 0.7
+    p = r * np.vstack([np.eye(3), -np.eye(3)])
+    G = grasp_map(p, contact_frames(-p), "pcwf")
+    assert np.allclose(G @ G.T, np.diag([6.0] * 3 + [4 * r**2] * 3))
+    s = np.linalg.svd(G, compute_uv=False)
+    assert np.allclose(s, [np.sqrt(6)] * 3 + [2 * r] * 3)
+
+
+def test_grasp_map_closed_form_on_a_box():
+    """Contacts at the six face centres of a box with half extents (a, b, c): the moment block
+    of G G^T is 2 diag(b^2 + c^2, a^2 + c^2, a^2 + b^2); with friction this is force closure,
+    frictionless it is not (no contact force has a moment about the centre)."""
+    a, b, c = 0.3, 0.2, 0.1
+    p = np.vstack([np.diag([a, b, c]), -np.diag([a, b, c])])
+    R = contact_frames(-p)
+    G = grasp_map(p, R, "pcwf")
+    expected = np.diag([6.0, 6, 6, 2 * (b * b + c * c), 2 * (a * a + c * c), 2 * (a * a + b * b)])
+    assert np.allclose(G @ G.T, expected)
+    assert force_closure(G, primitive_contact_forces(6, "pcwf", 0.3)).closure
+    G0 = grasp_map(p, R, "frictionless")
+    assert np.allclose(G0[3:], 0) and not is_stable(G0)
+    assert not force_closure(G0, primitive_contact_forces(6, "frictionless")).closure
+
+
+@pytest.mark.parametrize(
+    ("p", "R", "message"),
+    [
+        (np.zeros((3,)), np.zeros((3, 3)), "p_OC: expected shape"),
+        (np.zeros((0, 3)), np.zeros((0, 3, 3)), "k >= 1"),
+        (np.zeros((2, 4)), np.zeros((2, 4, 4)), "p_OC: expected shape"),
+        (np.zeros((2, 3)), np.zeros((3, 3, 3)), "R_OC: expected shape"),
+        (np.zeros((2, 3)), np.zeros((2, 2, 2)), "R_OC: expected shape"),
+        (np.full((1, 3), np.nan), np.eye(3)[None], "must be finite"),
+    ],
+)
+def test_grasp_map_rejects_bad_shapes_and_values(p, R, message):
+    with pytest.raises(ValueError, match=message):
+        grasp_map(p, R, "pcwf")

@@ -43,7 +43,7 @@ from scipy.spatial import ConvexHull, QhullError
 from planner.contacts import contact_frames
 from planner.grasp import grasp_map, primitive_contact_forces
 from planner.quality import epsilon_l1, singular_value_measures
-from planner.tolerances import ABS_ZERO, RANK_RTOL
+from planner.tolerances import ABS_ZERO, HULL_PLANE_TOL, RANK_RTOL
 
 MU = 0.5
 EDGES = 8
@@ -187,7 +187,10 @@ def bench_singular_values(grasps: dict, repeat: int, loop_n: int) -> dict:
     t_batched = best_time(lambda: singular_value_measures(G, J_h), repeat)
     t_bare = best_time(lambda: bare_svds(G, J_h), repeat)
     loop_n = min(loop_n, n)
-    t_loop = best_time(lambda: naive_measures(G[:loop_n], J_h[:loop_n]), max(1, min(repeat, 3)))
+    loop_repeat = max(1, min(repeat, 3))
+    t_loop = best_time(lambda: naive_measures(G[:loop_n], J_h[:loop_n]), loop_repeat)
+    # The floor of any per-grasp loop: only the two SVD calls, nothing computed from them.
+    t_loop_svd = best_time(lambda: [bare_svds(G[i], J_h[i]) for i in range(loop_n)], loop_repeat)
 
     batched = singular_value_measures(G[:loop_n], J_h[:loop_n])
     looped = naive_measures(G[:loop_n], J_h[:loop_n])
@@ -205,11 +208,14 @@ def bench_singular_values(grasps: dict, repeat: int, loop_n: int) -> dict:
         "batched_s": t_batched,
         "bare_svd_s": t_bare,
         "loop_s": t_loop,
+        "loop_svd_only_s": t_loop_svd,
         "batched_us_per_grasp": per_batched * 1e6,
         "bare_svd_us_per_grasp": t_bare / n * 1e6,
         "loop_us_per_grasp": per_loop * 1e6,
+        "loop_svd_only_us_per_grasp": t_loop_svd / loop_n * 1e6,
         "ratio_batched_over_bare": t_batched / t_bare,
         "ratio_loop_over_batched": per_loop / per_batched,
+        "ratio_loop_svd_only_over_bare": (t_loop_svd / loop_n) / (t_bare / n),
         "loop_matches_batched": not mismatched,
         "mismatched_keys": mismatched,
         "fraction_stable": float(np.mean(full["stable"])),
@@ -226,11 +232,12 @@ def wrench_stack(grasps: dict, count: int) -> np.ndarray:
 
 
 def bench_epsilon(grasps: dict, eps_n: int, repeat: int) -> dict:
-    """Time ``epsilon_l1`` per grasp and split the time between its parts.
+    """Time ``epsilon_l1`` per grasp, on all grasps and on the force-closure ones alone.
 
-    The parts are timed separately, as ``planner.quality._hull`` does them: the
-    ``numpy.linalg.matrix_rank`` pre-check and ``scipy.spatial.ConvexHull`` with its
-    default options; the rest (Python, ``wrench_hull``, the facet minimum) is the remainder.
+    The baseline, timed in the same run, is one ``scipy.spatial.ConvexHull`` per grasp with
+    qhull's default options (the textbook Ferrari-Canny computation). ``epsilon_l1`` first
+    certifies, in one batched pass, the grasps whose origin lies outside the hull (epsilon 0),
+    then runs an unmerged, qhull-verified hull ("Q0 Tv") on the rest.
 
     Parameters
     ----------
@@ -244,25 +251,25 @@ def bench_epsilon(grasps: dict, eps_n: int, repeat: int) -> dict:
     """
     W = wrench_stack(grasps, eps_n)
     eps_n = len(W)
-    points = [np.ascontiguousarray(w.T) for w in W]
     t_eps = best_time(lambda: epsilon_l1(W), repeat)
     eps = epsilon_l1(W)
+    closed = W[eps > 0]
+    t_closed = best_time(lambda: epsilon_l1(closed), repeat) if len(closed) else float("nan")
 
-    def rank_checks() -> None:
-        for pts in points:
-            tol = RANK_RTOL * max(np.abs(pts).max(), ABS_ZERO)
-            np.linalg.matrix_rank(pts[1:] - pts[0], tol=tol)
-
-    def hulls() -> None:
-        for pts in points:
+    def textbook(stack: np.ndarray) -> np.ndarray:
+        out = []
+        for w in stack:
             try:
-                ConvexHull(pts)
+                hull = ConvexHull(w.T)
             except QhullError:
-                ConvexHull(pts, qhull_options="QJ")
+                out.append(0.0)
+                continue
+            out.append(max(0.0, float(-hull.equations[:, -1].max())))
+        return np.array(out)
 
-    t_rank = best_time(rank_checks, repeat)
-    t_qhull = best_time(hulls, repeat)
-    rate = eps_n / t_eps
+    t_base = best_time(lambda: textbook(W), repeat)
+    base = textbook(W)
+    agree = bool(np.allclose(np.where(base > HULL_PLANE_TOL, base, 0.0), eps, atol=1e-12))
     return {
         "eps_n": eps_n,
         "repeat": repeat,
@@ -270,14 +277,15 @@ def bench_epsilon(grasps: dict, eps_n: int, repeat: int) -> dict:
         "edges": EDGES,
         "points_per_hull": W.shape[-1],
         "epsilon_s": t_eps,
-        "grasps_per_s": rate,
+        "grasps_per_s": eps_n / t_eps,
         "us_per_grasp": t_eps / eps_n * 1e6,
+        "closure_n": len(closed),
+        "closure_grasps_per_s": len(closed) / t_closed if len(closed) else float("nan"),
+        "textbook_grasps_per_s": eps_n / t_base,
+        "speedup_over_textbook": t_base / t_eps,
+        "agrees_with_textbook": agree,
         "fraction_force_closure": float(np.mean(eps > 0)),
         "median_epsilon_in_closure": float(np.median(eps[eps > 0])) if np.any(eps > 0) else 0.0,
-        "rank_check_us_per_grasp": t_rank / eps_n * 1e6,
-        "qhull_us_per_grasp": t_qhull / eps_n * 1e6,
-        "other_us_per_grasp": max(0.0, t_eps - t_rank - t_qhull) / eps_n * 1e6,
-        "mean_facets": float(np.mean([len(ConvexHull(p).equations) for p in points[:200]])),
     }
 
 
@@ -387,12 +395,17 @@ def report(machine: dict, sv: dict, eps: dict, setup: dict) -> str:
         f"   {'bare svd(G) + svd(J_h), compute_uv=False':<40}{sv['bare_svd_s']:>10.4f}"
         f"{sv['bare_svd_us_per_grasp']:>11.3f}",
         f"   {loop_label:<40}{sv['loop_s']:>10.4f}{sv['loop_us_per_grasp']:>11.3f}",
+        f"   {'loop of the two svd calls only':<40}{sv['loop_svd_only_s']:>10.4f}"
+        f"{sv['loop_svd_only_us_per_grasp']:>11.3f}",
         f"   batched / bare SVD  = {sv['ratio_batched_over_bare']:.2f}x  "
         f"(target <= {TARGET_BOUND_RATIO:g}x: "
         f"{_verdict(sv['ratio_batched_over_bare'] <= TARGET_BOUND_RATIO)})",
         f"   loop / batched      = {sv['ratio_loop_over_batched']:.1f}x per grasp  "
         f"(target >= {TARGET_LOOP_RATIO:g}x: "
         f"{_verdict(sv['ratio_loop_over_batched'] >= TARGET_LOOP_RATIO)})",
+        f"   loop of svd calls only / bare batched SVD = "
+        f"{sv['ratio_loop_svd_only_over_bare']:.1f}x per grasp (LAPACK's own work, shared by "
+        f"both paths, is most of a grasp's cost)",
         f"   loop values equal batched (allclose, rtol 1e-10): {sv['loop_matches_batched']}"
         + (f" MISMATCH in {sv['mismatched_keys']}" if sv["mismatched_keys"] else ""),
         "",
@@ -401,18 +414,19 @@ def report(machine: dict, sv: dict, eps: dict, setup: dict) -> str:
         f"   total {eps['epsilon_s']:.3f} s = {eps['us_per_grasp']:.0f} us/grasp = "
         f"{eps['grasps_per_s']:.0f} grasps/s  (target >= {TARGET_EPS_RATE:g}: "
         f"{_verdict(eps['grasps_per_s'] >= TARGET_EPS_RATE)})",
-        f"   in force closure: {eps['fraction_force_closure']:.4f} "
-        f"(median epsilon there {eps['median_epsilon_in_closure']:.4g}); "
-        f"mean facets per hull {eps['mean_facets']:.0f}",
-        f"   where the time goes (us/grasp): matrix_rank pre-check "
-        f"{eps['rank_check_us_per_grasp']:.1f}, ConvexHull (qhull) "
-        f"{eps['qhull_us_per_grasp']:.1f}, rest {eps['other_us_per_grasp']:.1f}",
+        f"   force-closure grasps only ({eps['closure_n']}): "
+        f"{eps['closure_grasps_per_s']:.0f} grasps/s",
+        f"   textbook baseline (default qhull per grasp): {eps['textbook_grasps_per_s']:.0f} "
+        f"grasps/s; epsilon_l1 is {eps['speedup_over_textbook']:.1f}x faster; values agree: "
+        f"{eps['agrees_with_textbook']}",
+        f"   in force closure (epsilon > 0): {eps['fraction_force_closure']:.4f}; "
+        f"median epsilon there {eps['median_epsilon_in_closure']:.4g}",
     ]
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run every benchmark; exit status 1 if the naive loop disagrees with the batched path."""
+    """Run every benchmark; exit status 1 if a baseline disagrees with the measured path."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--n", type=int, default=100_000, help="grasps in the stack")
     parser.add_argument("--seed", type=int, default=0, help="seed of numpy.random.default_rng")
@@ -463,6 +477,9 @@ def main(argv: list[str] | None = None) -> int:
             f"error: naive loop and batched path disagree on {sv['mismatched_keys']}",
             file=sys.stderr,
         )
+        return 1
+    if not eps["agrees_with_textbook"]:
+        print("error: epsilon_l1 disagrees with the textbook qhull computation", file=sys.stderr)
         return 1
     return 0
 

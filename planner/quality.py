@@ -242,8 +242,9 @@ def wrench_hull(W: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     return None if hull is None else (hull.equations[:, :-1], -hull.equations[:, -1])
 
 
-def _hull(points: np.ndarray) -> ConvexHull | None:
-    """qhull of (P, d) points; None when they do not span d dimensions. Nearly degenerate
+def _hull(points: np.ndarray, first: str | None = None) -> ConvexHull | None:
+    """qhull of (P, d) points; None when they do not span d dimensions. ``first``: options
+    tried before the defaults (a QhullError falls through to them). Nearly degenerate
     input that defeats qhull's exact merging is retried allowing wide merges ("Q12") and,
     failing that, joggled ("QJ")."""
     if (
@@ -254,7 +255,7 @@ def _hull(points: np.ndarray) -> ConvexHull | None:
         < points.shape[1]
     ):
         return None
-    for options in (None, "Qx Q12", "QJ"):
+    for options in ((first,) if first else ()) + (None, "Qx Q12", "QJ"):
         try:
             return ConvexHull(points, qhull_options=options)
         except QhullError:
@@ -270,9 +271,46 @@ def _per_grasp(func, W: np.ndarray) -> np.ndarray:
     return np.array([func(w) for w in flat]).reshape(W.shape[:-2])
 
 
+def _separated(W: np.ndarray, iterations: int = 64, rtol: float = 1e-9) -> np.ndarray:
+    """Where the origin is certified strictly outside conv(columns of W), batched (N, d, P).
+
+    Pairwise Frank-Wolfe steps towards the least-norm point x = W lam of the hull; a grasp
+    is certified once some iterate has min_j x.w_j > rtol |x| max_j |w_j|, a checked
+    separating hyperplane, so its epsilon is 0. Uncertified grasps prove nothing.
+    """
+    P = np.swapaxes(W, -1, -2)
+    N, k, _ = P.shape
+    scale = np.linalg.norm(P, axis=-1).max(axis=-1)
+    lam = np.full((N, k), 1.0 / k)
+    out = np.zeros(N, dtype=bool)
+    active = np.arange(N)
+    for _ in range(iterations):
+        if active.size == 0:
+            break
+        Pa, la, rows = P[active], lam[active], np.arange(active.size)
+        x = np.einsum("np,npd->nd", la, Pa)
+        dots = np.einsum("npd,nd->np", Pa, x)
+        s = dots.argmin(axis=-1)
+        done = dots[rows, s] > rtol * np.linalg.norm(x, axis=-1) * scale[active]
+        out[active[done]] = True
+        a = np.where(la > 0, dots, -np.inf).argmax(axis=-1)
+        step = Pa[rows, s] - Pa[rows, a]
+        den = np.einsum("nd,nd->n", step, step)
+        num = -np.einsum("nd,nd->n", x, step)
+        g = np.clip(np.divide(num, den, out=np.zeros_like(den), where=den > 0), 0.0, la[rows, a])
+        la[rows, s] += g
+        la[rows, a] -= g
+        lam[active] = la
+        active = active[~done]
+    return out
+
+
 def _epsilon(W: np.ndarray) -> float:
-    facets = wrench_hull(W)
-    return 0.0 if facets is None else max(0.0, float(facets[1].min()))
+    hull = _hull(np.asarray(W, dtype=float).T, first="Q0 Tv")  # unmerged, qhull-verified
+    if hull is None:
+        return 0.0
+    b = float(-hull.equations[:, -1].max())
+    return b if b > HULL_PLANE_TOL else 0.0  # the origin on a facet is not force closure
 
 
 def epsilon_l1(W: np.ndarray) -> np.ndarray:
@@ -284,9 +322,15 @@ def epsilon_l1(W: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    W : array_like, shape (..., d, P); one qhull call per grasp.
+    W : array_like, shape (..., d, P); one qhull call per grasp not certified outside by a
+        batched separating-hyperplane search.
     """
-    return _per_grasp(_epsilon, W)
+    W = np.asarray(W, dtype=float)
+    flat = W.reshape(-1, *W.shape[-2:])
+    out = np.zeros(len(flat))
+    todo = np.flatnonzero(~_separated(flat))
+    out[todo] = [_epsilon(w) for w in flat[todo]]
+    return out.reshape(W.shape[:-2])
 
 
 def hull_volume(W: np.ndarray) -> np.ndarray:

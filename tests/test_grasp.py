@@ -171,7 +171,7 @@ def test_force_closure_agrees_with_epsilon_on_random_grasps(rng):
         F = primitive_contact_forces(k, "pcwf", 0.5)
         fc = force_closure(G, F)
         eps = float(epsilon_l1(G @ F))
-        assert fc.closure == (eps > 1e-9), (fc, eps)
+        assert fc.closure == (eps > 0), (fc, eps)  # round-off on a facet through 0 is 0
         if fc.internal_force is not None:
             assert np.allclose(G @ fc.internal_force, 0, atol=1e-8)
         results.append(fc.closure)

@@ -6,6 +6,7 @@ COPY pyproject.toml README.md ./
 COPY planner ./planner
 COPY tasks_library ./tasks_library
 COPY api ./api
+COPY meshes ./meshes
 RUN pip wheel --no-cache-dir --wheel-dir /wheels .
 
 FROM python:3.11-slim

@@ -19,10 +19,10 @@ What is repaired, in this order (each repair that changes something is listed in
 4. unreferenced vertices are removed;
 5. the winding is made consistent (neighbouring faces traverse their shared edge in opposite
    directions), flipping the fewer faces of each connected piece;
-6. closed surfaces are turned outward: if the total signed volume is negative every normal is
-   flipped; a closed piece that is inside out on its own (and not inside another piece's bounding
-   box, where it could be a cavity) is flipped too. The outward side of an open surface cannot be
-   told and is left as found.
+6. closed surfaces are turned outward: a closed piece that lies inside no other piece's bounding
+   box is flipped when its volume is negative, and a piece inside another's box (perhaps a
+   cavity, whose normals rightly point into it) is flipped with the piece containing it. The
+   outward side of an open surface cannot be told; it is left as found.
 
 What is refused, with a :class:`MeshError` that names the source and says what is allowed:
 an empty file; data that is not the declared format (random bytes, or PLY data in a file named
@@ -37,9 +37,11 @@ with a warning, and :func:`planner.geometry.body.body_frame` then uses its conve
 
 Closed means every edge is traversed as often in one direction as in the other, so the surface
 bounds a solid and the divergence theorem gives its volume and inertia. Watertight (trimesh's
-term) is stricter: every edge in exactly two faces. Several YCB objects are closed but not
-watertight (an edge shared by four faces where two sheets touch); they load, with a warning, and
-their volume and inertia come from the mesh itself.
+term) is stricter: every edge in exactly two faces. A closed surface that is not manifold (two
+solids touching along an edge, an edge shared by four faces) loads with a warning, and its
+volume and inertia come from the mesh itself. (Twenty YCB files as shipped are non-manifold
+only through collapsed faces and coincident opposite face pairs; repairs 2 and 3 make all 78
+watertight.)
 """
 
 from __future__ import annotations
@@ -52,7 +54,6 @@ import numbers
 import os
 import re
 import struct
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -80,6 +81,8 @@ FILE_TYPES = ("stl", "obj", "ply", "off", "glb")
 MERGE_TOL = trimesh.tol.merge
 """Vertices closer than this (m, after scaling) are merged; faces thinner than this are
 degenerate."""
+MAX_COORDINATE = 1e6
+"""Largest accepted coordinate magnitude after scaling, m (a larger one means wrong units)."""
 FLATNESS_RTOL = 1e-9
 """A mesh is flat (not a solid) when the smallest standard deviation of its vertices along any
 direction is below ``FLATNESS_RTOL`` times the largest."""
@@ -231,7 +234,8 @@ def load_mesh(
         (:func:`planner.geometry.ycb.fetch_ycb`). Scenes (GLB, multi-object OBJ) are
         concatenated into one mesh, with their node transforms applied.
     file_type : str, optional
-        One of :data:`FILE_TYPES` (case and a leading dot are ignored).
+        One of :data:`FILE_TYPES` (case and a leading dot are ignored). Checked, but not used,
+        for ``"sample:"`` and ``"ycb:"`` references (those are STL).
     scale : float
         Multiplies every coordinate, so that the result is in metres (0.001 for a file in
         millimetres). Finite and > 0.
@@ -292,10 +296,13 @@ def _object_mesh(
     vertices, faces = _parsed_arrays(data, file_type, label)
     _check_raw_arrays(vertices, faces, label, file_type, max_faces)
     vertices = _scaled(vertices, scale, label)
-    vertices, faces, repairs = _repaired(vertices, faces, weld_silently=file_type == "stl")
+    vertices, faces, repairs, topology = _repaired(
+        vertices, faces, weld_silently=file_type == "stl"
+    )
     _check_usable(vertices, faces, label, repairs)
     mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
-    return ObjectMesh(mesh=mesh, report=_report(mesh, label, file_type, scale, tuple(repairs)))
+    report = _report(mesh, label, file_type, scale, tuple(repairs), topology)
+    return ObjectMesh(mesh=mesh, report=report)
 
 
 # --------------------------------------------------------------------------------------------
@@ -375,7 +382,7 @@ def _load_ycb(source: str, scale: float, max_faces: int) -> ObjectMesh:
     from planner.geometry.ycb import ycb_path
 
     ycb_id = source[len("ycb:") :]
-    if not re.fullmatch(r"[0-9]{3}(-[a-z])?_[a-z0-9_]+", ycb_id):
+    if not re.fullmatch(r"[A-Za-z0-9_\-]+", ycb_id):
         raise MeshError(
             f"malformed YCB reference {source!r}: expected 'ycb:<id>' with an id such as "
             "'025_mug' or '065-a_cups' (see `grasp-planner meshes list`)"
@@ -517,7 +524,7 @@ def _off_face_count(data: bytes, label: str) -> int | None:
         return int(tokens[2])
     except (IndexError, ValueError):
         raise MeshError(
-            f"{label}: not a valid OFF file: the header must give the vertex, face and edge counts"
+            f"{label}: not a valid OFF file: the header must give the vertex and face counts"
         ) from None
 
 
@@ -561,12 +568,14 @@ def _parsed_arrays(data: bytes, file_type: str, label: str) -> tuple[np.ndarray,
     if file_type in ("obj", "off"):
         data = _utf8(data)
     try:
-        with warnings.catch_warnings(), np.errstate(all="ignore"):
-            warnings.simplefilter("ignore")
+        with np.errstate(all="ignore"):
             scene = trimesh.load_scene(io.BytesIO(data), file_type=file_type, process=False)
-            parts = [g for g in scene.dump() if isinstance(g, trimesh.Trimesh)]
-    except MeshError:
-        raise
+            geometry = scene.dump()
+            parts = [g for g in geometry if isinstance(g, trimesh.Trimesh)]
+            if not parts:  # e.g. a point cloud: report its vertices, with no faces
+                points = [np.asarray(g.vertices) for g in geometry if hasattr(g, "vertices")]
+                vertices = np.concatenate(points) if points else np.zeros((0, 3))
+                return vertices.reshape(-1, 3), np.zeros((0, 3), dtype=np.int64)
     except Exception as exc:  # trimesh raises many types for malformed input
         raise MeshError(
             f"{label}: not a valid {_FORMAT_NAMES[file_type]} file: could not be read "
@@ -602,9 +611,10 @@ def _check_raw_arrays(
 ) -> None:
     name = _FORMAT_NAMES[file_type]
     if len(faces) == 0:
+        held = _count(len(vertices), "vertex", "vertices")
         raise MeshError(
-            f"{label}: no faces: the {name} data holds {len(vertices)} vertices and no "
-            "triangles (a point cloud or an empty scene?); a mesh needs faces"
+            f"{label}: no faces: the {name} data holds {held} "
+            "and no triangles (a point cloud or an empty scene?); a mesh needs faces"
         )
     if len(faces) > max_faces:
         raise MeshError(
@@ -613,8 +623,8 @@ def _check_raw_arrays(
         )
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise MeshError(
-            f"{label}: faces refer to vertex {int(faces.max())} but there are only "
-            f"{len(vertices)} vertices"
+            f"{label}: faces refer to vertices that do not exist (indices {int(faces.min())} to "
+            f"{int(faces.max())}, with {len(vertices)} vertices)"
         )
     bad = ~np.isfinite(vertices).all(axis=1)
     if bad.any():
@@ -627,8 +637,12 @@ def _check_raw_arrays(
 def _scaled(vertices: np.ndarray, scale: float, label: str) -> np.ndarray:
     with np.errstate(over="ignore"):
         scaled = vertices * scale
-    if not np.isfinite(scaled).all():
-        raise MeshError(f"{label}: scale={scale!r} makes coordinates overflow to infinity")
+    largest = float(np.abs(scaled).max()) if scaled.size else 0.0
+    if not largest <= MAX_COORDINATE:
+        raise MeshError(
+            f"{label}: coordinates reach {largest:.3g} m after scaling by {scale!r}; at most "
+            f"{MAX_COORDINATE:.0e} m is accepted: are the units right?"
+        )
     return scaled
 
 
@@ -639,31 +653,46 @@ def _scaled(vertices: np.ndarray, scale: float, label: str) -> np.ndarray:
 
 def _repaired(
     vertices: np.ndarray, faces: np.ndarray, *, weld_silently: bool
-) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Apply the repairs of the module docstring; return the mesh and what was done."""
+) -> tuple[np.ndarray, np.ndarray, list[str], dict[str, int]]:
+    """Apply the repairs of the module docstring.
+
+    Returns the vertices, the faces, what was done, and the topology of the result (the
+    counts of :func:`edge_balance` and ``bodies``).
+    """
     repairs: list[str] = []
     vertices, faces, merged = _welded(vertices, faces)
     if merged and not weld_silently:
-        repairs.append(f"merged {merged} duplicate vertices")
+        repairs.append(f"merged {_count(merged, 'duplicate vertex', 'duplicate vertices')}")
     faces, removed, split = _without_degenerate_faces(vertices, faces)
     if removed:
-        text = f"removed {removed} degenerate faces"
+        text = f"removed {_count(removed, 'degenerate face')}"
         if split:
-            text += f" (split {split} neighbouring faces to close the T-junctions they filled)"
+            text += f" (split {_count(split, 'neighbouring face')} to close the T-junctions)"
         repairs.append(text)
     faces, removed = _without_duplicate_faces(faces)
     if removed:
-        repairs.append(f"removed {removed} duplicate faces")
+        repairs.append(f"removed {_count(removed, 'duplicate face')}")
     vertices, faces, removed = _without_unreferenced_vertices(vertices, faces)
     if removed:
-        repairs.append(f"removed {removed} unreferenced vertices")
-    faces, flipped = _consistently_wound(faces)
+        repairs.append(f"removed {_count(removed, 'unreferenced vertex', 'unreferenced vertices')}")
+    if len(faces) == 0:
+        return vertices, faces, repairs, {**edge_balance(faces), "bodies": 0}
+    table = _EdgeTable.of(faces)
+    faces, flipped = _consistently_wound(faces, table)
     if flipped:
-        repairs.append(f"fixed winding of {flipped} faces")
-    faces, text = _outward(vertices, faces)
+        repairs.append(f"fixed winding of {_count(flipped, 'face')}")
+        table = _EdgeTable.of(faces)
+    pieces = _pieces(faces, len(vertices))
+    faces, text = _outward(vertices, faces, table, pieces)
     if text:
         repairs.append(text)
-    return vertices, faces, repairs
+    # flipping whole pieces changes no edge's count or |balance|: the table still describes faces
+    return vertices, faces, repairs, {**table.stats(), "bodies": int(pieces.max()) + 1}
+
+
+def _count(n: int, singular: str, plural: str | None = None) -> str:
+    """``"1 face"``, ``"3 faces"``."""
+    return f"{n} {singular if n == 1 else plural or singular + 's'}"
 
 
 def _welded(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
@@ -682,10 +711,7 @@ def _without_degenerate_faces(
 
     Returns the faces, how many were removed and how many neighbours were split.
     """
-    triangles = vertices[faces]
-    with np.errstate(all="ignore"):
-        areas = trimesh.triangles.area(triangles, sum=False)
-        good = trimesh.triangles.nondegenerate(triangles, areas=areas, height=MERGE_TOL)
+    good = _triangle_heights(vertices[faces]) > MERGE_TOL
     repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2])
     repeated |= faces[:, 0] == faces[:, 2]
     good &= ~repeated
@@ -695,6 +721,15 @@ def _without_degenerate_faces(
     kept = faces[good]
     kept, split = _split_t_junctions(vertices, kept, slivers)
     return kept, int((~good).sum()), split
+
+
+def _triangle_heights(triangles: np.ndarray) -> np.ndarray:
+    """Each triangle's smallest height (twice its area over its longest edge), shape (m,), m."""
+    edges = triangles[:, [1, 2, 0]] - triangles
+    double_area = np.linalg.norm(np.cross(edges[:, 0], edges[:, 1]), axis=1)
+    longest = np.linalg.norm(edges, axis=2).max(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(longest > 0, double_area / longest, 0.0)
 
 
 def _split_t_junctions(
@@ -743,8 +778,9 @@ def _middle_corner(vertices: np.ndarray, face: list[int]) -> int:
 def _without_duplicate_faces(faces: np.ndarray) -> tuple[np.ndarray, int]:
     """Collapse faces on the same three vertices to their net orientation (zero or one face)."""
     order = np.argsort(faces, axis=1)
-    keys = np.take_along_axis(faces, order, axis=1)
-    _, group, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    _, group, counts = np.unique(
+        _row_keys(np.take_along_axis(faces, order, axis=1)), return_inverse=True, return_counts=True
+    )
     group = group.reshape(-1)
     if (counts == 1).all():
         return faces, 0
@@ -774,14 +810,16 @@ def _without_unreferenced_vertices(
     return vertices[used], new_index[faces], int((~used).sum())
 
 
-def _consistently_wound(faces: np.ndarray) -> tuple[np.ndarray, int]:
+def _consistently_wound(faces: np.ndarray, table: _EdgeTable) -> tuple[np.ndarray, int]:
     """Flip faces so that faces sharing a manifold edge traverse it in opposite directions.
 
     Propagates orientation over a spanning forest of the face adjacency (edges shared by
     exactly two faces); in each connected piece the smaller of the two orientation classes is
     flipped. Returns the faces and the number flipped.
     """
-    pairs, parity = _adjacent_face_pairs(faces)
+    if table.stats()["inconsistent"] == 0:
+        return faces, 0
+    pairs, parity = _adjacent_face_pairs(table)
     if len(pairs) == 0 or not parity.any():
         return faces, 0
     flip = _flip_assignment(len(faces), pairs, parity)
@@ -792,18 +830,13 @@ def _consistently_wound(faces: np.ndarray) -> tuple[np.ndarray, int]:
     return faces, int(flip.sum())
 
 
-def _adjacent_face_pairs(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _adjacent_face_pairs(table: _EdgeTable) -> tuple[np.ndarray, np.ndarray]:
     """Pairs (k, 2) of faces sharing an edge used by exactly two faces, and whether the pair is
     inconsistently wound (both traverse the edge the same way)."""
-    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    forward = edges[:, 0] < edges[:, 1]
-    keys = np.sort(edges, axis=1)
-    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.reshape(-1)
-    shared = np.nonzero(counts[inverse] == 2)[0]
-    shared = shared[np.argsort(inverse[shared], kind="stable")].reshape(-1, 2)
+    shared = np.nonzero(table.counts[table.inverse] == 2)[0]
+    shared = shared[np.argsort(table.inverse[shared], kind="stable")].reshape(-1, 2)
     pairs = shared // 3
-    parity = forward[shared[:, 0]] == forward[shared[:, 1]]
+    parity = table.forward[shared[:, 0]] == table.forward[shared[:, 1]]
     return pairs, parity
 
 
@@ -835,26 +868,54 @@ def _flip_assignment(n_faces: int, pairs: np.ndarray, parity: np.ndarray) -> np.
     return flip ^ (flipped > size / 2)[labels]
 
 
-def _outward(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, str]:
-    """Turn closed surfaces outward; return the faces and the repair done ("" if none)."""
-    contributions = _signed_volumes(vertices, faces)
-    pieces = _pieces(faces, len(vertices))
-    closed = _closed_pieces(faces, pieces)
-    closed_faces = closed[pieces]
-    total = contributions[closed_faces].sum()
-    faces = faces.copy()
-    if closed_faces.any() and total < 0:
-        faces[closed_faces] = faces[closed_faces][:, ::-1]
-        contributions[closed_faces] *= -1
-        if closed_faces.all():
-            return faces, "flipped all normals outward (the mesh was inside out)"
-        return faces, f"flipped {int(closed_faces.sum())} faces of closed pieces outward"
-    flip = _inside_out_pieces(vertices, faces, pieces, closed, contributions)
+def _outward(
+    vertices: np.ndarray, faces: np.ndarray, table: _EdgeTable, pieces: np.ndarray
+) -> tuple[np.ndarray, str]:
+    """Turn closed surfaces outward; return the faces and the repair done ("" if none).
+
+    A closed piece inside no other piece's bounding box is flipped when its volume is negative;
+    a piece inside another's box (perhaps a cavity, whose normals rightly point into it) is
+    flipped when a piece containing it is. With more than 1000 pieces, everything closed is
+    flipped when the total volume is negative.
+    """
+    volume = np.bincount(pieces, weights=_signed_volumes(vertices, faces))
+    closed = _closed_pieces(table, pieces)
+    if len(closed) > 1000:
+        flip = closed & (volume[closed].sum() < 0)
+    else:
+        flip = _pieces_to_flip(vertices, faces, pieces, closed, volume)
     if not flip.any():
         return faces, ""
     chosen = flip[pieces]
+    faces = faces.copy()
     faces[chosen] = faces[chosen][:, ::-1]
-    return faces, f"flipped {int(chosen.sum())} faces of {int(flip.sum())} inside-out pieces"
+    if chosen.all():
+        return faces, "flipped all normals outward (the mesh was inside out)"
+    pieces_text = _count(int(flip.sum()), "inside-out piece")
+    return faces, f"flipped {_count(int(chosen.sum()), 'face')} of {pieces_text} outward"
+
+
+def _pieces_to_flip(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    pieces: np.ndarray,
+    closed: np.ndarray,
+    volume: np.ndarray,
+) -> np.ndarray:
+    """Which closed pieces to flip (bool, one per piece); see :func:`_outward`."""
+    n = len(closed)
+    corners = vertices[faces]
+    low = np.full((n, 3), np.inf)
+    high = np.full((n, 3), -np.inf)
+    np.minimum.at(low, pieces, corners.min(axis=1))
+    np.maximum.at(high, pieces, corners.max(axis=1))
+    inside = (low[:, None] >= low[None]).all(axis=2) & (high[:, None] <= high[None]).all(axis=2)
+    np.fill_diagonal(inside, False)  # inside[i, j]: piece i lies in piece j's box
+    outer = closed & ~(inside & closed[None]).any(axis=1)
+    flip = outer & (volume < 0)
+    nested = closed & ~outer
+    flip[nested] = (inside[nested] & flip[None]).any(axis=1)
+    return flip
 
 
 def _signed_volumes(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -864,60 +925,75 @@ def _signed_volumes(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def _pieces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
-    """The connected piece (through shared vertices) of each face, shape (m,)."""
-    rows = np.repeat(np.arange(len(faces)), 3)
-    incidence = sparse.csr_matrix(
-        (np.ones(rows.size), (rows, faces.ravel())), (len(faces), n_vertices)
+    """The connected piece (through shared vertices) of each face, labels 0..k-1, shape (m,).
+
+    Every vertex must be referenced by a face.
+    """
+    rows, cols = faces.ravel(), faces[:, [1, 2, 0]].ravel()
+    graph = sparse.coo_matrix(
+        (np.ones(rows.size, dtype=np.float32), (rows, cols)), (n_vertices, n_vertices)
     )
-    adjacency = sparse.bmat([[None, incidence], [incidence.T, None]])
-    _, labels = csgraph.connected_components(adjacency, directed=False)
-    _, pieces = np.unique(labels[: len(faces)], return_inverse=True)
-    return pieces.reshape(-1)
+    _, labels = csgraph.connected_components(graph, directed=False)
+    return labels[faces[:, 0]]
 
 
-def _closed_pieces(faces: np.ndarray, pieces: np.ndarray) -> np.ndarray:
+def _closed_pieces(table: _EdgeTable, pieces: np.ndarray) -> np.ndarray:
     """Whether each piece's edges are balanced (bool, one per piece)."""
-    unbalanced_face = np.zeros(len(faces), dtype=bool)
-    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    balance, inverse = _edge_sums(edges)
-    unbalanced_face[np.nonzero(balance[inverse] != 0)[0] // 3] = True
+    unbalanced_face = np.zeros(len(pieces), dtype=bool)
+    unbalanced_face[np.nonzero(table.balance[table.inverse] != 0)[0] // 3] = True
     return np.bincount(pieces, weights=unbalanced_face, minlength=pieces.max() + 1) == 0
 
 
-def _inside_out_pieces(
-    vertices: np.ndarray,
-    faces: np.ndarray,
-    pieces: np.ndarray,
-    closed: np.ndarray,
-    contributions: np.ndarray,
-) -> np.ndarray:
-    """Closed pieces with negative volume not inside another piece's bounding box (bool)."""
-    n = len(closed)
-    volume = np.bincount(pieces, weights=contributions, minlength=n)
-    candidates = np.nonzero(closed & (volume < 0))[0]
-    flip = np.zeros(n, dtype=bool)
-    if len(candidates) == 0 or n > 1000:
-        return flip
-    corners = vertices[faces]
-    low = np.full((n, 3), np.inf)
-    high = np.full((n, 3), -np.inf)
-    np.minimum.at(low, pieces, corners.min(axis=1))
-    np.maximum.at(high, pieces, corners.max(axis=1))
-    for k in candidates:
-        inside = (low <= low[k]).all(axis=1) & (high >= high[k]).all(axis=1)
-        inside[k] = False
-        flip[k] = not inside.any()
-    return flip
+@dataclass(frozen=True)
+class _EdgeTable:
+    """The undirected edges of a triangle mesh.
+
+    ``inverse`` (3m,): the edge of each face side (side k of face f at 3 f + k, from corner k
+    to corner k + 1); ``forward`` (3m,): whether that side runs from the lower vertex index to
+    the higher; ``counts`` (E,): sides per edge; ``balance`` (E,): forward minus backward sides.
+    """
+
+    inverse: np.ndarray
+    forward: np.ndarray
+    counts: np.ndarray
+    balance: np.ndarray
+
+    @classmethod
+    def of(cls, faces: np.ndarray) -> _EdgeTable:
+        sides = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+        forward = sides[:, 0] < sides[:, 1]
+        _, inverse, counts = np.unique(
+            _row_keys(np.sort(sides, axis=1)), return_inverse=True, return_counts=True
+        )
+        inverse = inverse.reshape(-1)
+        balance = np.bincount(inverse, weights=np.where(forward, 1, -1), minlength=len(counts))
+        return cls(inverse=inverse, forward=forward, counts=counts, balance=balance)
+
+    def stats(self) -> dict[str, int]:
+        """The counts :func:`edge_balance` returns."""
+        return {
+            "edges": len(self.counts),
+            "unbalanced": int((self.balance != 0).sum()),
+            "boundary": int((self.counts == 1).sum()),
+            "nonmanifold": int((self.counts > 2).sum()),
+            "inconsistent": int(((self.counts == 2) & (self.balance != 0)).sum()),
+        }
 
 
-def _edge_sums(edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Net traversal (+1 low->high, -1 high->low) of each undirected edge, and each directed
-    edge's index into the result."""
-    keys = np.sort(edges, axis=1)
-    _, inverse = np.unique(keys, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    sign = np.where(edges[:, 0] < edges[:, 1], 1, -1)
-    return np.bincount(inverse, weights=sign), inverse
+def _row_keys(rows: np.ndarray) -> np.ndarray:
+    """One sortable key per row of small non-negative ints, equal exactly for equal rows, (k,).
+
+    An int64 ``sum(row[i] * n**i)`` when that cannot overflow, else a byte view of the row.
+    """
+    rows = np.ascontiguousarray(rows, dtype=np.int64)
+    n = int(rows.max()) + 1 if rows.size else 1
+    width = rows.shape[1]
+    if n**width < 2**63:
+        keys = np.zeros(len(rows), dtype=np.int64)
+        for k in range(width):
+            keys = keys * n + rows[:, k]
+        return keys
+    return rows.view(np.dtype((np.void, 8 * width))).ravel()
 
 
 def edge_balance(faces: np.ndarray) -> dict[str, int]:
@@ -936,16 +1012,9 @@ def edge_balance(faces: np.ndarray) -> dict[str, int]:
         faces in the same direction).
     """
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    balance, inverse = _edge_sums(edges)
-    counts = np.bincount(inverse, minlength=len(balance))
-    return {
-        "edges": len(balance),
-        "unbalanced": int((balance != 0).sum()),
-        "boundary": int((counts == 1).sum()),
-        "nonmanifold": int((counts > 2).sum()),
-        "inconsistent": int(((counts == 2) & (balance != 0)).sum()),
-    }
+    if len(faces) == 0:
+        return {"edges": 0, "unbalanced": 0, "boundary": 0, "nonmanifold": 0, "inconsistent": 0}
+    return _EdgeTable.of(faces).stats()
 
 
 def signed_volume(mesh: trimesh.Trimesh) -> float:
@@ -976,17 +1045,21 @@ def _check_usable(vertices: np.ndarray, faces: np.ndarray, label: str, repairs: 
 
 
 def _report(
-    mesh: trimesh.Trimesh, label: str, file_type: str, scale: float, repairs: tuple[str, ...]
+    mesh: trimesh.Trimesh,
+    label: str,
+    file_type: str,
+    scale: float,
+    repairs: tuple[str, ...],
+    stats: dict[str, int],
 ) -> MeshReport:
     faces = np.asarray(mesh.faces)
     vertices = np.asarray(mesh.vertices)
-    stats = edge_balance(faces)
     closed = stats["unbalanced"] == 0
     manifold = stats["nonmanifold"] == 0
     watertight = stats["boundary"] == 0 and manifold
     consistent = stats["inconsistent"] == 0
     volume = float(_signed_volumes(vertices, faces).sum()) if closed else None
-    bodies = int(_pieces(faces, len(vertices)).max()) + 1
+    bodies = stats["bodies"]
     report = MeshReport(
         source=label,
         file_type=file_type,
@@ -1017,12 +1090,13 @@ def _warnings(report: MeshReport) -> tuple[str, ...]:
     found = []
     if not report.closed:
         found.append(
-            f"open surface: {report.boundary_edges} edges on holes; volume is None and "
+            f"open surface: {_count(report.boundary_edges, 'edge')} on holes; volume is None and "
             "body_frame uses the convex hull's mass properties"
         )
     if not report.manifold:
         found.append(
-            f"not manifold: {report.nonmanifold_edges} edges are shared by more than two faces"
+            f"not manifold: {_count(report.nonmanifold_edges, 'edge is', 'edges are')} shared "
+            "by more than two faces"
             + (
                 "; the surface is closed, so volume and inertia still come from it"
                 if report.closed
@@ -1033,6 +1107,14 @@ def _warnings(report: MeshReport) -> tuple[str, ...]:
         found.append("closed surface with no positive volume; body_frame uses the convex hull")
     if not report.winding_consistent:
         found.append("winding could not be made consistent everywhere (a non-orientable piece?)")
+    size = float(np.max(report.extents))
+    if size > 10.0:
+        found.append(
+            f"largest extent {size:.3g} m: is the file in millimetres? pass scale=0.001 "
+            "(or 0.01 for centimetres)"
+        )
+    elif size < 1e-3:
+        found.append(f"largest extent {size:.3g} m, smaller than 1 mm: are the units right?")
     if report.bodies > 1:
         found.append(f"{report.bodies} separate pieces; they are treated as one rigid object")
     return tuple(found)

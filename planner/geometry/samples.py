@@ -16,7 +16,7 @@ sphere     radius 0.04 m (icosphere, 1280 faces)
 ellipsoid  semi-axes 0.05, 0.035, 0.025 m along x, y, z
 torus      major radius 0.04 m, tube radius 0.01 m, axis z
 pencil     hexagonal pencil, 0.15 m long, 7 mm across flats, a conical sharpened tip of 20 mm;
-           x along the axis from the lead to the back end (the lead at -x, about 0.082 m from
+           x along the axis from the lead to the back end (the lead at -x, about 0.081 m from
            the centre of mass), a flat facing +z (scribing.yaml)
 peg        cylindrical peg, radius 10 mm, 0.1 m long, 1 mm x 45 deg chamfer at the tip; y along
            the axis pointing out of the hole (the tip at -y), z up (peg_in_hole.yaml)
@@ -29,6 +29,7 @@ mug        mug, outer radius 0.04 m, 0.095 m tall, 4 mm wall, 6 mm base, with a 
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -260,9 +261,10 @@ def mug(
     a boolean union. The tube's section is rounded (a superellipse) away from the wall. Axes: z
     along the axis out of the opening; the handle on +x; origin at the centre of mass.
     """
-    dz, half_rows = 0.001, 4  # the handle's holes: 8 rows of 1 mm, two sectors wide
+    dz, half_rows = 0.002, 2  # the handle's holes: 4 rows of 2 mm, two sectors wide
     z_top, z_bottom = 0.070, 0.025
-    handle_levels = [z + dz * k for z in (z_bottom, z_top) for k in range(-half_rows, half_rows + 1)]
+    offsets = dz * np.arange(-half_rows, half_rows + 1)
+    handle_levels = [z + o for z in (z_bottom, z_top) for o in offsets]
     profile = _mug_profile(radius, height, wall, base, handle_levels)
     angle = 2 * np.pi * np.arange(sections) / sections  # sector 0 spans [0, 2 pi / sections]
     radial = _radial_directions(angle, "z")
@@ -290,28 +292,28 @@ def _mug_profile(
     """The mug's (r, z) profile, from the outer base centre around the outside and the rim,
     down the inside to the inner floor's centre (counterclockwise)."""
     fillet = 0.003
-    bottom = [[0.0, 0.0]] + [[r, 0.0] for r in np.linspace(0, radius - fillet, 6)[1:]]
+    bottom = [[0.0, 0.0]] + [[r, 0.0] for r in np.linspace(0, radius - fillet, 4)[1:]]
     corner = [
         [radius - fillet + fillet * math.sin(t), fillet - fillet * math.cos(t)]
-        for t in np.linspace(0, math.pi / 2, 5)[1:]
+        for t in np.linspace(0, math.pi / 2, 4)[1:]
     ]
     wall_levels = np.unique(
-        np.round(np.concatenate([np.arange(0.005, height - wall / 2, 0.005), handle_levels]), 9)
+        np.round(np.concatenate([np.arange(0.01, height - wall / 2, 0.01), handle_levels]), 9)
     )
     wall_levels = wall_levels[(wall_levels > fillet) & (wall_levels < height - wall / 2)]
     outside = [[radius, z] for z in wall_levels]
     rim_centre = radius - wall / 2
     rim = [
         [rim_centre + (wall / 2) * math.cos(t), height - wall / 2 + (wall / 2) * math.sin(t)]
-        for t in np.linspace(0, math.pi, 9)
+        for t in np.linspace(0, math.pi, 5)
     ]
     inner_r = radius - wall
-    inside = [[inner_r, z] for z in np.arange(height - wall, base + fillet, -0.01)]
+    inside = [[inner_r, z] for z in np.arange(height - wall, base + fillet, -0.02)]
     inner_corner = [
         [inner_r - fillet + fillet * math.cos(t), base + fillet - fillet * math.sin(t)]
-        for t in np.linspace(0, math.pi / 2, 5)
+        for t in np.linspace(0, math.pi / 2, 4)
     ]
-    floor = [[r, base] for r in np.linspace(inner_r - fillet, 0, 6)[1:]]
+    floor = [[r, base] for r in np.linspace(inner_r - fillet, 0, 4)[1:]]
     return np.array(bottom + corner + outside + rim + inside + inner_corner + floor)
 
 
@@ -381,7 +383,7 @@ def _stitched_tube(
     bottom = _matching_loop(vertices, loops[1], tube[-1])
     chain = [loops[0], *ring_index, bottom]
     new_faces = []
-    for p, q in zip(chain[:-1], chain[1:], strict=True):
+    for p, q in itertools.pairwise(chain):
         for j in range(n):
             a, b = p[j], p[(j + 1) % n]
             c, d = q[j], q[(j + 1) % n]

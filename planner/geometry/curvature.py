@@ -29,47 +29,86 @@ Methods
     z along an outward axis, fit the graph :math:`z = h(u, v)`,
     :math:`h = h_0 + h_u u + h_v v + \tfrac12 (h_{uu} u^2 + 2 h_{uv} u v + h_{vv} v^2)`, by
     least squares to the surface inside a ball of radius ``patch_radius``; then (a-2) to (a-4)
-    give dN at the centre. The surface is represented by i.i.d. area-uniform samples (each
-    sample stands for the same area, so the fit weights the patch uniformly by area, whatever
-    the tessellation), about 48 per disc of radius ``patch_radius``. Details: the fit axis is
-    the mean normal of the samples in the ball (a re-oriented variant: on a smooth surface it
-    is the normal to second order; across an edge it is the bisector, which keeps the fit
-    well posed); samples whose face normal is more than 120 degrees from the query's normal
-    are dropped (the far side of a thin part); if fewer than ``min_samples`` samples lie in
-    the ball, the ``min_samples`` nearest are used instead; a fit whose normal equations are
-    rank deficient is solved in the least-norm sense and flagged in ``degenerate``. The
-    fitted dN is carried from the fitted tangent plane to the face's tangent plane by the
-    minimal rotation between the two normals. The estimate is the curvature *at the scale of
-    the patch*: on a sphere it is :math:`(1 + \rho^2 / (4 R^2)) / R` for a ball of radius
-    :math:`\rho` (the quartic term of the sphere leaks into the quadratic fit), and across
-    a sharp edge it is of order :math:`1 / \rho`, which is what Appendix A needs.
+    (:func:`weingarten_map`) give dN at the centre. The surface is represented by a cloud of
+    area-uniform samples, ``SAMPLES_PER_PATCH`` = 48 per flat disc of radius
+    ``patch_radius``, stratified (each face gets its share of the samples, placed by a
+    low-discrepancy sequence; built once per mesh and radius, cached) and lifted onto the
+    Phong tessellation of the mesh with :math:`\alpha = 1/2` (``PHONG_ALPHA``): each flat
+    point is blended with its projections onto the tangent planes of the face's corners,
+    whose normals (:func:`corner_normals`) average the faces around the vertex that lie
+    within 30 degrees (``CREASE_ANGLE``) of the face. With :math:`\alpha = 1/2` the lifted
+    edge of a facet has the sag of the circular arc through its ends to leading order, so a
+    coarse tessellation of a smooth surface is fitted as the smooth surface, even with a
+    patch smaller than a facet, while faces across a sharper edge (a box) are not blended
+    and stay exactly flat. Every sample stands for the same area, so the fit weights the
+    patch uniformly by area whatever the tessellation: on a dense mesh it averages many
+    small faces, on a coarse one (a box has 12 faces) it still sees the patch. Details: the
+    fit axis is the mean normal of the samples in the ball (a re-oriented variant: on a
+    smooth surface it is the normal to second order; across an edge it is the bisector,
+    which keeps the fit well posed);
+    samples whose face normal is more than 120 degrees from the query's normal are dropped
+    (the far side of a thin part); if fewer than ``MIN_SAMPLES`` = 12 samples lie in the
+    ball, the 12 nearest are used instead; the KD-tree returns at most 96 candidates, so a
+    ball holding more surface than two flat discs is shrunk to its 96 nearest samples; a fit
+    whose normal equations are rank deficient is solved in the least-norm sense and flagged
+    in ``degenerate``. The fitted dN is carried from the fitted tangent plane to the face's
+    tangent plane by the minimal rotation between the two normals. The estimate is the
+    curvature *at the scale of the patch*: on a sphere it is
+    :math:`(1 + \rho^2 / (4 R^2)) / R` for a ball of radius :math:`\rho` (the quartic term
+    of the sphere leaks into the quadratic fit: 1 % at :math:`\rho = R / 5`), and across a
+    sharp edge it is about :math:`2.8 / \rho`, which is what Appendix A needs.
 ``"libigl"``
-    ``igl.principal_curvature`` (Panozzo et al. quadric fitting on a 5-ring of vertices), at
-    its own ring scale, per vertex; the per-vertex tensors
+    ``igl.principal_curvature`` (quadric fitting on a 5-ring of vertices, Panozzo et al.),
+    at its own ring scale, per vertex; the per-vertex tensors
     :math:`k_1 d_1 d_1^T + k_2 d_2 d_2^T` are interpolated barycentrically at the closest
-    point and projected onto the face's tangent plane. With outward winding libigl's sign
-    already matches ours (positive on a convex surface; checked on a sphere and on the
-    saddle of a torus). It sees only vertices, so it is meaningless on meshes with few large
-    faces (a box has 8 vertices) and blind to the patch size.
+    point and projected onto the face's tangent plane. With outward winding (faces are
+    reversed for a watertight mesh of negative volume) libigl's sign already matches ours:
+    positive on a sphere, negative across the saddle of a torus. It sees only vertices, so it
+    is meaningless on meshes with few large faces (a box has 8 vertices) and blind to the
+    patch size.
 
-Comparison (tests/test_curvature.py; relative error of k1, k2, patch radius 0.15 R, numbers
-for the quadric method at two resolutions, coarse -> fine, and libigl on the fine mesh):
+Comparison (tests/test_curvature.py): error of k1 and k2 relative to the largest
+:math:`|k|`, as max / rms in per cent over the test points, for the quadric at two patch
+radii a and for libigl (its own scale):
 
-==============================  ==================  ==================  ============
-surface (faces coarse / fine)   quadric k1          quadric k2          libigl fine
-==============================  ==================  ==================  ============
-sphere (1280 / 5120)            see module tests    --                  --
-==============================  ==================  ==================  ============
+=========================  ======  ===========  ===========  ===========
+surface (test points)      faces   quadric, a   quadric,     libigl
+                                                a / 2
+=========================  ======  ===========  ===========  ===========
+sphere R = 1, a = 0.2      1280    1.9 / 1.0    4.2 / 1.5    12.2 / 11.0
+(60 random points)         5120    1.2 / 1.0    1.0 / 0.4    3.0 / 2.6
+cylinder R = 1, a = 0.2    336     1.2 / 0.6    2.5 / 0.9    46.2 / 31.4
+(revolve, 24 / 48 / 96     1248    0.8 / 0.5    0.3 / 0.1    49.3 / 15.0
+sections, 30 points)       4800    0.9 / 0.5    0.2 / 0.1    2.1 / 1.5
+ellipsoid (1, 0.7, 0.5),   1280    2.0 / 1.0    2.8 / 1.6    10.8 / 7.8
+a = 0.1 (6 vertices)       5120    0.9 / 0.5    1.4 / 0.9    3.0 / 2.0
+torus R = 1, r = 0.4,      4096    2.2 / 1.3    1.0 / 0.6    21.3 / 15.2
+a = 0.12 (both equators)   16384   2.1 / 1.3    0.5 / 0.3    5.0 / 3.6
+=========================  ======  ===========  ===========  ===========
 
-The measured table is in the final report of this change and in BENCHMARKS.md ("Geometry").
-Speed: see ``benchmarks/bench_geometry.py``. The quadric method is the default: it is the
-paper's construction, it works at the patch scale the friction law needs (edges of a box),
-it is independent of the tessellation, and it is as fast as libigl for 10,000 query points.
+At the larger radius the quadric's error is its truncation bias (1 % on the sphere, 2.25 %
+around the torus tube), the same at both resolutions; at a / 2 the bias is four times
+smaller and the discretisation error shows, shrinking with refinement. libigl needs finer
+meshes (on the 48-section cylinder its 5-rings reach the caps).
+Before the Phong lifting of the samples the quadric's errors on the coarse meshes were 4 to
+10 times larger (e.g. 9.2 % on the 1280-face sphere at a = 0.2, 55 % at a = 0.1, where
+the patch is smaller than a facet and the fit sees the flat facets and their creases).
+
+Speed (benchmarks/bench_geometry.py, 10,000 points, a = 5 mm, 2-core Xeon; BENCHMARKS.md):
+the quadric method takes 0.5 s (16k faces) to 0.95 s (100k faces) cold, building the
+sample cloud, and 0.38 to 0.45 s warm (0.24 s of it without the closest-point projection)
+-- its warm cost follows the number of points, not the mesh; the bare
+``igl.principal_curvature`` call on the whole mesh takes 0.1 s and 0.66 to 1.0 s. The
+quadric method is the default: it is the paper's construction, more accurate than libigl on
+these surfaces and far more on coarse meshes, it works at the patch scale the friction law
+needs (it sees the edges of a box), it is independent of the tessellation, and at 100k
+faces it is about as fast as libigl cold and twice as fast warm.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
@@ -80,10 +119,11 @@ from scipy.spatial import cKDTree
 
 __all__ = [
     "CURVATURE_METHODS",
+    "ShapeOperatorField",
     "SurfaceCurvature",
     "closest_surface_points",
+    "corner_normals",
     "outward_face_normals",
-    "ShapeOperatorField",
     "principal_curvatures",
     "quadric_shape_operator",
     "shape_operator_field",
@@ -97,7 +137,7 @@ CURVATURE_METHODS = ("quadric", "libigl")
 
 SAMPLES_PER_PATCH = 48
 """Expected number of surface samples in a flat disc of radius ``patch_radius``."""
-NEIGHBOUR_FACTOR = 3
+NEIGHBOUR_FACTOR = 2
 """The KD-tree returns ``NEIGHBOUR_FACTOR * SAMPLES_PER_PATCH`` candidates per query."""
 MIN_SAMPLES = 12
 """Fewer samples than this in the ball: the fit uses the ``MIN_SAMPLES`` nearest instead."""
@@ -109,8 +149,22 @@ FIT_RCOND = 1e-9
 """Eigenvalues of the scaled normal equations below ``FIT_RCOND * max`` are treated as zero."""
 CLOUD_SEED = 20_240_613
 """Fixed seed of the sample clouds: the estimates are deterministic."""
-CHUNK = 8192
-"""Query points fitted per batch (bounds memory to about CHUNK * 150 * 6 doubles)."""
+CHUNK = 2048
+"""Query points fitted per batch (small batches stay in cache)."""
+PHONG_ALPHA = 0.5
+"""Phong tessellation of the sample clouds: 1/2 gives a circular arc's sag to leading order."""
+CREASE_ANGLE = math.radians(30.0)
+"""Faces meeting at a vertex are blended into its corner normals only within this angle."""
+
+
+# caches, keyed by _mesh_key (trimesh's hash of the vertex and face data) and parameters
+_CLOUD_CACHE_SIZE = 8
+_CACHE_LOCK = threading.RLock()
+_CORNER_NORMALS: OrderedDict[tuple, np.ndarray] = OrderedDict()
+
+
+def _mesh_key(mesh: trimesh.Trimesh) -> tuple:
+    return (hash(mesh), len(mesh.vertices), len(mesh.faces))
 
 
 @dataclass(frozen=True)
@@ -134,7 +188,8 @@ class SurfaceCurvature:
     face_index : ndarray of int, shape (N,)
         The closest face of each point.
     degenerate : ndarray of bool, shape (N,)
-        Quadric method: the fit was rank deficient (solved in the least-norm sense).
+        Quadric: the fit was rank deficient (solved in the least-norm sense); libigl: a
+        corner of the face is one of libigl's bad vertices.
     patch_radius : float
         The scale of the estimate (m).
     method : str
@@ -181,10 +236,8 @@ def _check_mesh(mesh: Any, name: str = "mesh") -> trimesh.Trimesh:
         raise ValueError(f"{name}: the mesh has no faces")
     if not np.all(np.isfinite(mesh.vertices)):
         raise ValueError(f"{name}: vertex coordinates must be finite")
-    if not np.all(mesh.area_faces > 0):
-        # zero-area faces have no normal; trimesh leaves their normals at zero
-        if not np.any(mesh.area_faces > 0):
-            raise ValueError(f"{name}: every face has zero area")
+    if not mesh.area > 0:
+        raise ValueError(f"{name}: the surface has zero area")
     return mesh
 
 
@@ -304,6 +357,93 @@ def surface_samples(
     return points, face
 
 
+_R2 = (0.7548776662466927, 0.5698402909980532)  # 1 / plastic number, its square
+
+
+def _stratified_samples(
+    mesh: trimesh.Trimesh, count: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """About ``count`` area-uniform points, stratified: low-discrepancy within each face.
+
+    Faces get their share of ``count`` by systematic sampling of the area CDF (each face
+    receives the floor or the ceiling of ``count * A_f / A``, with a random start); the
+    j-th point of a face is the j-th point of an R2 Kronecker sequence with a random offset
+    per face, folded onto the triangle (``u + v > 1 -> (1 - u, 1 - v)``). This halves or
+    better the sampling noise of the fits compared with i.i.d. points on large faces.
+    """
+    areas = np.asarray(mesh.area_faces, dtype=float)
+    cdf = np.cumsum(areas)
+    positions = (np.arange(count) + rng.random()) * (cdf[-1] / count)
+    face = np.minimum(np.searchsorted(cdf, positions, side="right"), len(areas) - 1)
+    start = np.searchsorted(face, face, side="left")  # face is sorted
+    j = np.arange(count) - start
+    offsets = rng.random((len(areas), 2))
+    u = np.mod(offsets[face, 0] + j * _R2[0], 1.0)
+    v = np.mod(offsets[face, 1] + j * _R2[1], 1.0)
+    fold = u + v > 1.0
+    u, v = np.where(fold, 1.0 - u, u), np.where(fold, 1.0 - v, v)
+    bary = np.stack([1.0 - u - v, u, v], axis=1)
+    if PHONG_ALPHA > 0:
+        return _phong_points(mesh, face, bary), face
+    tri = np.asarray(mesh.triangles)[face]
+    return np.einsum("nc,ncj->nj", bary, tri), face
+
+
+def corner_normals(mesh: trimesh.Trimesh, crease_angle: float | None = None) -> np.ndarray:
+    """Smooth normals at the corners of every face, shape (F, 3, 3), outward.
+
+    The normal at corner j of face f is the angle-weighted mean of the outward normals of the
+    faces around that vertex whose normal is within ``crease_angle`` (default
+    ``CREASE_ANGLE``) of face f's: across a sharper edge (a box's) the faces are not blended,
+    so each face keeps its own normal there.
+    """
+    crease = CREASE_ANGLE if crease_angle is None else crease_angle
+    faces = np.asarray(mesh.faces)
+    normals = outward_face_normals(mesh)
+    angles = np.asarray(mesh.face_angles)
+    vertex_faces = np.asarray(mesh.vertex_faces)  # (V, K), padded with -1
+    out = np.empty((len(faces), 3, 3))
+    cos_crease = math.cos(crease)
+    for start in range(0, len(faces), 8192):
+        f = slice(start, start + 8192)
+        around = vertex_faces[faces[f]]  # (n, 3, K)
+        valid = around >= 0
+        g = np.where(valid, around, 0)
+        n_g = normals[g]  # (n, 3, K, 3)
+        same = np.einsum("nckj,nj->nck", n_g, normals[f]) > cos_crease
+        at_vertex = faces[g] == faces[f][:, :, None, None]  # (n, 3, K, 3)
+        weight = np.sum(np.where(at_vertex, angles[g], 0.0), axis=-1) * (valid & same)
+        blended = np.einsum("nck,nckj->ncj", weight, n_g)
+        norm = np.linalg.norm(blended, axis=-1, keepdims=True)
+        out[f] = np.where(norm > 0, blended / np.where(norm > 0, norm, 1.0), normals[f][:, None])
+    return out
+
+
+def _phong_points(mesh: trimesh.Trimesh, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
+    r"""Points of the Phong tessellation (Boubekeur & Alexa 2008) at barycentric coordinates.
+
+    :math:`p^* = \sum_i b_i \pi_i(p)`, :math:`\pi_i(p) = p - ((p - v_i) \cdot n_i) n_i`, the
+    flat point p projected onto the tangent planes of the corners (normals from
+    :func:`corner_normals`), blended as :math:`(1 - \alpha) p + \alpha p^*`,
+    :math:`\alpha` = ``PHONG_ALPHA``. On a face whose corner normals equal its own normal
+    (flat regions, faces bounded by sharp edges) this is the flat point.
+    """
+    key = _mesh_key(mesh)
+    with _CACHE_LOCK:
+        cn = _CORNER_NORMALS.get(key)
+        if cn is None:
+            cn = corner_normals(mesh)
+            _CORNER_NORMALS[key] = cn
+            while len(_CORNER_NORMALS) > _CLOUD_CACHE_SIZE:
+                _CORNER_NORMALS.popitem(last=False)
+    tri = np.asarray(mesh.triangles)[face]  # (n, 3, 3)
+    p = np.einsum("nc,ncj->nj", bary, tri)
+    n = cn[face]
+    offset = np.einsum("ncj,ncj->nc", p[:, None, :] - tri, n)  # (p - v_i) . n_i
+    p_star = p - np.einsum("nc,nc,ncj->nj", bary, offset, n)
+    return (1.0 - PHONG_ALPHA) * p + PHONG_ALPHA * p_star
+
+
 def closest_surface_points(
     mesh: trimesh.Trimesh, points: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -314,6 +454,8 @@ def closest_surface_points(
     projected : ndarray, shape (N, 3)
     face_index : ndarray of int, shape (N,)
     """
+    if len(points) == 0:
+        return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
     projected, _, face = trimesh.proximity.closest_point(mesh, points)
     return np.asarray(projected, dtype=float), np.asarray(face, dtype=np.int64)
 
@@ -430,88 +572,128 @@ class _SurfaceCloud:
     face_index: np.ndarray
     tree: cKDTree
     density: float  # samples per unit area
+    points_padded: np.ndarray  # (M + 1, 3): a zero row for "no neighbour"
+    normals_padded: np.ndarray
 
 
 _CLOUD_CACHE: OrderedDict[tuple, _SurfaceCloud] = OrderedDict()
-_CLOUD_CACHE_SIZE = 8
-
-
-def _mesh_key(mesh: trimesh.Trimesh) -> tuple:
-    return (hash(mesh), len(mesh.vertices), len(mesh.faces))
 
 
 def _surface_cloud(
     mesh: trimesh.Trimesh,
     radius: float,
-    per_disc: float = SAMPLES_PER_PATCH,
+    per_disc: float | None = None,
     seed: int = CLOUD_SEED,
 ) -> _SurfaceCloud:
-    """The sample cloud with ``per_disc`` samples per flat disc of ``radius`` (cached)."""
+    """The sample cloud with ``per_disc`` samples per flat disc of ``radius`` (cached).
+
+    ``per_disc`` defaults to ``SAMPLES_PER_PATCH``.
+    """
+    per_disc = SAMPLES_PER_PATCH if per_disc is None else per_disc
     key = (_mesh_key(mesh), float(radius), float(per_disc), seed)
-    cloud = _CLOUD_CACHE.get(key)
-    if cloud is not None:
-        _CLOUD_CACHE.move_to_end(key)
+    with _CACHE_LOCK:
+        cloud = _CLOUD_CACHE.get(key)
+        if cloud is not None:
+            _CLOUD_CACHE.move_to_end(key)
+            return cloud
+        area = float(mesh.area)
+        density = per_disc / (math.pi * radius**2)
+        count = math.ceil(density * area)
+        count = max(count, 4 * MIN_SAMPLES)
+        if count > MAX_CLOUD_SAMPLES:
+            count = MAX_CLOUD_SAMPLES
+        points, face = _stratified_samples(mesh, count, np.random.default_rng(seed))
+        normals = outward_face_normals(mesh)[face]
+        pad = np.zeros((1, 3))
+        cloud = _SurfaceCloud(
+            points,
+            normals,
+            face,
+            cKDTree(points),
+            count / area,
+            np.concatenate([points, pad]),
+            np.concatenate([normals, pad]),
+        )
+        _CLOUD_CACHE[key] = cloud
+        while len(_CLOUD_CACHE) > _CLOUD_CACHE_SIZE:
+            _CLOUD_CACHE.popitem(last=False)
         return cloud
-    area = float(mesh.area)
-    density = per_disc / (math.pi * radius**2)
-    count = int(math.ceil(density * area))
-    count = max(count, 4 * MIN_SAMPLES)
-    if count > MAX_CLOUD_SAMPLES:
-        count = MAX_CLOUD_SAMPLES
-    points, face = surface_samples(mesh, count, np.random.default_rng(seed))
-    normals = outward_face_normals(mesh)[face]
-    cloud = _SurfaceCloud(points, normals, face, cKDTree(points), count / area)
-    _CLOUD_CACHE[key] = cloud
-    while len(_CLOUD_CACHE) > _CLOUD_CACHE_SIZE:
-        _CLOUD_CACHE.popitem(last=False)
-    return cloud
+
+
+def _neighbourhoods(
+    cloud: _SurfaceCloud, centres: np.ndarray, normals: np.ndarray, radius: float, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (n, k) into the padded cloud and weights (n, k) of the samples of each fit.
+
+    The samples within ``radius`` on the same side (``n_j . n > FAR_SIDE_COS``); rows with
+    fewer than ``MIN_SAMPLES`` of them take the ``MIN_SAMPLES`` nearest same-side samples.
+    Missing entries point at the padding row ``len(cloud.points)`` with weight 0.
+    """
+    m = len(cloud.points)
+    _, idx = cloud.tree.query(centres, k=k, distance_upper_bound=radius)
+    same = (idx < m) & (_rowdot(cloud.normals_padded[idx], normals) > FAR_SIDE_COS)
+    short = np.flatnonzero(same.sum(axis=1) < MIN_SAMPLES)
+    if len(short):
+        dist_s, idx_s = cloud.tree.query(centres[short], k=min(k, m))
+        if idx_s.ndim == 1:
+            dist_s, idx_s = dist_s[:, None], idx_s[:, None]
+        same_s = _rowdot(cloud.normals_padded[idx_s], normals[short]) > FAR_SIDE_COS
+        keep = same_s & ((dist_s <= radius) | (np.cumsum(same_s, axis=1) <= MIN_SAMPLES))
+        idx[short] = m
+        same[short] = False
+        idx[short, : idx_s.shape[1]] = np.where(keep, idx_s, m)
+        same[short, : idx_s.shape[1]] = keep
+    return idx, same.astype(float)
+
+
+def _rowdot(vectors: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``vectors[n, k] . rows[n]`` for vectors (n, k, 3), rows (n, 3): shape (n, k)."""
+    return np.matmul(vectors, rows[:, :, None])[..., 0]
 
 
 def _fit_chunk(
     cloud: _SurfaceCloud, centres: np.ndarray, normals: np.ndarray, radius: float, k: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Quadric fits at one chunk of centres: (S3 world (n,3,3) in the face plane, degenerate)."""
-    dist, idx = cloud.tree.query(centres, k=k)
-    nbr = cloud.points[idx]  # (n, k, 3)
-    nbr_normals = cloud.normals[idx]
-    same_side = np.einsum("nkj,nj->nk", nbr_normals, normals) > FAR_SIDE_COS
-    nearest = same_side & (np.cumsum(same_side, axis=1) <= MIN_SAMPLES)
-    mask = (same_side & (dist <= radius)) | nearest
-    w = mask.astype(float)
+) -> tuple[np.ndarray, np.ndarray]:
+    """Quadric fits at one chunk of centres: dN (n, 2, 2) in the face basis, degenerate (n,)."""
+    idx, w = _neighbourhoods(cloud, centres, normals, radius, k)
+    nbr_normals = cloud.normals_padded[idx]
 
     # fit axis: mean normal of the samples (re-oriented frame), falling back to the face normal
-    axis = np.einsum("nk,nkj->nj", w, nbr_normals)
+    axis = np.matmul(w[:, None, :], nbr_normals)[:, 0]
     norm = np.linalg.norm(axis, axis=1)
     count = w.sum(axis=1)
-    ok = (norm > 0.3 * count) & (np.einsum("nj,nj->n", axis, normals) > 0.1 * norm)
+    ok = (norm > 0.3 * count) & (np.sum(axis * normals, axis=1) > 0.1 * norm)
     axis = np.where(ok[:, None], axis / np.where(norm > 0, norm, 1.0)[:, None], normals)
     e1, e2 = tangent_basis(axis)
+    L = np.stack([e1, e2, axis], axis=-1)  # local -> world, columns
 
-    d = (nbr - centres[:, None, :]) / radius
-    u = np.einsum("nkj,nj->nk", d, e1)
-    v = np.einsum("nkj,nj->nk", d, e2)
-    z = np.einsum("nkj,nj->nk", d, axis)
+    # local coordinates (u, v, z) / radius of the samples, and the normal equations of
+    # z = c0 + c1 u + c2 v + (c3 u^2 + 2 c4 u v + c5 v^2) / 2
+    local = np.matmul(cloud.points_padded[idx] - centres[:, None, :], L) / radius
+    u, v, z = local[..., 0], local[..., 1], local[..., 2]
     phi = np.stack([np.ones_like(u), u, v, 0.5 * u * u, u * v, 0.5 * v * v], axis=-1)
-    A = np.einsum("nki,nkj,nk->nij", phi, phi, w)
-    b = np.einsum("nki,nk,nk->ni", phi, z, w)
+    phi_w = np.swapaxes(phi * w[..., None], -1, -2)  # (n, 6, k)
+    A = np.matmul(phi_w, phi)
+    b = np.matmul(phi_w, z[..., None])[..., 0]
     lam, V = np.linalg.eigh(A)
     keep = lam > FIT_RCOND * lam[:, -1:]
     degenerate = ~np.all(keep, axis=1)
     inv = np.where(keep, 1.0 / np.where(keep, lam, 1.0), 0.0)
-    coeffs = np.einsum("nij,nj,nkj,nk->ni", V, inv, V, b)
+    coeffs = np.matmul(
+        V, (inv * np.matmul(np.swapaxes(V, -1, -2), b[..., None])[..., 0])[..., None]
+    )
+    coeffs = coeffs[..., 0]
 
     S_local, n_local = _graph_shape_operator_3d(coeffs, radius)
-    L = np.stack([e1, e2, axis], axis=-1)  # local -> world, columns
     S_world = L @ S_local @ np.swapaxes(L, -1, -2)
-    n_fit = np.einsum("nij,nj->ni", L, n_local)
-    degenerate |= (1.0 + np.einsum("nj,nj->n", n_fit, normals)) <= 1e-9
-    # carry dN from the fitted tangent plane to the face's by the minimal rotation n_fit -> n
+    n_fit = np.matmul(L, n_local[..., None])[..., 0]
+    degenerate |= (1.0 + np.sum(n_fit * normals, axis=1)) <= 1e-9
+    # carry dN from the fitted tangent plane to the face's by the minimal rotation n -> n_fit
     t1, t2 = tangent_basis(normals)
     T = np.stack([t1, t2], axis=-2)  # (n, 2, 3) rows
     T_fit = _rotate_between(T, normals, n_fit)  # the rows rotated into the fitted plane
     S2 = T_fit @ S_world @ np.swapaxes(T_fit, -1, -2)
-    S2 = 0.5 * (S2 + np.swapaxes(S2, -1, -2))
-    return S2, degenerate, count
+    return 0.5 * (S2 + np.swapaxes(S2, -1, -2)), degenerate
 
 
 def quadric_shape_operator(
@@ -538,35 +720,45 @@ def quadric_shape_operator(
     degenerate : ndarray of bool, shape (N,)
     """
     cloud = _surface_cloud(mesh, patch_radius)
-    k = min(NEIGHBOUR_FACTOR * SAMPLES_PER_PATCH, len(cloud.points))
+    k = min(int(NEIGHBOUR_FACTOR * SAMPLES_PER_PATCH), len(cloud.points))
     n = len(surface_points)
     S = np.empty((n, 2, 2))
     degenerate = np.empty(n, dtype=bool)
     for start in range(0, n, CHUNK):
         sl = slice(start, start + CHUNK)
-        S[sl], degenerate[sl], _ = _fit_chunk(
-            cloud, surface_points[sl], normals[sl], patch_radius, k
-        )
+        S[sl], degenerate[sl] = _fit_chunk(cloud, surface_points[sl], normals[sl], patch_radius, k)
     return S, degenerate
 
 
-SITES_PER_DISC = 12
-"""Sites of a :class:`ShapeOperatorField` per flat disc of its scale (spacing about scale/2)."""
+SITES_PER_DISC = 16
+"""Sites of a :class:`ShapeOperatorField` per flat disc of its scale (spacing ~0.45 scale)."""
 FIELD_NEIGHBOURS = 4
-"""A field value at a point is the inverse-distance-weighted mean of this many sites."""
+"""A field value is the inverse-distance-weighted mean of this many sites."""
+VOXELS_PER_SCALE = 3
+"""The field is looked up on a grid of cubes of side ``scale / VOXELS_PER_SCALE``."""
 FIELD_SEED = CLOUD_SEED + 1
+_VOXEL_OFFSET = 1 << 20
 
 
 class ShapeOperatorField:
-    """dN of a mesh at a fixed scale, on a cloud of sites, evaluated lazily and interpolated.
+    """dN of a mesh at a fixed scale, looked up on a voxel grid, evaluated lazily.
 
-    Sites are ``SITES_PER_DISC`` area-uniform samples per disc of radius ``scale``; the quadric
-    dN (scale ``scale``) of a site is computed the first time a query needs it and kept. A
-    query point gets the inverse-distance-weighted mean of the 3x3 tensors ``T S T^T`` and of
-    the normals of its ``FIELD_NEIGHBOURS`` nearest sites -- i.e. the point is projected onto
-    the surface by nearest sites, to within about half the site spacing. Used for the
-    quadrature nodes of the conforming coefficient (a-7), where thousands of contacts times
-    tens of nodes must be evaluated fast. Build with :func:`shape_operator_field` (cached).
+    Used for the quadrature nodes of the conforming coefficient (a-7), where thousands of
+    contacts times tens of nodes must be evaluated in a fraction of a second.
+
+    * Sites: ``SITES_PER_DISC`` area-uniform samples per disc of radius ``scale``; the quadric
+      dN (a-1)-(a-4) at scale ``scale`` of a site is computed the first time it is needed,
+      as the 3x3 tensor ``T S T^T`` in the site's tangent plane.
+    * Voxels: cubes of side ``h = scale / VOXELS_PER_SCALE``. The value of a voxel is the
+      inverse-distance-weighted mean of the tensors and normals of the ``FIELD_NEIGHBOURS``
+      sites nearest to its centre, with the principal curvatures of that mean tensor in its
+      own tangent plane; computed the first time a query falls in the voxel, then kept.
+    * A query point takes the value of its voxel: it is projected onto the surface by nearest
+      sites, with a position error below ``h * sqrt(3) / 2`` plus half the site spacing. A
+      point off the surface (a node over the void beyond an edge) gets the values of the
+      nearest surface, i.e. of the edge.
+
+    Build with :func:`shape_operator_field` (cached per mesh and scale).
     """
 
     def __init__(self, mesh: trimesh.Trimesh, scale: float):
@@ -574,41 +766,91 @@ class ShapeOperatorField:
         self.scale = float(scale)
         self.sites = _surface_cloud(mesh, self.scale, SITES_PER_DISC, FIELD_SEED)
         m = len(self.sites.points)
-        self._tensors = np.zeros((m, 3, 3))
-        self._done = np.zeros(m, dtype=bool)
+        self._site_tensors = np.zeros((m, 3, 3))
+        self._site_done = np.zeros(m, dtype=bool)
         self._spacing = 1.0 / math.sqrt(self.sites.density)
+        self.voxel = self.scale / VOXELS_PER_SCALE
+        self._origin = np.asarray(mesh.bounds[0], dtype=float)
+        self._keys = np.empty(0, dtype=np.int64)
+        self._tensors = np.empty((0, 3, 3))
+        self._normals = np.empty((0, 3))
+        self._principal = np.empty((0, 2))
+        self._lock = threading.RLock()  # the lazy evaluation mutates shared arrays
 
     def __len__(self) -> int:
         return len(self.sites.points)
 
     @property
-    def evaluated(self) -> int:
+    def evaluated_sites(self) -> int:
         """Number of sites whose dN has been computed so far."""
-        return int(self._done.sum())
+        return int(self._site_done.sum())
+
+    @property
+    def evaluated_voxels(self) -> int:
+        """Number of voxels whose value has been computed so far."""
+        return len(self._keys)
 
     def site_tensors(self, site_index: np.ndarray) -> np.ndarray:
         """dN tensors (..., 3, 3) of the given sites, computing the missing ones."""
-        need = np.unique(site_index[~self._done[site_index]])
-        if len(need):
-            normals = self.sites.normals[need]
-            S, _ = quadric_shape_operator(self.mesh, self.sites.points[need], normals, self.scale)
-            t1, t2 = tangent_basis(normals)
-            T = np.stack([t1, t2], axis=-1)
-            self._tensors[need] = T @ S @ np.swapaxes(T, -1, -2)
-            self._done[need] = True
-        return self._tensors[site_index]
+        with self._lock:
+            need = np.unique(site_index[~self._site_done[site_index]])
+            if len(need):
+                normals = self.sites.normals[need]
+                points = self.sites.points[need]
+                S, _ = quadric_shape_operator(self.mesh, points, normals, self.scale)
+                t1, t2 = tangent_basis(normals)
+                T = np.stack([t1, t2], axis=-1)
+                self._site_tensors[need] = T @ S @ np.swapaxes(T, -1, -2)
+                self._site_done[need] = True
+            return self._site_tensors[site_index]
 
-    def at(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Interpolated dN tensors (M, 3, 3) and unit normals (M, 3) at points (M, 3)."""
+    def _voxel_keys(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        cell = np.floor((points - self._origin) / self.voxel).astype(np.int64)
+        cell = np.clip(cell + _VOXEL_OFFSET, 0, 2 * _VOXEL_OFFSET - 1)
+        return (cell[:, 0] << 42) | (cell[:, 1] << 21) | cell[:, 2], cell
+
+    def _add_voxels(self, keys: np.ndarray, cells: np.ndarray) -> None:
+        centres = self._origin + (cells - _VOXEL_OFFSET + 0.5) * self.voxel
         k = min(FIELD_NEIGHBOURS, len(self))
-        dist, idx = self.sites.tree.query(points, k=k)
+        dist, idx = self.sites.tree.query(centres, k=k)
         if k == 1:
             dist, idx = dist[:, None], idx[:, None]
         w = 1.0 / (dist**2 + (1e-3 * self._spacing) ** 2)
         w /= w.sum(axis=1, keepdims=True)
         tensors = np.einsum("mk,mkij->mij", w, self.site_tensors(idx))
         normals = _unit(np.einsum("mk,mkj->mj", w, self.sites.normals[idx]))
-        return tensors, normals
+        t1, t2 = tangent_basis(normals)
+        T = np.stack([t1, t2], axis=-2)
+        lam = np.linalg.eigvalsh(T @ tensors @ np.swapaxes(T, -1, -2))
+        keys = np.concatenate([self._keys, keys])
+        order = np.argsort(keys, kind="stable")
+        self._keys = keys[order]
+        self._tensors = np.concatenate([self._tensors, tensors])[order]
+        self._normals = np.concatenate([self._normals, normals])[order]
+        self._principal = np.concatenate([self._principal, lam[:, ::-1]])[order]
+
+    def _lookup(self, points: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Voxel values at points: (tensors, normals, principal), computing missing voxels."""
+        keys, cells = self._voxel_keys(points)
+        with self._lock:
+            pos = np.searchsorted(self._keys, keys)
+            found = pos < len(self._keys)
+            found[found] = self._keys[pos[found]] == keys[found]
+            if not np.all(found):
+                new_keys, first = np.unique(keys[~found], return_index=True)
+                self._add_voxels(new_keys, cells[~found][first])
+                pos = np.searchsorted(self._keys, keys)
+            return self._tensors, self._normals, self._principal, pos
+
+    def at(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """dN tensors (M, 3, 3) and unit normals (M, 3) of the surface near points (M, 3)."""
+        tensors, normals, _, pos = self._lookup(np.asarray(points, dtype=float))
+        return tensors[pos], normals[pos]
+
+    def principal_at(self, points: np.ndarray) -> np.ndarray:
+        """Principal curvatures (M, 2), ``k1 >= k2``, of the surface near points (M, 3)."""
+        _, _, principal, pos = self._lookup(np.asarray(points, dtype=float))
+        return principal[pos]
 
 
 _FIELD_CACHE: OrderedDict[tuple, ShapeOperatorField] = OrderedDict()
@@ -619,15 +861,16 @@ def shape_operator_field(mesh: trimesh.Trimesh, scale: float) -> ShapeOperatorFi
     mesh = _check_mesh(mesh)
     scale = _check_positive(scale, "scale")
     key = (_mesh_key(mesh), scale)
-    field = _FIELD_CACHE.get(key)
-    if field is None:
-        field = ShapeOperatorField(mesh, scale)
-        _FIELD_CACHE[key] = field
-        while len(_FIELD_CACHE) > _CLOUD_CACHE_SIZE:
-            _FIELD_CACHE.popitem(last=False)
-    else:
-        _FIELD_CACHE.move_to_end(key)
-    return field
+    with _CACHE_LOCK:
+        field = _FIELD_CACHE.get(key)
+        if field is None:
+            field = ShapeOperatorField(mesh, scale)
+            _FIELD_CACHE[key] = field
+            while len(_FIELD_CACHE) > _CLOUD_CACHE_SIZE:
+                _FIELD_CACHE.popitem(last=False)
+        else:
+            _FIELD_CACHE.move_to_end(key)
+        return field
 
 
 # --------------------------------------------------------------------------------------------
@@ -635,10 +878,11 @@ def shape_operator_field(mesh: trimesh.Trimesh, scale: float) -> ShapeOperatorFi
 # --------------------------------------------------------------------------------------------
 
 
-def _libigl_vertex_tensors(mesh: trimesh.Trimesh) -> np.ndarray:
-    """Per-vertex dN tensors k1 d1 d1^T + k2 d2 d2^T from igl.principal_curvature, (V, 3, 3)."""
+def _libigl_vertex_tensors(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
+    """Per-vertex dN tensors k1 d1 d1^T + k2 d2 d2^T from igl.principal_curvature, (V, 3, 3),
+    and the mask (V,) of the vertices libigl reports as bad."""
     try:
-        import igl  # noqa: PLC0415  (optional dependency, imported lazily)
+        import igl  # optional dependency, imported lazily
     except ImportError:
         raise ImportError(
             "surface_curvature(method='libigl') needs the libigl package "
@@ -646,16 +890,20 @@ def _libigl_vertex_tensors(mesh: trimesh.Trimesh) -> np.ndarray:
         ) from None
     V = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
     F = np.ascontiguousarray(_outward_faces(mesh), dtype=np.int64)
-    pd1, pd2, pv1, pv2 = igl.principal_curvature(V, F)[:4]
-    return pv1[:, None, None] * np.einsum("vi,vj->vij", pd1, pd1) + pv2[
-        :, None, None
-    ] * np.einsum("vi,vj->vij", pd2, pd2)
+    pd1, pd2, pv1, pv2, *rest = igl.principal_curvature(V, F)
+    bad = np.zeros(len(V), dtype=bool)
+    if rest and len(rest[0]):
+        bad[np.asarray(rest[0], dtype=np.int64)] = True
+    tensors = pv1[:, None, None] * np.einsum("vi,vj->vij", pd1, pd1)
+    tensors += pv2[:, None, None] * np.einsum("vi,vj->vij", pd2, pd2)
+    return tensors, bad
 
 
 def _libigl_shape_operators(
     mesh: trimesh.Trimesh, points: np.ndarray, face: np.ndarray, normals: np.ndarray
-) -> np.ndarray:
-    tensors = _libigl_vertex_tensors(mesh)
+) -> tuple[np.ndarray, np.ndarray]:
+    """libigl dN at surface points in the (t1, t2) basis of ``normals``, and bad-vertex flags."""
+    tensors, bad = _libigl_vertex_tensors(mesh)
     corners = np.asarray(mesh.faces)[face]
     bary = trimesh.triangles.points_to_barycentric(np.asarray(mesh.triangles)[face], points)
     bary = np.clip(bary, 0.0, None)
@@ -664,7 +912,7 @@ def _libigl_shape_operators(
     t1, t2 = tangent_basis(normals)
     T = np.stack([t1, t2], axis=-2)
     S2 = T @ S3 @ np.swapaxes(T, -1, -2)
-    return 0.5 * (S2 + np.swapaxes(S2, -1, -2))
+    return 0.5 * (S2 + np.swapaxes(S2, -1, -2)), bad[corners].any(axis=1)
 
 
 # --------------------------------------------------------------------------------------------
@@ -723,8 +971,7 @@ def surface_curvature(
     if method == "quadric":
         S, degenerate = quadric_shape_operator(mesh, projected, normals, radius)
     else:
-        S = _libigl_shape_operators(mesh, projected, face, normals)
-        degenerate = np.zeros(len(projected), dtype=bool)
+        S, degenerate = _libigl_shape_operators(mesh, projected, face, normals)
     t1, t2 = tangent_basis(normals)
     k1, k2, d1, d2 = principal_curvatures(S, t1, t2, normals)
     return SurfaceCurvature(

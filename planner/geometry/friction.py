@@ -22,17 +22,22 @@ Conventions (DESIGN.md section 6)
 
   which is a times the mean curvature mismatch over the patch: the patch radius measured
   in units of the mismatch radius of curvature. A hemisphere of radius r on a plane gives
-  :math:`c = \pi a^2 / r` and :math:`\hat c = a / r`; a 90 degree edge through the centre
-  of the patch, integrated exactly (the normal turns by pi/2 across it, along a chord 2a),
-  would give :math:`\hat c = 1`; the estimate below, which resolves an edge at a scale
-  a/3, gives about 2 to 3 at an edge and more at a corner (tests/test_friction.py).
+  :math:`c = \pi a^2 / r` and :math:`\hat c = a / r`; a sphere of radius r on a sphere of
+  radius R, :math:`\hat c = a (1/R + 1/r)`. A 90 degree edge through the centre of the
+  patch, integrated exactly (the normal turns by pi/2 across it, along a chord 2a), would
+  give :math:`\hat c = 1`; the estimate below, which rounds an edge off at the node scale
+  a/3, gives :math:`\hat c` = 2.9 to 3.9 (mean 3.3) at the edges of a box and 3.6 to 4.5
+  at its corners for a flat pad (about a/r more for a sphere of radius r); these values
+  scale with 1 / ``node_scale``.
 * g (a-8): :math:`g(\hat c) = 1 / (1 + (\hat c / c_0)^p)`, default :math:`c_0 = 1`, p = 2.
   It is 1 at 0, decreasing, and tends to 0. :math:`c_0 = 1` means that a patch whose
-  mismatch radius equals the patch radius loses half its friction: there the gap between
-  the two surfaces at the rim of the patch is about a/2, as large as the patch, so the
-  contact cannot spread over Q. A soft fingertip of radius r = 3a on a flat face
-  (:math:`\hat c = 1/3`) keeps 90 % of its friction, r = 2a keeps 80 %; edges and corners
-  of a box (:math:`\hat c \gtrsim 2.4`) keep below 15 %.
+  mismatch radius equals the patch radius loses half its friction: then the gap between
+  the two surfaces at the rim of the patch is about a/2, comparable with the patch itself,
+  so the contact cannot spread over Q. A soft fingertip of radius r = 3a on a flat face
+  (:math:`\hat c = 1/3`) keeps 90 % of its friction, r = 2a keeps 80 %; a flat pad on
+  the edge of a box keeps at most 11 %, at a corner at most 7 % (a sphere of radius 2a:
+  8 % and 5 %). p = 2 makes g flat at 0 (small mismatches cost little) and decay like
+  :math:`\hat c^{-2}` (like the area over which a rigid mismatch can still touch).
 * (a-9): :math:`\mu_e = g(\hat c)\,\mu_0` for the Coulomb coefficient and
   :math:`\mu_{t,e} = g(\hat c)\,\mu_{t,0}` for the torsional one (the paper writes f(c); it
   is the g of (a-8)).
@@ -41,23 +46,30 @@ Estimating c
 ------------
 The object's dN must be resolved *inside* the patch, so that a patch straddling an edge sees
 it and c grows as the patch moves onto the edge. The disc is integrated with an equal-weight
-ring rule (:func:`disc_quadrature`: a centre node and rings of 6, 12, ... nodes, each node
-the area-midpoint of an equal-area cell; exact for polynomials of degree 3 and for
-:math:`r^2`); default 2 rings, 19 nodes. At each node :math:`p + a (\xi t_1 + \eta t_2)`
-dN^o is the quadric estimate of :mod:`planner.geometry.curvature` at the scale
-``node_scale * a`` (default a/3: three times finer than the patch, so that an edge affects
-only the nodes within a/3 of it, yet coarse enough for a stable fit on a mesh whose edges
-are shorter than a/3), looked up at the nearest surface sites of a cached
-:class:`~planner.geometry.curvature.ShapeOperatorField`, carried to the contact's tangent
-plane by the minimal rotation between the normals. A node over empty space (beyond an edge)
-lands on the edge, where dN^o is large, which is how the edge limit of Appendix A is
-regularised.
+ring rule (:func:`disc_quadrature`: a centre node and rings of 6, 12, ... nodes, one per
+cell of equal area; exact for polynomials of degree 3); default 2 rings, 19 nodes, spaced
+about 0.4 a apart. At each node :math:`p + a (\xi t_1 + \eta t_2)`, dN^o is the quadric
+estimate of :mod:`planner.geometry.curvature` at the scale ``node_scale * a``. The default
+a/3 is three times finer than the patch, so that an edge affects only the nodes within
+about a/3 of it (and c rises over the last 1.3 a as the patch centre approaches an edge),
+wide enough that no edge crossing the disc slips between the nodes, and coarse enough for
+a stable fit (the fits see the Phong-lifted surface, so facet creases under 30 degrees of
+a tessellated smooth surface do not count as edges, even when facets are larger than a/3).
+dN^o is looked up in a cached
+:class:`~planner.geometry.curvature.ShapeOperatorField` (a voxel grid of side a/9 over
+quadric fits at surface sites spaced about a/7, evaluated lazily) and carried to the
+contact's tangent plane by the minimal rotation between the normals; for a sphere, cup or
+pad the norm needs only the principal curvatures of dN^o, which the rotation preserves.
+A node over empty space (beyond an edge) takes the values of the nearest surface, the
+edge, where dN^o is large: this is how the edge limit of Appendix A is regularised.
+The first call on a mesh pays for the field (about 2.4 s for a 16k-face torus with
+a = 5 mm); later calls cost about 4 microseconds per contact (benchmarks/bench_geometry.py).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -147,7 +159,7 @@ class Fingertip:
     k1: float
     k2: float
     angle: float = 0.0
-    radius: float | None = field(default=None)
+    radius: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in FINGERTIP_KINDS:
@@ -289,29 +301,36 @@ def disc_quadrature(rings: int = DEFAULT_RINGS) -> tuple[np.ndarray, np.ndarray]
     r"""Equal-weight ring rule on the unit disc.
 
     The disc is cut into :math:`K = 1 + 3 n (n + 1)` cells of equal area (n = ``rings``): a
-    central disc and annuli k = 1..n holding 6k cells each. Node k, j sits at the
-    area-midpoint radius :math:`r_k = \sqrt{(C_{k-1} + C_k) / (2K)}`, :math:`C_k = 1 + 3k(k+1)`
-    (so that the rule is exact for :math:`r^2`), angle :math:`2\pi (j + [k \text{ even}] / 2)
-    / (6k)`; every weight is :math:`\pi / K`. Exact for polynomials of degree <= 3.
+    central disc, whose node is the centre, and annuli k = 1..n of 6k cells each, with nodes
+    at angles :math:`2\pi (j + [k \text{ even}] / 2) / (6k)` and radius
+
+    .. math:: r_k^2 = \frac{C_{k-1} + C_k}{2K} + \frac{1}{2K(K - 1)}, \quad C_k = 1 + 3k(k+1),
+
+    the mean of :math:`r^2` over the annulus plus the share of the central cell's mean
+    :math:`r^2` that its node at the centre misses. Every weight is :math:`\pi / K`. The rule
+    integrates exactly 1, x, y, :math:`x^2`, xy, :math:`y^2` and every cubic.
+
+    Parameters
+    ----------
+    rings : int
+        n >= 0 (n = 0: the centre alone).
 
     Returns
     -------
     nodes : ndarray, shape (K, 2)
     weights : ndarray, shape (K,), summing to pi
     """
-    rings = int(rings)
-    if rings < 0:
-        raise ValueError(f"rings: must be an integer >= 0, got {rings}")
+    if isinstance(rings, bool) or not isinstance(rings, (int, np.integer)) or rings < 0:
+        raise ValueError(f"rings: must be an integer >= 0, got {rings!r}")
     total = 1 + 3 * rings * (rings + 1)
     nodes = [np.zeros((1, 2))]
     for k in range(1, rings + 1):
         lo, hi = 1 + 3 * (k - 1) * k, 1 + 3 * k * (k + 1)
-        r = math.sqrt((lo + hi) / (2 * total))
+        r = math.sqrt((lo + hi) / (2 * total) + 1 / (2 * total * (total - 1)))
         j = np.arange(6 * k)
         theta = 2 * math.pi * (j + 0.5 * (k % 2 == 0)) / (6 * k)
         nodes.append(r * np.stack([np.cos(theta), np.sin(theta)], axis=1))
-    nodes = np.concatenate(nodes)
-    return nodes, np.full(total, math.pi / total)
+    return np.concatenate(nodes), np.full(total, math.pi / total)
 
 
 def _symmetric_norm(M: np.ndarray) -> np.ndarray:
@@ -382,7 +401,8 @@ def conforming_coefficient(
     points, _, normals = _surface_contacts(mesh, points, face_index)
     n = len(points)
     t1, t2 = tangent_basis(normals)
-    S_f = fingertip_shape_operator(tip, n, angle=angle)
+    if angle is not None:
+        fingertip_shape_operator(tip, n, angle=angle)  # validates angle
 
     nodes, weights = disc_quadrature(rings)
     K = len(nodes)
@@ -390,16 +410,23 @@ def conforming_coefficient(
         points[:, None, :]
         + a * nodes[None, :, 0, None] * t1[:, None, :]
         + a * nodes[None, :, 1, None] * t2[:, None, :]
-    )
-    S3, node_normals = shape_operator_field(mesh, node_scale * a).at(X.reshape(-1, 3))
-    # carry the node's dN to the contact's tangent plane: rotate (t1, t2) of the contact
-    # into the node's tangent plane and take the matrix of dN in the rotated basis
-    T = np.repeat(np.stack([t1, t2], axis=-2), K, axis=0)  # (nK, 2, 3) rows
-    normals_rep = np.repeat(normals, K, axis=0)
-    T_node = _rotate_between(T, normals_rep, node_normals)
-    S_o = T_node @ S3 @ np.swapaxes(T_node, -1, -2)
-    total = S_o.reshape(n, K, 2, 2) + S_f[:, None]
-    return (a * a) * (_symmetric_norm(total) @ weights)
+    ).reshape(-1, 3)
+    dn_field = shape_operator_field(mesh, node_scale * a)
+    if tip.k1 == tip.k2:
+        # isotropic fingertip: ||dN^o + k I||_2 = max(|k1^o + k|, |k2^o + k|), which the
+        # transport between tangent planes (a rotation) leaves unchanged
+        k_o = dn_field.principal_at(X).reshape(n, K, 2)
+        norms = np.abs(k_o + tip.k1).max(axis=-1)
+    else:
+        S3, node_normals = dn_field.at(X)
+        # carry the node's dN to the contact's tangent plane: rotate (t1, t2) of the contact
+        # into the node's tangent plane and take the matrix of dN in the rotated basis
+        T = np.repeat(np.stack([t1, t2], axis=-2), K, axis=0)  # (nK, 2, 3) rows
+        T_node = _rotate_between(T, np.repeat(normals, K, axis=0), node_normals)
+        S_o = T_node @ S3 @ np.swapaxes(T_node, -1, -2)
+        S_f = fingertip_shape_operator(tip, n, angle=angle)
+        norms = _symmetric_norm(S_o.reshape(n, K, 2, 2) + S_f[:, None])
+    return (a * a) * (norms @ weights)
 
 
 def normalized_conforming_coefficient(c: Any, patch_radius: float) -> np.ndarray:
@@ -518,6 +545,8 @@ class ContactGeometry:
         The fingertip spec.
     patch_radius, mu0, mu_torsion0, c0, exponent : float
         The parameters used.
+    method : str
+        The curvature method of k1, k2, d1, d2.
     """
 
     points: np.ndarray
@@ -539,6 +568,7 @@ class ContactGeometry:
     mu_torsion0: float
     c0: float
     exponent: float
+    method: str
 
     def __len__(self) -> int:
         return len(self.points)
@@ -625,4 +655,5 @@ def contact_geometry(
         mu_torsion0=mu_torsion0,
         c0=float(c0),
         exponent=float(exponent),
+        method=method,
     )

@@ -1,0 +1,230 @@
+"""Benchmark surface curvature and the curvature-adjusted friction of Appendix A.
+
+One process run does, for two meshes (about 16k and about 100k faces):
+
+1. ``surface_curvature`` (quadric method, patch radius ``--patch-radius``) at ``--n`` surface
+   points: cold (first call: the sample cloud and its KD-tree are built) and warm (cached
+   cloud), with and without the closest-point projection. Baseline measured in the same run:
+   ``igl.principal_curvature`` on the whole mesh (the bare libigl call), and the full
+   ``surface_curvature(method="libigl")`` at the same points. Reported as seconds and as the
+   ratio quadric / libigl.
+2. The conforming coefficient c (a-7) and mu_e (a-9) for ``--n`` candidate contacts (points
+   with their faces, as ``sample_surface_contacts`` returns them), for a hemispherical
+   fingertip (the isotropic fast path) and for an anisotropic one: cold (the first call also
+   evaluates the shape-operator field of the mesh at the node scale a/3: site fits and
+   voxels) and warm (target: under 0.2 s).
+3. The machine: CPU model, cores, numpy / scipy / trimesh versions.
+
+Meshes: if a YCB cache exists (``$GRASP_PLANNER_CACHE/ycb``,
+``$XDG_CACHE_HOME/grasp-planner/ycb`` or ``~/.cache/grasp-planner/ycb``), its mesh with a
+face count closest to 16k is the ~16k-face case; otherwise a torus (major radius 5 cm, minor
+2 cm, 128 x 64 sections = 16,384 faces). The ~100k-face case is a torus of 320 x 160
+sections (102,400 faces).
+
+Run from the repository root::
+
+    PYTHONPATH=. python benchmarks/bench_geometry.py [--n 10000] [--patch-radius 0.005] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy
+import trimesh
+
+from planner.geometry import curvature as curvature_module
+from planner.geometry.curvature import surface_curvature
+from planner.geometry.friction import (
+    Fingertip,
+    conforming_coefficient,
+    effective_friction,
+    normalized_conforming_coefficient,
+)
+from planner.geometry.sampling import sample_surface_contacts
+
+TARGET_C_SECONDS = 0.2
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine() -> dict:
+    return {
+        "cpu": cpu_model(),
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "trimesh": trimesh.__version__,
+    }
+
+
+def ycb_roots() -> list[Path]:
+    """Where a YCB cache may be (the convention of planner/geometry/ycb.py):
+    ``$GRASP_PLANNER_CACHE/ycb``, ``$XDG_CACHE_HOME/grasp-planner/ycb``,
+    ``~/.cache/grasp-planner/ycb``."""
+    roots = []
+    if os.environ.get("GRASP_PLANNER_CACHE"):
+        roots.append(Path(os.environ["GRASP_PLANNER_CACHE"]).expanduser() / "ycb")
+    if os.environ.get("XDG_CACHE_HOME"):
+        roots.append(Path(os.environ["XDG_CACHE_HOME"]).expanduser() / "grasp-planner" / "ycb")
+    roots.append(Path.home() / ".cache" / "grasp-planner" / "ycb")
+    return roots
+
+
+def ycb_mesh() -> tuple[trimesh.Trimesh, str] | None:
+    """The cached YCB mesh with a face count closest to 16k, if any."""
+    best = None
+    for root in ycb_roots():
+        if not root.is_dir():
+            continue
+        paths = sorted(root.glob("*.stl")) + sorted(root.glob("**/google_16k/*.obj"))
+        for path in paths:
+            mesh = trimesh.load(path, force="mesh")
+            if not isinstance(mesh, trimesh.Trimesh) or not len(mesh.faces):
+                continue
+            score = abs(len(mesh.faces) - 16_000)
+            if best is None or score < best[0]:
+                best = (score, mesh, f"YCB {path.relative_to(root)}")
+        if best is not None:
+            return best[1], best[2]
+    return None
+
+
+def meshes() -> list[tuple[str, trimesh.Trimesh]]:
+    found = ycb_mesh()
+    if found is None:
+        small = trimesh.creation.torus(
+            major_radius=0.05, minor_radius=0.02, major_sections=128, minor_sections=64
+        )
+        small_name = "torus R=0.05 r=0.02, 128x64 sections"
+    else:
+        small, small_name = found
+    large = trimesh.creation.torus(
+        major_radius=0.05, minor_radius=0.02, major_sections=320, minor_sections=160
+    )
+    return [(small_name, small), ("torus R=0.05 r=0.02, 320x160 sections", large)]
+
+
+def clear_caches() -> None:
+    curvature_module._CLOUD_CACHE.clear()
+    curvature_module._FIELD_CACHE.clear()
+
+
+def timed(fn, *args, **kwargs):
+    start = time.perf_counter()
+    out = fn(*args, **kwargs)
+    return time.perf_counter() - start, out
+
+
+def best_of(repeats, fn, *args, **kwargs):
+    return min(timed(fn, *args, **kwargs)[0] for _ in range(repeats))
+
+
+def bench_mesh(name: str, mesh: trimesh.Trimesh, n: int, a: float, repeats: int) -> dict:
+    import igl  # the baseline; optional dependency
+
+    points, _, face = sample_surface_contacts(mesh, n, seed=0)
+    clear_caches()
+    row: dict = {"mesh": name, "faces": len(mesh.faces), "vertices": len(mesh.vertices)}
+
+    # 1. curvature
+    row["quadric_cold_s"], _ = timed(surface_curvature, mesh, points, a)
+    row["quadric_warm_s"] = best_of(repeats, surface_curvature, mesh, points, a)
+    row["quadric_warm_no_projection_s"] = best_of(
+        repeats, surface_curvature, mesh, points, a, face_index=face
+    )
+    V = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    F = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    row["igl_principal_curvature_s"] = best_of(repeats, igl.principal_curvature, V, F)
+    row["libigl_method_s"] = best_of(repeats, surface_curvature, mesh, points, a, method="libigl")
+    row["ratio_quadric_cold_vs_igl_call"] = row["quadric_cold_s"] / row["igl_principal_curvature_s"]
+    row["ratio_quadric_warm_vs_libigl_method"] = row["quadric_warm_s"] / row["libigl_method_s"]
+
+    # 2. c and mu_e at n candidate contacts
+    def c_and_mu(tip):
+        c = conforming_coefficient(mesh, points, tip, a, face_index=face)
+        return effective_friction(normalized_conforming_coefficient(c, a), 0.5, 0.005)
+
+    sphere = Fingertip.sphere(2 * a)
+    general = Fingertip.general(1 / (2 * a), -1 / (8 * a), 0.3)
+    row["c_mu_cold_s"], (mu_e, _) = timed(c_and_mu, sphere)
+    row["c_mu_warm_sphere_s"] = best_of(repeats, c_and_mu, sphere)
+    row["c_mu_warm_general_s"] = best_of(repeats, c_and_mu, general)
+    field = curvature_module._FIELD_CACHE[next(reversed(curvature_module._FIELD_CACHE))]
+    row["field_sites"] = len(field)
+    row["field_voxels"] = field.evaluated_voxels
+    row["mu_e_over_mu0_mean"] = float(np.mean(mu_e) / 0.5)
+    row["c_target_met"] = row["c_mu_warm_sphere_s"] < TARGET_C_SECONDS
+    clear_caches()
+    return row
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, default=10_000, help="query points / contacts")
+    parser.add_argument("--patch-radius", type=float, default=0.005, help="a (m)")
+    parser.add_argument("--repeats", type=int, default=3, help="warm timings: best of")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    args = parser.parse_args(argv)
+
+    result = {
+        "machine": machine(),
+        "n": args.n,
+        "patch_radius": args.patch_radius,
+        "meshes": [
+            bench_mesh(name, mesh, args.n, args.patch_radius, args.repeats)
+            for name, mesh in meshes()
+        ],
+    }
+    if args.json:
+        json.dump(result, sys.stdout, indent=2)
+        print()
+        return 0
+    m = result["machine"]
+    print(
+        f"machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, numpy {m['numpy']}, "
+        f"scipy {m['scipy']}, trimesh {m['trimesh']}"
+    )
+    print(f"N = {args.n} points, patch radius a = {args.patch_radius} m")
+    for row in result["meshes"]:
+        print(f"\n{row['mesh']}: {row['faces']} faces, {row['vertices']} vertices")
+        print(
+            f"  quadric curvature: cold {row['quadric_cold_s']:.3f} s, "
+            f"warm {row['quadric_warm_s']:.3f} s, "
+            f"warm without projection {row['quadric_warm_no_projection_s']:.3f} s"
+        )
+        print(
+            f"  igl.principal_curvature (whole mesh) {row['igl_principal_curvature_s']:.3f} s; "
+            f"method='libigl' at the points {row['libigl_method_s']:.3f} s"
+        )
+        print(
+            f"  ratio quadric cold / igl call {row['ratio_quadric_cold_vs_igl_call']:.2f}; "
+            f"quadric warm / method='libigl' {row['ratio_quadric_warm_vs_libigl_method']:.2f}"
+        )
+        print(
+            f"  c + mu_e: cold {row['c_mu_cold_s']:.3f} s (field: {row['field_sites']} sites, "
+            f"{row['field_voxels']} voxels), warm sphere {row['c_mu_warm_sphere_s']:.3f} s, "
+            f"warm general {row['c_mu_warm_general_s']:.3f} s "
+            f"(target < {TARGET_C_SECONDS} s: {'met' if row['c_target_met'] else 'NOT met'})"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -41,6 +41,8 @@ import scipy
 import trimesh
 
 from planner.geometry import curvature as curvature_module
+from planner.geometry import ycb
+from planner.geometry.body import body_frame
 from planner.geometry.curvature import surface_curvature
 from planner.geometry.friction import (
     Fingertip,
@@ -48,6 +50,7 @@ from planner.geometry.friction import (
     effective_friction,
     normalized_conforming_coefficient,
 )
+from planner.geometry.mesh import load_mesh
 from planner.geometry.sampling import sample_surface_contacts
 
 TARGET_C_SECONDS = 0.2
@@ -74,36 +77,42 @@ def machine() -> dict:
     }
 
 
-def ycb_roots() -> list[Path]:
-    """Where a YCB cache may be (the convention of planner/geometry/ycb.py):
-    ``$GRASP_PLANNER_CACHE/ycb``, ``$XDG_CACHE_HOME/grasp-planner/ycb``,
-    ``~/.cache/grasp-planner/ycb``."""
-    roots = []
-    if os.environ.get("GRASP_PLANNER_CACHE"):
-        roots.append(Path(os.environ["GRASP_PLANNER_CACHE"]).expanduser() / "ycb")
-    if os.environ.get("XDG_CACHE_HOME"):
-        roots.append(Path(os.environ["XDG_CACHE_HOME"]).expanduser() / "grasp-planner" / "ycb")
-    roots.append(Path.home() / ".cache" / "grasp-planner" / "ycb")
-    return roots
+YCB_OBJECT = "025_mug"
 
 
 def ycb_mesh() -> tuple[trimesh.Trimesh, str] | None:
-    """The cached YCB mesh with a face count closest to 16k, if any."""
-    best = None
-    for root in ycb_roots():
-        if not root.is_dir():
-            continue
-        paths = sorted(root.glob("*.stl")) + sorted(root.glob("**/google_16k/*.obj"))
-        for path in paths:
-            mesh = trimesh.load(path, force="mesh")
-            if not isinstance(mesh, trimesh.Trimesh) or not len(mesh.faces):
-                continue
-            score = abs(len(mesh.faces) - 16_000)
-            if best is None or score < best[0]:
-                best = (score, mesh, f"YCB {path.relative_to(root)}")
-        if best is not None:
-            return best[1], best[2]
-    return None
+    """The fetched YCB mug (16,384 faces), loaded and repaired, or None before a fetch."""
+    if YCB_OBJECT not in ycb.ycb_ids():
+        return None
+    return load_mesh(f"ycb:{YCB_OBJECT}").mesh, f"YCB {YCB_OBJECT}"
+
+
+def object_preparation(n: int, a: float) -> dict | None:
+    """Seconds of the whole object side for the YCB mug, cold: load and repair, body frame,
+    curvature at n sampled points, and c and mu_e there (which builds the curvature field)."""
+    if YCB_OBJECT not in ycb.ycb_ids():
+        return None
+    clear_caches()
+    start = time.perf_counter()
+    obj = load_mesh(f"ycb:{YCB_OBJECT}")
+    loaded = time.perf_counter()
+    body_frame(obj)
+    framed = time.perf_counter()
+    points, _, face = sample_surface_contacts(obj.mesh, n, seed=0)
+    surface_curvature(obj.mesh, points, a, face_index=face)
+    curved = time.perf_counter()
+    c = conforming_coefficient(obj.mesh, points, Fingertip.sphere(2 * a), a, face_index=face)
+    effective_friction(normalized_conforming_coefficient(c, a), 0.5)
+    done = time.perf_counter()
+    clear_caches()
+    return {
+        "load_repair_s": loaded - start,
+        "body_frame_s": framed - loaded,
+        "sample_and_curvature_s": curved - framed,
+        "c_mu_first_call_s": done - curved,
+        "total_s": done - start,
+        "total_without_c_field_s": curved - start,
+    }
 
 
 def meshes() -> list[tuple[str, trimesh.Trimesh]]:
@@ -185,6 +194,7 @@ def main(argv: list[str] | None = None) -> int:
 
     result = {
         "machine": machine(),
+        "object_preparation": object_preparation(args.n, args.patch_radius),
         "n": args.n,
         "patch_radius": args.patch_radius,
         "meshes": [
@@ -202,6 +212,18 @@ def main(argv: list[str] | None = None) -> int:
         f"scipy {m['scipy']}, trimesh {m['trimesh']}"
     )
     print(f"N = {args.n} points, patch radius a = {args.patch_radius} m")
+    prep = result["object_preparation"]
+    if prep is None:
+        print("(no YCB cache: 'grasp-planner meshes fetch ycb' enables the object-side timing)")
+    else:
+        print(
+            f"\nobject side, YCB {YCB_OBJECT}, cold: load + repair {prep['load_repair_s']:.3f} s, "
+            f"body frame {prep['body_frame_s']:.3f} s, sampling + curvature at {args.n} points "
+            f"{prep['sample_and_curvature_s']:.3f} s, first c + mu_e (builds the field) "
+            f"{prep['c_mu_first_call_s']:.3f} s; total {prep['total_s']:.3f} s "
+            f"(target < 0.5 s: {'met' if prep['total_s'] < 0.5 else 'NOT met'}; without the c "
+            f"field {prep['total_without_c_field_s']:.3f} s)"
+        )
     for row in result["meshes"]:
         print(f"\n{row['mesh']}: {row['faces']} faces, {row['vertices']} vertices")
         print(

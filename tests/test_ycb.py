@@ -22,8 +22,10 @@ import trimesh
 
 from planner.geometry import ycb
 from planner.geometry.body import body_frame
+from planner.geometry.curvature import surface_curvature
 from planner.geometry.mesh import MeshError, load_mesh
 from planner.geometry.samples import stl_bytes
+from planner.geometry.sampling import sample_surface_contacts
 from planner.geometry.summary import list_meshes
 
 FAKE_IDS = ("901_fake_box", "902_fake_ball", "903-a_fake_blocks")
@@ -282,5 +284,10 @@ def test_fetch_and_load_every_ycb_object(ycb_cache, monkeypatch):
         # the centre of mass lies inside the bounding box, generally not at the file's origin
         low, high = np.asarray(report.bounds)
         assert np.all(body.center_of_mass > low) and np.all(body.center_of_mass < high), ycb_id
+        # finite curvature at 1,000 sampled surface points, at a 5 mm patch
+        points, _, faces = sample_surface_contacts(obj.mesh, 1000, seed=0)
+        curvature = surface_curvature(obj.mesh, points, 0.005, face_index=faces)
+        assert np.isfinite(curvature.shape_operator).all() and np.isfinite(curvature.k1).all()
+        assert np.all(curvature.k1 >= curvature.k2), ycb_id
     loaded = time.perf_counter() - start
     print(f"\nYCB: fetch {fetched:.1f} s, load + body frame of 78 objects {loaded:.1f} s")

@@ -1,0 +1,118 @@
+r"""The data model of a hand: serial-chain fingers from a palm frame.
+
+Conventions (they are URDF's, so that imported hands map one to one):
+
+- Every frame is a pose ``X_AB`` (4x4 homogeneous, B in A). A finger is a chain
+  ``palm -> joint_1 -> ... -> joint_m -> tip``.
+- ``Joint.origin`` is the pose of the joint frame in the previous frame (the palm for the
+  first joint, else the previous joint's moving frame) at zero joint value. The joint then
+  moves its frame by a rotation about (revolute) or a translation along (prismatic)
+  ``Joint.axis``, a unit vector in the joint frame. ``fixed`` joints do not move (imported
+  chains keep them; they carry no joint variable).
+- ``Finger.tip`` is the pose of the fingertip frame in the last joint's moving frame. The
+  fingertip frame's origin is the centre of the fingertip sphere (or the centre of the pad's
+  face); its z axis is the pad's outward normal for pads.
+- Joint values are in rad (revolute) or m (prismatic), ordered finger by finger, joints in
+  chain order, fixed joints skipped: this is the order of theta in (2.2-12).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Capsule", "Fingertip", "Finger", "Hand", "Inertial", "Joint"]
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One joint of a finger chain. ``type`` is "revolute", "prismatic" or "fixed";
+    ``origin`` (4, 4); ``axis`` (3,) unit; ``lower`` <= ``upper`` limits (rad or m)."""
+
+    name: str
+    type: str
+    origin: np.ndarray
+    axis: np.ndarray
+    lower: float = -np.pi
+    upper: float = np.pi
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """Collision geometry of a link: a capsule between points ``a`` and ``b`` (3,) in the
+    moving frame of joint ``joint`` (an index into the finger's joints; -1 for the palm),
+    of radius ``radius`` (m)."""
+
+    joint: int
+    a: np.ndarray
+    b: np.ndarray
+    radius: float
+
+
+@dataclass(frozen=True)
+class Inertial:
+    """Inertial data of the link moved by joint ``joint``: mass (kg), centre of mass (3,) in
+    that joint's moving frame, inertia (3, 3) about the centre of mass (kg m^2)."""
+
+    joint: int
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+
+
+@dataclass(frozen=True)
+class Fingertip:
+    """The fingertip surface: ``shape`` "sphere" (radius ``radius``, m) or "pad" (flat,
+    ``radius`` 0); ``patch_radius`` is the contact patch radius a of Appendix A (m)."""
+
+    shape: str
+    radius: float
+    patch_radius: float
+
+
+@dataclass(frozen=True)
+class Finger:
+    """A serial chain from the palm to a fingertip."""
+
+    name: str
+    joints: tuple[Joint, ...]
+    tip: np.ndarray
+    fingertip: Fingertip
+    capsules: tuple[Capsule, ...] = ()
+    inertials: tuple[Inertial, ...] = ()
+
+    @property
+    def moving_joints(self) -> tuple[Joint, ...]:
+        """The joints that carry a joint variable (not "fixed")."""
+        return tuple(j for j in self.joints if j.type != "fixed")
+
+
+@dataclass(frozen=True)
+class Hand:
+    """A hand: fingers from a palm frame, a default contact model and friction.
+
+    ``planar`` hands move in the x-y plane of the palm (revolute axes along z), for the
+    paper's planar examples. ``source`` names the file a hand was imported from, if any.
+    """
+
+    name: str
+    fingers: tuple[Finger, ...]
+    contact_model: str = "pcwf"
+    mu: float = 0.5
+    mu_torsion: float = 0.0
+    planar: bool = False
+    palm_capsules: tuple[Capsule, ...] = ()
+    source: str | None = None
+    description: str = ""
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def dof(self) -> int:
+        """m, the number of joint variables of the hand."""
+        return sum(len(f.moving_joints) for f in self.fingers)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Joint variable names in the order of theta (2.2-12)."""
+        return [j.name for f in self.fingers for j in f.moving_joints]

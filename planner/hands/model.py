@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Capsule", "Fingertip", "Finger", "Hand", "Inertial", "Joint"]
+__all__ = ["Capsule", "Finger", "Fingertip", "Hand", "Inertial", "Joint"]
 
 
 @dataclass(frozen=True)

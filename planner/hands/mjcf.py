@@ -1,0 +1,444 @@
+r"""Real hands from MuJoCo MJCF files (compiled with mujoco), into
+:class:`planner.hands.model.Hand`.
+
+:func:`hand_from_mjcf` compiles the file with ``mujoco.MjModel.from_xml_path`` and reads the
+compiled body tree (so defaults, ``childclass``, degrees and ``fromto`` are MuJoCo's own): the
+palm is a body, each fingertip a body or a site (a body name is looked up first).
+
+**From MuJoCo's body tree to the URDF-convention chain.** MuJoCo places body ``b`` at
+``X_pb = (body_pos, body_quat)`` in its parent and moves it by its joints in order, each joint
+``j`` with position ``p_j`` and axis ``s_j`` in the body frame (``mj_kinematics``): a hinge
+rotates the body about the line through ``p_j`` along ``s_j`` by ``q - q_ref``, a slide
+translates it along ``s_j`` by ``q - q_ref`` (``q_ref`` = ``qpos0``, the joint's ``ref``). So
+
+.. math:: X_{\mathrm{palm},b} = X_{\mathrm{palm},p}\, X_{pb} \prod_j
+          T(p_j)\, M_j(q_j - q_{\mathrm{ref},j})\, T(-p_j)
+
+and each joint becomes a model :class:`~planner.hands.model.Joint` with
+``origin = (pending offset) @ T(p_j) @ M_j(-q_ref)`` (the joint frame keeps the body's axes, so
+``axis = s_j``), where the pending offset is ``T(-p_{j-1})`` of the previous joint of the same
+body, or that times ``X_pb`` (and the offsets of bodies without joints) for the first joint of a
+body. Since ``M_j`` moves along one axis, ``M_j(-q_ref) M_j(q) = M_j(q - q_ref)``, so the model's
+joint value is MuJoCo's ``qpos``, and joint ranges carry over unchanged. A body without joints
+becomes a ``fixed`` joint (named ``<body>_fixed``) whose origin is the pending offset, so every
+body on a chain is the moving frame of a joint, offset by ``T(-p_j)`` of that body's last joint:
+``Hand.extra["link_frames"][body] = {"finger": i, "joint": k, "pose": T(-p_k)}``.
+
+- hinge -> revolute, slide -> prismatic; free and ball joints on a chain are refused (the
+  palm's own joints, e.g. a ``<freejoint/>``, are not on any chain and are ignored).
+- Limits are ``jnt_range`` when the joint is limited; an unlimited hinge gets [-pi, pi]
+  (:data:`planner.hands.urdf.CONTINUOUS_LIMITS`); an unlimited slide is refused.
+- The fingertip is a sphere: the first sphere geom of the tip body (colliding geoms first),
+  whose centre becomes the fingertip frame's origin (the body's axes are kept), else
+  ``tip_radius`` with the fingertip frame at the body's frame. For a site, the fingertip frame is
+  the site's frame and the radius that of a sphere geom of the site's body centred on the site,
+  else ``tip_radius``. (Capsule geoms are not read as fingertips.) ``tip_offset`` moves the
+  fingertip frame's origin to a given point of the tip body's (site's) frame.
+- Collision capsules come from the colliding geoms (``contype`` or ``conaffinity`` non-zero) of
+  the bodies on the chains: capsules exactly, spheres as ``a = b``, cylinders as the capsule of
+  the same radius between the face centres (it encloses the cylinder). Boxes, meshes and
+  ellipsoids give none; the fingertip sphere is the fingertip, not a capsule. The palm body's
+  go to ``Hand.palm_capsules``.
+- Body masses and inertias (MuJoCo's, computed from geoms where the file says so) become
+  :class:`~planner.hands.model.Inertial`.
+
+Files named by the MJCF (``<include>``, ``<mesh>``, ``<texture>``, ``<hfield>``, ``<skin>``)
+must lie inside the model root (:func:`planner.hands.urdf.model_root`), checked before MuJoCo
+reads them; a malformed file (XML syntax, an unknown element, a missing mesh) is a
+:class:`~planner.hands.urdf.HandImportError` carrying MuJoCo's message.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from planner.hands.model import Capsule, Finger, Hand, Inertial, Joint
+from planner.hands.urdf import (
+    CONTINUOUS_LIMITS,
+    DEFAULT_PATCH_RADIUS,
+    HandImportError,
+    check_distinct_joints,
+    check_length,
+    check_limits,
+    check_model_file,
+    check_names,
+    check_tip_offsets,
+    check_tip_radii,
+    fingertip,
+    listing,
+    model_root,
+    resolve_model_file,
+    translation,
+    unit_axis,
+    unknown_name,
+)
+from planner.transforms import rotation_about, se3
+
+__all__ = ["hand_from_mjcf"]
+
+_MAX_INCLUDE_DEPTH = 8
+_FILE_ELEMENTS = ("include", "mesh", "texture", "hfield", "skin", "model")
+_MESH_DIR_ELEMENTS = ("mesh", "hfield", "skin")
+
+
+def hand_from_mjcf(
+    path: str | os.PathLike,
+    *,
+    palm: str,
+    tips: Sequence[str],
+    tip_radius: float | Sequence[float] | None = None,
+    patch_radius: float | None = None,
+    name: str | None = None,
+    root: str | os.PathLike | None = None,
+    tip_offset: Sequence[float] | Sequence[Sequence[float] | None] | None = None,
+) -> Hand:
+    """Import a hand from a MuJoCo MJCF file: one finger per fingertip body or site.
+
+    Parameters
+    ----------
+    path : path-like
+        The MJCF file.
+    palm : str
+        The palm body: every finger's chain starts at its frame.
+    tips : sequence of str
+        One fingertip body or site per finger, in finger order; finger ``i`` is named
+        ``tips[i]``.
+    tip_radius : float or sequence of float, optional
+        Fingertip sphere radius (m) for tips without a sphere geom; one for all tips, or one
+        per tip.
+    patch_radius : float, optional
+        Contact patch radius a (m); default :data:`planner.hands.urdf.DEFAULT_PATCH_RADIUS`.
+    name : str, optional
+        The hand's name; default the MJCF model's name.
+    root : path-like, optional
+        The folder every referenced file must lie in.
+    tip_offset : (3,) or sequence of (3,) or None, optional
+        The fingertip sphere's centre (m) in the tip body's (or site's) frame, for all tips or
+        one per tip (None entries keep the default); default the sphere geom's centre, else
+        the body's (site's) origin.
+
+    Returns
+    -------
+    Hand
+        Joint values are MuJoCo's ``qpos`` of the joints, finger by finger in chain order.
+
+    Raises
+    ------
+    HandImportError
+        The file is missing or malformed (MuJoCo's message), a body or site is unknown, a chain
+        does not reach its tip, a joint on a chain is free, ball or an unlimited slide, a file
+        reference leaves the model's folder, or a fingertip has no radius.
+    """
+    path = check_model_file(path, "MJCF")
+    _check_file_references(path, model_root(path, root))
+    model = _compile(path)
+    tips = check_names(tips, palm)
+    radii = check_tip_radii(tip_radius, len(tips))
+    offsets = check_tip_offsets(tip_offset, len(tips))
+    patch = check_length(patch_radius, "patch_radius", optional=True) or DEFAULT_PATCH_RADIUS
+    tree = _BodyTree(model)
+    palm_id = tree.body_id(palm, "palm body")
+    fingers, frames = [], {palm: _frame(-1, -1, np.eye(4))}
+    for index, tip in enumerate(tips):
+        finger, finger_frames = _finger(tree, palm_id, tip, (radii[index], offsets[index]),
+                                        patch, index)  # fmt: skip
+        fingers.append(finger)
+        for body, entry in finger_frames.items():
+            frames.setdefault(body, entry)
+    check_distinct_joints(fingers)
+    return Hand(
+        name=name or tree.model_name or path.stem,
+        fingers=tuple(fingers),
+        palm_capsules=tree.capsules(palm_id, -1, np.eye(4), skip=None),
+        source=str(path),
+        description=f"Imported from MJCF {path.name}: palm body {palm}, fingertips "
+        f"{', '.join(tips)}.",
+        extra={"format": "mjcf", "palm": palm, "tips": list(tips), "link_frames": frames},
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading
+# ---------------------------------------------------------------------------------------------
+
+
+def _compile(path: Path):
+    """``mujoco.MjModel.from_xml_path``; MuJoCo's errors become :class:`HandImportError`."""
+    import mujoco
+
+    try:
+        return mujoco.MjModel.from_xml_path(str(path))
+    except (ValueError, RuntimeError) as exc:
+        message = " ".join(str(exc).split())
+        raise HandImportError(f"{path.name}: MuJoCo cannot load this MJCF: {message}") from None
+
+
+def _check_file_references(path: Path, root: Path, main: Path | None = None, depth: int = 0):
+    """Refuse file references of ``path`` (and of its includes, recursively) that leave
+    ``root``; they are relative to the main model file's folder, as in MuJoCo. XML that does
+    not parse is left to MuJoCo, whose message is then reported."""
+    from lxml import etree
+
+    main = main or path
+    parser = etree.XMLParser(resolve_entities=False, no_network=True)
+    try:
+        xml = etree.parse(str(path), parser=parser).getroot()
+    except (etree.XMLSyntaxError, OSError):
+        return
+    if depth > _MAX_INCLUDE_DEPTH:
+        raise HandImportError(f"{path.name}: includes nested deeper than {_MAX_INCLUDE_DEPTH}")
+    mesh_dir, texture_dir = _asset_dirs(xml)
+    for element in xml.iter(*_FILE_ELEMENTS):
+        reference = element.get("file")
+        if not reference:
+            continue
+        folder = mesh_dir if element.tag in _MESH_DIR_ELEMENTS else texture_dir
+        if element.tag in ("include", "model"):
+            folder = ""
+        target = resolve_model_file(os.path.join(folder, reference), main, root)
+        if element.tag == "include" and target.is_file():
+            _check_file_references(target, root, main, depth + 1)
+
+
+def _asset_dirs(xml) -> tuple[str, str]:
+    """(meshdir, texturedir) of the last ``<compiler>``, ``assetdir`` filling either."""
+    mesh_dir = texture_dir = asset_dir = ""
+    for compiler in xml.iter("compiler"):
+        asset_dir = compiler.get("assetdir", asset_dir)
+        mesh_dir = compiler.get("meshdir", mesh_dir)
+        texture_dir = compiler.get("texturedir", texture_dir)
+    return mesh_dir or asset_dir, texture_dir or asset_dir
+
+
+# ---------------------------------------------------------------------------------------------
+# The compiled model
+# ---------------------------------------------------------------------------------------------
+
+
+class _BodyTree:
+    """Names, poses, joints and geoms of a compiled ``MjModel``."""
+
+    def __init__(self, model):
+        import mujoco
+
+        self.mujoco = mujoco
+        self.model = model
+        self.bodies = [self.name(mujoco.mjtObj.mjOBJ_BODY, i) for i in range(model.nbody)]
+        self.sites = [self.name(mujoco.mjtObj.mjOBJ_SITE, i) for i in range(model.nsite)]
+        self.model_name = bytes(model.names).split(b"\0", 1)[0].decode(errors="replace")
+
+    def name(self, kind, index: int) -> str:
+        return self.mujoco.mj_id2name(self.model, kind, index) or ""
+
+    def body_name(self, body: int) -> str:
+        return self.bodies[body] or f"body{body}"
+
+    def body_id(self, name: str, what: str) -> int:
+        if name not in self.bodies:
+            raise unknown_name(name, what, [b for b in self.bodies if b])
+        return self.bodies.index(name)
+
+    def tip(self, name: str) -> tuple[int, int | None]:
+        """(body id, site id or None) of a fingertip named ``name`` (bodies first)."""
+        if name in self.bodies:
+            return self.bodies.index(name), None
+        if name in self.sites:
+            site = self.sites.index(name)
+            return int(self.model.site_bodyid[site]), site
+        known = [b for b in self.bodies if b] + [s for s in self.sites if s]
+        raise unknown_name(name, "fingertip body or site", known)
+
+    def descendants(self, body: int) -> list[str]:
+        parents = self.model.body_parentid
+        inside = {body}
+        for child in range(body + 1, self.model.nbody):  # parents precede children
+            if int(parents[child]) in inside:
+                inside.add(child)
+        return [self.body_name(b) for b in sorted(inside - {body})]
+
+    def path(self, palm: int, body: int, tip: str) -> list[int]:
+        """The bodies below ``palm`` down to ``body``, in chain order."""
+        bodies = []
+        while body != palm:
+            if body == 0:
+                raise HandImportError(
+                    f"fingertip {tip!r} is not reached by a chain from the palm body "
+                    f"{self.bodies[palm]!r}; the palm's descendant bodies are: "
+                    f"{listing(self.descendants(palm))}"
+                )
+            bodies.append(body)
+            body = int(self.model.body_parentid[body])
+        return bodies[::-1]
+
+    def pose(self, pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
+        R = np.empty(9)
+        self.mujoco.mju_quat2Mat(R, np.asarray(quat, dtype=float))
+        return se3(R.reshape(3, 3), np.asarray(pos, dtype=float))
+
+    def body_pose(self, body: int) -> np.ndarray:
+        return self.pose(self.model.body_pos[body], self.model.body_quat[body])
+
+    def geoms(self, body: int) -> range:
+        start = int(self.model.body_geomadr[body])
+        return range(start, start + int(self.model.body_geomnum[body])) if start >= 0 else range(0)
+
+    def colliding(self, geom: int) -> bool:
+        return bool(self.model.geom_contype[geom] or self.model.geom_conaffinity[geom])
+
+    def sphere(self, body: int, centre: np.ndarray | None = None) -> int | None:
+        """The fingertip sphere geom of ``body`` (colliding first; centred at ``centre`` if
+        given), or None."""
+        spheres = [
+            g
+            for g in self.geoms(body)
+            if int(self.model.geom_type[g]) == int(self.mujoco.mjtGeom.mjGEOM_SPHERE)
+            and (centre is None or np.allclose(self.model.geom_pos[g], centre, atol=1e-9))
+        ]
+        spheres.sort(key=lambda g: not self.colliding(g))
+        return spheres[0] if spheres else None
+
+    def capsules(self, body: int, joint: int, X: np.ndarray, skip: int | None) -> tuple:
+        """Capsules of the colliding geoms of ``body``, in the frame in which the body's frame
+        is ``X``."""
+        found = []
+        for geom in self.geoms(body):
+            if geom == skip or not self.colliding(geom):
+                continue
+            capsule = self._capsule(geom, joint, X)
+            if capsule is not None:
+                found.append(capsule)
+        return tuple(found)
+
+    def _capsule(self, geom: int, joint: int, X: np.ndarray) -> Capsule | None:
+        kinds = self.mujoco.mjtGeom
+        kind, size = int(self.model.geom_type[geom]), self.model.geom_size[geom]
+        G = X @ self.pose(self.model.geom_pos[geom], self.model.geom_quat[geom])
+        if kind == int(kinds.mjGEOM_SPHERE):
+            return Capsule(joint, G[:3, 3].copy(), G[:3, 3].copy(), float(size[0]))
+        if kind in (int(kinds.mjGEOM_CAPSULE), int(kinds.mjGEOM_CYLINDER)):
+            half = float(size[1]) * G[:3, 2]
+            return Capsule(joint, G[:3, 3] - half, G[:3, 3] + half, float(size[0]))
+        return None
+
+    def inertial(self, body: int, joint: int, X: np.ndarray) -> Inertial | None:
+        mass = float(self.model.body_mass[body])
+        if not mass > 0:
+            return None
+        X_joint_inertial = X @ self.pose(self.model.body_ipos[body], self.model.body_iquat[body])
+        R = X_joint_inertial[:3, :3]
+        inertia = R @ np.diag(self.model.body_inertia[body]) @ R.T
+        return Inertial(joint, mass, X_joint_inertial[:3, 3].copy(), inertia)
+
+
+# ---------------------------------------------------------------------------------------------
+# Chains
+# ---------------------------------------------------------------------------------------------
+
+
+def _frame(finger: int, joint: int, pose: np.ndarray) -> dict:
+    return {"finger": finger, "joint": joint, "pose": np.asarray(pose, dtype=float).tolist()}
+
+
+def _finger(
+    tree: _BodyTree, palm: int, tip: str, given: tuple, patch: float, index: int
+) -> tuple[Finger, dict]:
+    """One finger: the chain from ``palm`` to ``tip``, its fingertip, capsules, inertials;
+    ``given`` is (tip_radius, tip_offset) for this tip."""
+    radius, offset = given
+    tip_body, site = tree.tip(tip)
+    joints, capsules, inertials, frames = [], [], [], {}
+    pending = np.eye(4)
+    sphere = _tip_sphere(tree, tip_body, site)
+    bodies = tree.path(palm, tip_body, tip)
+    if not bodies:
+        raise HandImportError(f"fingertip site {tip!r} is on the palm body itself")
+    for body in bodies:
+        pending = pending @ tree.body_pose(body)
+        pending = _body_joints(tree, body, pending, joints)
+        k = len(joints) - 1
+        frames[tree.body_name(body)] = _frame(index, k, pending)
+        capsules.extend(tree.capsules(body, k, pending, skip=sphere))
+        inertial = tree.inertial(body, k, pending)
+        if inertial is not None:
+            inertials.append(inertial)
+    finger = Finger(
+        name=tip,
+        joints=tuple(joints),
+        tip=pending @ _tip_offset(tree, tip_body, site, sphere, offset),
+        fingertip=fingertip(
+            None if sphere is None else float(tree.model.geom_size[sphere][0]), radius, tip, patch
+        ),
+        capsules=tuple(capsules),
+        inertials=tuple(inertials),
+    )
+    return finger, frames
+
+
+def _body_joints(tree: _BodyTree, body: int, pending: np.ndarray, joints: list) -> np.ndarray:
+    """Append the joints of ``body`` (a ``fixed`` joint if it has none) to ``joints``; return
+    the body's frame in the last joint's moving frame."""
+    model = tree.model
+    start, count = int(model.body_jntadr[body]), int(model.body_jntnum[body])
+    if count == 0:
+        name = f"{tree.body_name(body)}_fixed"
+        joints.append(Joint(name, "fixed", pending, np.array([1.0, 0.0, 0.0]), 0.0, 0.0))
+        return np.eye(4)
+    for jid in range(start, start + count):
+        joint = _joint(tree, jid, body, pending)
+        joints.append(joint)
+        pending = translation(-model.jnt_pos[jid])
+    return pending
+
+
+def _joint(tree: _BodyTree, jid: int, body: int, pending: np.ndarray) -> Joint:
+    """The model joint of MuJoCo joint ``jid`` (see the module docstring)."""
+    model, types = tree.model, tree.mujoco.mjtJoint
+    name = tree.name(tree.mujoco.mjtObj.mjOBJ_JOINT, jid) or f"{tree.body_name(body)}_joint{jid}"
+    kind = int(model.jnt_type[jid])
+    hinge = kind == int(types.mjJNT_HINGE)
+    if not (hinge or kind == int(types.mjJNT_SLIDE)):
+        label = "free" if kind == int(types.mjJNT_FREE) else "ball"
+        raise HandImportError(
+            f"joint {name!r} of body {tree.body_name(body)!r} is a {label} joint; a finger chain "
+            "may hold only hinge and slide joints"
+        )
+    axis = unit_axis(name, model.jnt_axis[jid])
+    ref = float(model.qpos0[model.jnt_qposadr[jid]])
+    if hinge:
+        reference = se3(rotation_about(axis, -ref), np.zeros(3))
+    else:
+        reference = translation(-ref * axis)
+    origin = pending @ translation(model.jnt_pos[jid]) @ reference
+    lower, upper = _limits(model, jid, name, hinge)
+    return Joint(name, "revolute" if hinge else "prismatic", origin, axis,
+                 lower, upper)  # fmt: skip
+
+
+def _limits(model, jid: int, name: str, hinge: bool) -> tuple[float, float]:
+    if model.jnt_limited[jid]:
+        return check_limits(name, float(model.jnt_range[jid][0]), float(model.jnt_range[jid][1]))
+    if hinge:
+        return CONTINUOUS_LIMITS
+    raise HandImportError(f"slide joint {name!r} is unlimited; give it a range")
+
+
+def _tip_sphere(tree: _BodyTree, body: int, site: int | None) -> int | None:
+    if site is None:
+        return tree.sphere(body)
+    return tree.sphere(body, centre=tree.model.site_pos[site])
+
+
+def _tip_offset(tree: _BodyTree, body: int, site, sphere, offset) -> np.ndarray:
+    """The fingertip frame in the tip body's frame."""
+    moved = np.eye(4) if offset is None else translation(offset)
+    if site is not None:
+        return tree.pose(tree.model.site_pos[site], tree.model.site_quat[site]) @ moved
+    if offset is not None:
+        return moved
+    if sphere is not None:
+        return translation(tree.model.geom_pos[sphere])
+    return np.eye(4)

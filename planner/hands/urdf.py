@@ -1,0 +1,609 @@
+r"""Real hands from URDF files (parsed with yourdfpy), into :class:`planner.hands.model.Hand`.
+
+:func:`hand_from_urdf` takes the palm link and one fingertip link per finger, and turns the
+joints on the path from the palm to each fingertip into a :class:`~planner.hands.model.Finger`.
+The data model's conventions are URDF's, so the mapping is one to one:
+
+- ``Joint.origin`` is the URDF ``<origin xyz rpy>`` of the joint (yourdfpy's matrix), ``axis``
+  the URDF ``<axis>`` normalised (a zero axis is refused). ``fixed`` joints stay in the chain;
+  ``continuous`` joints become ``revolute`` with limits [-pi, pi] (:data:`CONTINUOUS_LIMITS`);
+  ``floating`` and ``planar`` joints are refused. A revolute or prismatic joint needs a
+  ``<limit>`` (the URDF specification requires one); a missing ``lower`` or ``upper`` is 0, as
+  the specification says; ``lower > upper`` is refused.
+- **Mimic joints** are imported as independent joint variables (the data model has no joint
+  coupling). Each is listed in ``Hand.extra["mimic"]`` as ``{joint: {"joint": leader,
+  "multiplier": m, "offset": o}}`` and in ``Hand.description``, so that a caller can impose
+  ``q_joint = m q_leader + o``.
+- The fingertip is a sphere. Its radius is the tip link's first ``<collision>`` sphere if it has
+  one, else ``tip_radius`` (neither is an error). The fingertip frame is the tip link's frame,
+  moved to the sphere's centre when the sphere has an ``<origin>`` (the link's orientation is
+  kept), so ``Finger.tip`` is a translation. ``tip_offset`` sets that centre explicitly (a tip
+  link whose frame is not at the fingertip, e.g. a distal link whose frame is at its joint).
+- Collision capsules come from the ``<collision>`` cylinders, capsules and spheres of the links
+  (joint index = the joint whose child the link is; the palm link's go to
+  ``Hand.palm_capsules`` with joint -1). A sphere is a capsule with ``a = b``; a capsule
+  (``<capsule radius length>``, an extension yourdfpy does not read, converted here) is exact; a
+  cylinder of length L becomes the capsule of the same radius between its face centres, which
+  encloses it and overhangs each flat face by the radius. Boxes and meshes are not converted
+  (they give no capsule); the fingertip sphere is the fingertip, not a capsule.
+- Inertial data of the links on the chains become :class:`~planner.hands.model.Inertial`.
+- ``Hand.extra["link_frames"]`` maps every link on a chain to ``{"finger": i, "joint": k,
+  "pose": X}``: its frame is the moving frame of joint ``k`` of finger ``i`` (``X`` is the 4x4
+  identity, as lists, for URDF links; the palm has finger and joint -1).
+
+**Files referenced by the URDF** (``<mesh filename>``, visual and collision) must exist and
+must lie inside the model's folders (no path traversal; the check is lexical, ``..`` is
+resolved on the path's text). A relative or absolute path must lie inside the *model root*:
+``root`` if given, else the nearest folder at or above the URDF's that holds a ROS
+``package.xml``, else the URDF's own folder. ``package://NAME/rest`` is ``rest`` inside the
+package folder NAME, found by :func:`resolve_model_file`, and must stay inside it. Meshes are
+only checked, not loaded.
+"""
+
+from __future__ import annotations
+
+import difflib
+import io
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from planner.hands.model import Capsule, Finger, Fingertip, Hand, Inertial, Joint
+
+__all__ = [
+    "CONTINUOUS_LIMITS",
+    "DEFAULT_PATCH_RADIUS",
+    "HandImportError",
+    "hand_from_urdf",
+    "resolve_model_file",
+]
+
+CONTINUOUS_LIMITS = (-math.pi, math.pi)
+"""Limits (rad) given to a URDF ``continuous`` joint (and an unlimited MuJoCo hinge)."""
+DEFAULT_PATCH_RADIUS = 0.005
+"""Contact patch radius a of Appendix A (m) when ``patch_radius`` is not given."""
+_MAX_LISTED = 40
+"""At most this many names are listed in an error message."""
+
+
+class HandImportError(ValueError):
+    """A hand file (URDF, MJCF or a vendor archive) cannot be imported; the message says why."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Public entry point
+# ---------------------------------------------------------------------------------------------
+
+
+def hand_from_urdf(
+    path: str | os.PathLike,
+    *,
+    palm: str,
+    tips: Sequence[str],
+    tip_radius: float | Sequence[float] | None = None,
+    patch_radius: float | None = None,
+    name: str | None = None,
+    root: str | os.PathLike | None = None,
+    tip_offset: Sequence[float] | Sequence[Sequence[float] | None] | None = None,
+) -> Hand:
+    """Import a hand from a URDF file: one finger per fingertip link.
+
+    Parameters
+    ----------
+    path : path-like
+        The URDF file.
+    palm : str
+        The palm link: every finger's chain starts at its frame.
+    tips : sequence of str
+        One fingertip link per finger, in finger order; finger ``i`` is named ``tips[i]``.
+    tip_radius : float or sequence of float, optional
+        Fingertip sphere radius (m) for tip links without a collision sphere; one for all tips,
+        or one per tip.
+    patch_radius : float, optional
+        Contact patch radius a (m); default :data:`DEFAULT_PATCH_RADIUS`.
+    name : str, optional
+        The hand's name; default the URDF robot's name.
+    root : path-like, optional
+        The folder every referenced file must lie in (see :func:`resolve_model_file`).
+    tip_offset : (3,) or sequence of (3,) or None, optional
+        The fingertip sphere's centre (m) in the tip link's frame, for all tips or one per tip
+        (None entries keep the default); default the collision sphere's centre, else the link's
+        origin.
+
+    Returns
+    -------
+    Hand
+        Joint values in the order of the fingers and their chains (theta of (2.2-12)).
+
+    Raises
+    ------
+    HandImportError
+        The file is missing or malformed, a link is unknown, a chain does not reach its tip, a
+        joint is unsupported or has a zero axis or bad limits, a referenced mesh is missing or
+        outside the model's folders, or a fingertip has no radius.
+    """
+    path = check_model_file(path, "URDF")
+    robot = _load_robot(path)
+    check_mesh_files(robot, path, root)
+    tips = check_names(tips, palm)
+    radii = check_tip_radii(tip_radius, len(tips))
+    offsets = check_tip_offsets(tip_offset, len(tips))
+    patch = check_length(patch_radius, "patch_radius", optional=True) or DEFAULT_PATCH_RADIUS
+    tree = _Tree(robot)
+    tree.check_link(palm, "palm")
+    fingers, frames = [], {palm: _frame_entry(-1, -1, np.eye(4))}
+    for index, tip in enumerate(tips):
+        tree.check_link(tip, "fingertip")
+        chain = tree.chain(palm, tip)
+        fingers.append(_finger(tree, chain, tip, radii[index], patch, offsets[index]))
+        for k, joint in enumerate(chain):
+            frames.setdefault(joint.child, _frame_entry(index, k, np.eye(4)))
+    check_distinct_joints(fingers)
+    mimic = _mimic_table(tree, fingers)
+    return Hand(
+        name=name or robot.name,
+        fingers=tuple(fingers),
+        palm_capsules=_link_capsules(tree.links[palm], -1, skip=None),
+        source=str(path),
+        description=_description(path, palm, tips, mimic),
+        extra={"format": "urdf", "palm": palm, "tips": list(tips), "link_frames": frames,
+               "mimic": mimic},
+    )  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# Checks shared with the MJCF importer
+# ---------------------------------------------------------------------------------------------
+
+
+def check_model_file(path: str | os.PathLike, kind: str) -> Path:
+    """The absolute, normalised path of an existing model file, else :class:`HandImportError`."""
+    try:
+        resolved = Path(os.path.abspath(os.fspath(path)))
+    except TypeError:
+        raise HandImportError(f"{kind} path must be a path, got {path!r}") from None
+    if not resolved.is_file():
+        raise HandImportError(f"{kind} file not found: {resolved}")
+    return resolved
+
+
+def check_names(tips: Sequence[str], palm: str) -> list[str]:
+    """``tips`` as a list of distinct non-empty names other than ``palm``."""
+    if not isinstance(palm, str) or not palm:
+        raise HandImportError(f"palm must be a non-empty name, got {palm!r}")
+    if isinstance(tips, str) or not isinstance(tips, Sequence) or not tips:
+        raise HandImportError(f"tips must be a non-empty list of names, got {tips!r}")
+    names = list(tips)
+    for tip in names:
+        if not isinstance(tip, str) or not tip:
+            raise HandImportError(f"tips must be non-empty names, got {tip!r}")
+    repeated = sorted({t for t in names if names.count(t) > 1})
+    if repeated:
+        raise HandImportError(f"tips must be distinct; repeated: {', '.join(repeated)}")
+    if palm in names:
+        raise HandImportError(f"the palm {palm!r} cannot also be a fingertip")
+    return names
+
+
+def check_length(value: float | None, what: str, *, optional: bool) -> float | None:
+    """A finite length > 0 (m), or None when ``value`` is None and ``optional``."""
+    if value is None and optional:
+        return None
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise HandImportError(f"{what} must be a number in m, got {value!r}") from None
+    if not (math.isfinite(number) and number > 0):
+        raise HandImportError(f"{what} must be a finite length > 0 (m), got {value!r}")
+    return number
+
+
+def check_tip_radii(value: float | Sequence[float] | None, count: int) -> list[float | None]:
+    """``tip_radius`` as one radius (or None) per tip: a number for all, or a list of
+    ``count``."""
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        if len(value) != count:
+            raise HandImportError(
+                f"tip_radius: a list needs one radius per tip ({count}), got {len(value)}"
+            )
+        return [check_length(v, f"tip_radius[{i}]", optional=True) for i, v in enumerate(value)]
+    return [check_length(value, "tip_radius", optional=True)] * count
+
+
+def check_tip_offsets(value, count: int) -> list[np.ndarray | None]:
+    """``tip_offset`` as one (3,) vector (or None) per tip: a vector for all, or a list of
+    ``count`` vectors or None."""
+    if value is None:
+        return [None] * count
+    try:
+        single = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        single = None
+    if single is not None and single.shape == (3,):
+        return [_offset(single, "tip_offset")] * count
+    if isinstance(value, str) or not isinstance(value, Sequence) or len(value) != count:
+        raise HandImportError(
+            f"tip_offset must be (x, y, z) in m or a list of one per tip ({count}), got {value!r}"
+        )
+    return [None if v is None else _offset(v, f"tip_offset[{i}]") for i, v in enumerate(value)]
+
+
+def _offset(value, what: str) -> np.ndarray:
+    try:
+        vector = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        vector = np.empty(0)
+    if vector.shape != (3,) or not np.all(np.isfinite(vector)):
+        raise HandImportError(f"{what} must be a finite (x, y, z) in m, got {value!r}")
+    return vector
+
+
+def check_distinct_joints(fingers: Sequence[Finger]) -> None:
+    """Refuse a moving joint on two fingers' chains (each joint variable belongs to one
+    finger in (2.2-12))."""
+    owner: dict[str, str] = {}
+    for finger in fingers:
+        for joint in finger.moving_joints:
+            if joint.name in owner:
+                raise HandImportError(
+                    f"joint {joint.name!r} is on the chains to both {owner[joint.name]!r} and "
+                    f"{finger.name!r}; fingers must not share moving joints (choose a palm "
+                    "below the branching link)"
+                )
+            owner[joint.name] = finger.name
+
+
+def unknown_name(name: str, what: str, known: Sequence[str]) -> HandImportError:
+    """The error for an unknown link/body name, with close matches and the known names."""
+    close = difflib.get_close_matches(name, list(known), n=3, cutoff=0.5)
+    hint = f"; did you mean {', '.join(close)}?" if close else ""
+    return HandImportError(f"unknown {what} {name!r}{hint}; known: {listing(known)}")
+
+
+def listing(names: Sequence[str]) -> str:
+    """Names joined by commas, cut after :data:`_MAX_LISTED` of them."""
+    names = list(names)
+    shown = ", ".join(names[:_MAX_LISTED]) or "(none)"
+    more = len(names) - _MAX_LISTED
+    return f"{shown}, ... ({more} more)" if more > 0 else shown
+
+
+def check_limits(joint: str, lower: float, upper: float) -> tuple[float, float]:
+    """Finite ``lower <= upper`` joint limits, else :class:`HandImportError`."""
+    if not (math.isfinite(lower) and math.isfinite(upper)):
+        raise HandImportError(f"joint {joint!r}: limits must be finite, got [{lower}, {upper}]")
+    if lower > upper:
+        raise HandImportError(f"joint {joint!r}: lower limit {lower} > upper limit {upper}")
+    return float(lower), float(upper)
+
+
+def unit_axis(joint: str, axis: np.ndarray) -> np.ndarray:
+    """``axis`` normalised; a zero or non-finite axis is a :class:`HandImportError`."""
+    axis = np.asarray(axis, dtype=float).reshape(-1)
+    norm = float(np.linalg.norm(axis)) if axis.shape == (3,) else 0.0
+    if not (math.isfinite(norm) and norm > 1e-12):
+        raise HandImportError(f"joint {joint!r}: the axis {axis.tolist()} is zero or invalid")
+    return axis / norm
+
+
+def translation(p: np.ndarray) -> np.ndarray:
+    """The 4x4 pose of a pure translation by ``p`` (3,)."""
+    X = np.eye(4)
+    X[:3, 3] = p
+    return X
+
+
+def fingertip(radius: float | None, default: float | None, tip: str, patch: float) -> Fingertip:
+    """The sphere fingertip: the file's radius, else the default, else an error."""
+    if radius is None:
+        radius = default
+    if radius is None:
+        raise HandImportError(
+            f"fingertip {tip!r} has no collision sphere, so its radius is unknown; pass "
+            "tip_radius= (--tip-radius on the command line, tip_radius in a hand YAML)"
+        )
+    return Fingertip(shape="sphere", radius=float(radius), patch_radius=patch)
+
+
+def _frame_entry(finger: int, joint: int, pose: np.ndarray) -> dict:
+    return {"finger": finger, "joint": joint, "pose": np.asarray(pose, dtype=float).tolist()}
+
+
+# ---------------------------------------------------------------------------------------------
+# Referenced files
+# ---------------------------------------------------------------------------------------------
+
+
+def model_root(model_file: Path, root: str | os.PathLike | None) -> Path:
+    """The folder referenced files must lie in: ``root``, else the nearest folder at or above
+    the model file's that holds a ``package.xml``, else the model file's folder."""
+    if root is not None:
+        folder = Path(os.path.abspath(os.fspath(root)))
+        if not folder.is_dir():
+            raise HandImportError(f"root folder not found: {folder}")
+        return folder
+    for folder in (model_file.parent, *model_file.parent.parents):
+        if (folder / "package.xml").is_file():
+            return folder
+    return model_file.parent
+
+
+def resolve_model_file(reference: str, model_file: Path, root: Path) -> Path:
+    """The file a URDF/MJCF reference names, refusing any path outside the model's folders.
+
+    Parameters
+    ----------
+    reference : str
+        ``package://NAME/rest``, ``file://path``, or a relative or absolute path.
+    model_file : Path
+        The (absolute) URDF or MJCF file that holds the reference.
+    root : Path
+        The model root (:func:`model_root`).
+
+    Returns
+    -------
+    Path
+        For ``package://NAME/rest``: ``rest`` inside the package folder, which is the nearest
+        folder named NAME at or above ``model_file``'s folder, else a folder NAME inside a
+        folder between ``model_file``'s folder and ``root`` (inclusive), else ``model_file``'s
+        folder itself (packages flattened into the model's folder). Otherwise the path (relative
+        to ``model_file``'s folder), which must lie inside ``root``. Not checked for existence.
+
+    Raises
+    ------
+    HandImportError
+        The path leaves its package folder or the model root, or has an unsupported scheme.
+    """
+    if reference.startswith("package://"):
+        package, _, rest = reference[len("package://") :].partition("/")
+        if not package or not rest:
+            raise HandImportError(f"{reference!r}: expected package://NAME/path")
+        return _inside(_package_folder(package, model_file.parent, root), rest, reference)
+    if reference.startswith("file://"):
+        reference_path = reference[len("file://") :]
+    elif "://" in reference:
+        raise HandImportError(f"{reference!r}: unsupported URL scheme (use a file path)")
+    else:
+        reference_path = reference
+    return _inside(root, model_file.parent / reference_path, reference)
+
+
+def _package_folder(package: str, start: Path, root: Path) -> Path:
+    ancestors = (start, *start.parents)
+    for folder in ancestors:
+        if folder.name == package:
+            return folder
+    bounded = ancestors[: ancestors.index(root) + 1] if root in ancestors else (start,)
+    for folder in bounded:
+        if (folder / package).is_dir():
+            return folder / package
+    return start
+
+
+def _inside(base: Path, path: str | Path, reference: str) -> Path:
+    base = Path(os.path.normpath(base))
+    target = Path(os.path.normpath(base / path))
+    if target != base and base not in target.parents:
+        raise HandImportError(
+            f"file reference {reference!r} resolves to {target}, outside the model's folder "
+            f"{base}: refused (no path traversal; pass root= to widen the model's folder)"
+        )
+    return target
+
+
+def check_mesh_files(robot, path: Path, root: str | os.PathLike | None) -> None:
+    """Every ``<mesh filename>`` of the URDF resolves inside the model's folders and exists."""
+    base = model_root(path, root)
+    for link in robot.links:
+        for kind, elements in (("visual", link.visuals), ("collision", link.collisions)):
+            for element in elements:
+                mesh = element.geometry.mesh if element.geometry is not None else None
+                if mesh is None:
+                    continue
+                if not mesh.filename:
+                    raise HandImportError(f"link {link.name!r}: a {kind} mesh has no filename")
+                target = resolve_model_file(mesh.filename, path, base)
+                if not target.is_file():
+                    raise HandImportError(
+                        f"mesh file {mesh.filename!r} ({kind} of link {link.name!r}) not found: "
+                        f"{target} does not exist"
+                    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Parsing
+# ---------------------------------------------------------------------------------------------
+
+
+def _load_robot(path: Path):
+    """Parse the URDF strictly (lxml, no entities, no network), then with yourdfpy; capsules
+    are read as cylinders of the same radius and length."""
+    import yourdfpy
+    from lxml import etree
+
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, remove_blank_text=True)
+    try:
+        tree = etree.parse(str(path), parser=parser)
+    except (etree.XMLSyntaxError, OSError) as exc:
+        raise HandImportError(f"{path.name}: not well-formed XML: {exc}") from None
+    if tree.docinfo.internalDTD is not None:
+        raise HandImportError(f"{path.name}: a URDF with a DTD (entities) is not supported")
+    xml = tree.getroot()
+    if xml.tag != "robot":
+        raise HandImportError(f"{path.name}: not a URDF (root element <{xml.tag}>, not <robot>)")
+    for capsule in xml.iterfind("link/collision/geometry/capsule"):
+        capsule.tag = "cylinder"
+    try:
+        model = yourdfpy.URDF.load(
+            io.BytesIO(etree.tostring(xml)), build_scene_graph=False, load_meshes=False
+        )
+    except (KeyError, AttributeError, ValueError, TypeError, IndexError) as exc:
+        raise HandImportError(f"{path.name}: malformed URDF: {type(exc).__name__}: {exc}") from None
+    return model.robot
+
+
+class _Tree:
+    """The URDF's kinematic tree: links by name, each link's parent joint, children."""
+
+    def __init__(self, robot):
+        self.links = {link.name: link for link in robot.links}
+        self.joints = {joint.name: joint for joint in robot.joints}
+        self.parent: dict[str, object] = {}
+        self.children: dict[str, list[str]] = {}
+        for joint in robot.joints:
+            for end in (joint.parent, joint.child):
+                if end not in self.links:
+                    raise HandImportError(f"joint {joint.name!r} refers to unknown link {end!r}")
+            if joint.child in self.parent:
+                raise HandImportError(f"link {joint.child!r} is the child of two joints")
+            self.parent[joint.child] = joint
+            self.children.setdefault(joint.parent, []).append(joint.child)
+
+    def check_link(self, name: str, what: str) -> None:
+        if name not in self.links:
+            raise unknown_name(name, f"{what} link", list(self.links))
+
+    def descendants(self, link: str) -> list[str]:
+        found, stack = [], list(self.children.get(link, []))
+        while stack:
+            child = stack.pop(0)
+            found.append(child)
+            stack.extend(self.children.get(child, []))
+        return found
+
+    def chain(self, palm: str, tip: str) -> list:
+        """The URDF joints from ``palm`` to ``tip``, in chain order."""
+        joints, link = [], tip
+        while link != palm:
+            joint = self.parent.get(link)
+            if joint is None or len(joints) > len(self.links):
+                raise HandImportError(
+                    f"fingertip link {tip!r} is not reached by a chain from the palm {palm!r}; "
+                    f"the palm's descendant links are: {listing(self.descendants(palm))}"
+                )
+            joints.append(joint)
+            link = joint.parent
+        return joints[::-1]
+
+
+def _joint(joint) -> Joint:
+    """A yourdfpy joint as a model :class:`Joint` (see the module docstring for the rules)."""
+    origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=float)
+    if joint.type == "fixed":
+        return Joint(joint.name, "fixed", origin, np.array([1.0, 0.0, 0.0]), 0.0, 0.0)
+    if joint.type not in ("revolute", "continuous", "prismatic"):
+        raise HandImportError(
+            f"joint {joint.name!r} is {joint.type!r}; a finger chain may hold only revolute, "
+            "continuous, prismatic and fixed joints"
+        )
+    axis = unit_axis(joint.name, joint.axis)
+    if joint.type == "continuous":
+        lower, upper = CONTINUOUS_LIMITS
+    elif joint.limit is None:
+        raise HandImportError(
+            f"{joint.type} joint {joint.name!r} has no <limit lower= upper=>, which URDF requires"
+        )
+    else:
+        lower = 0.0 if joint.limit.lower is None else float(joint.limit.lower)
+        upper = 0.0 if joint.limit.upper is None else float(joint.limit.upper)
+    lower, upper = check_limits(joint.name, lower, upper)
+    kind = "prismatic" if joint.type == "prismatic" else "revolute"
+    return Joint(joint.name, kind, origin, axis, lower, upper)
+
+
+def _finger(
+    tree: _Tree, chain: list, tip: str, radius: float | None, patch: float, offset
+) -> Finger:
+    """The finger of one chain: joints, fingertip, capsules and inertials."""
+    link = tree.links[tip]
+    sphere = _tip_sphere(link)
+    centre = np.zeros(3) if sphere is None else sphere[1]
+    centre = centre if offset is None else offset
+    skip = None if sphere is None else sphere[2]
+    capsules = [
+        capsule
+        for k, joint in enumerate(chain)
+        for capsule in _link_capsules(tree.links[joint.child], k, skip=skip)
+    ]
+    inertials = [
+        inertial
+        for k, joint in enumerate(chain)
+        if (inertial := _inertial(tree.links[joint.child], k)) is not None
+    ]
+    return Finger(
+        name=tip,
+        joints=tuple(_joint(joint) for joint in chain),
+        tip=translation(centre),
+        fingertip=fingertip(None if sphere is None else sphere[0], radius, tip, patch),
+        capsules=tuple(capsules),
+        inertials=tuple(inertials),
+    )
+
+
+def _tip_sphere(link) -> tuple[float, np.ndarray, object] | None:
+    """The first collision sphere of ``link``: (radius, centre in the link frame, element)."""
+    for collision in link.collisions:
+        geometry = collision.geometry
+        if geometry is not None and geometry.sphere is not None:
+            origin = np.eye(4) if collision.origin is None else collision.origin
+            radius = check_length(geometry.sphere.radius, f"sphere of link {link.name!r}",
+                                  optional=False)  # fmt: skip
+            return radius, np.asarray(origin, dtype=float)[:3, 3].copy(), collision
+    return None
+
+
+def _link_capsules(link, joint: int, skip) -> tuple[Capsule, ...]:
+    """Capsules of a link's collision spheres, cylinders and capsules (``skip`` excluded)."""
+    capsules = []
+    for collision in link.collisions:
+        geometry = collision.geometry
+        if collision is skip or geometry is None:
+            continue
+        X = np.eye(4) if collision.origin is None else np.asarray(collision.origin, dtype=float)
+        if geometry.sphere is not None:
+            centre = X[:3, 3].copy()
+            capsules.append(Capsule(joint, centre, centre.copy(), float(geometry.sphere.radius)))
+        elif geometry.cylinder is not None:
+            half = 0.5 * float(geometry.cylinder.length) * X[:3, 2]
+            a, b = X[:3, 3] - half, X[:3, 3] + half
+            capsules.append(Capsule(joint, a, b, float(geometry.cylinder.radius)))
+    return tuple(capsules)
+
+
+def _inertial(link, joint: int) -> Inertial | None:
+    inertial = link.inertial
+    if inertial is None or inertial.mass is None or not inertial.mass > 0:
+        return None
+    X = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, dtype=float)
+    inertia = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia)
+    R = X[:3, :3]
+    return Inertial(joint, float(inertial.mass), X[:3, 3].copy(), R @ inertia @ R.T)
+
+
+def _mimic_table(tree: _Tree, fingers: Sequence[Finger]) -> dict:
+    """``{joint: {"joint": leader, "multiplier": m, "offset": o}}`` for the mimic joints on the
+    chains (imported as independent variables)."""
+    table = {}
+    for finger in fingers:
+        for joint in finger.moving_joints:
+            mimic = tree.joints[joint.name].mimic
+            if mimic is not None:
+                table[joint.name] = {
+                    "joint": mimic.joint,
+                    "multiplier": 1.0 if mimic.multiplier is None else float(mimic.multiplier),
+                    "offset": 0.0 if mimic.offset is None else float(mimic.offset),
+                }
+    return table
+
+
+def _description(path: Path, palm: str, tips: Sequence[str], mimic: dict) -> str:
+    text = f"Imported from URDF {path.name}: palm link {palm}, fingertip links {', '.join(tips)}."
+    if mimic:
+        pairs = ", ".join(
+            f"{j} = {m['multiplier']:g} {m['joint']} + {m['offset']:g}" for j, m in mimic.items()
+        )
+        text += f" Mimic joints imported as independent joint variables: {pairs}."
+    return text

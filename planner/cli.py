@@ -148,6 +148,67 @@ def _meshes(args: argparse.Namespace) -> None:
     _print_json(result)
 
 
+def _hands(args: argparse.Namespace) -> None:
+    from planner.hands.description import builtin_hands, hand_summary, load_hand
+
+    if args.action == "list":
+        for name in builtin_hands():
+            hand = load_hand(name)
+            title = hand.description.split(":")[0].split(".")[0][:60]
+            print(f"{name:<20} {len(hand.fingers)} fingers, {hand.dof:>2} joints  {title}")
+        return
+    if not args.ref:
+        raise UsageError(f"hands {args.action}: give a hand (a built-in name or a file)")
+    if args.action == "import":
+        _import_hand(args)
+        return
+    hand = load_hand(args.ref)
+    if args.action == "show":
+        _print_json(hand_summary(hand))
+        return
+    from planner.hands.kinematics import fk_json
+
+    if not args.q:
+        raise UsageError("hands fk: give the joint values with --q Q.json")
+    _print_json(fk_json(hand, _read_json(args.q)))
+
+
+def _import_hand(args: argparse.Namespace) -> None:
+    import yaml
+
+    from planner.hands.description import hand_summary, load_hand
+
+    if not args.palm or not args.tips or not args.out:
+        raise UsageError(
+            "hands import: --palm LINK, --tips LINK1,LINK2,... and --out FILE are required"
+        )
+    source = Path(args.ref)
+    kind = {".urdf": "urdf", ".xml": "mjcf"}.get(source.suffix.lower())
+    if kind is None:
+        raise UsageError(f"hands import: {source}: expected a .urdf or an MJCF .xml file")
+    out = Path(args.out)
+    block = {
+        "format": kind,
+        "file": str(source.resolve()),
+        "palm": args.palm,
+        "tips": [t for t in args.tips.split(",") if t],
+    }
+    if args.tip_radius is not None:
+        block["tip_radius"] = args.tip_radius
+    description = {"name": args.name or source.stem, "source": block}
+    out.write_text(yaml.safe_dump(description, sort_keys=False))
+    try:
+        hand = load_hand(out)  # the description must load before we call it done
+    except ValueError:
+        out.unlink()
+        raise
+    summary = hand_summary(hand)
+    print(
+        f"wrote {out}: {len(hand.fingers)} fingers, {hand.dof} joints "
+        f"({', '.join(f['name'] for f in summary['fingers'])})"
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="grasp-planner",
@@ -207,6 +268,28 @@ def build_parser() -> argparse.ArgumentParser:
         "--json", action="store_true", help="list: print JSON (inspect always prints JSON)"
     )
     meshes.set_defaults(run=_meshes)
+
+    hands = sub.add_parser("hands", help="hands: list, show, import URDF/MJCF, forward kinematics")
+    hands.add_argument("action", choices=["list", "show", "import", "fk"])
+    hands.add_argument(
+        "ref", nargs="?", help="a built-in hand or a hand file; import: the URDF or MJCF file"
+    )
+    hands.add_argument("--json", action="store_true", help="show: JSON (always)")
+    hands.add_argument(
+        "--q",
+        metavar="Q.json",
+        help="fk: joint values (object name -> value, or a list in the order 'show' prints)",
+    )
+    hands.add_argument("--palm", help="import: the palm link (URDF) or body (MJCF)")
+    hands.add_argument("--tips", help="import: fingertip links/bodies/sites, comma-separated")
+    hands.add_argument(
+        "--tip-radius",
+        type=float,
+        help="import: fingertip sphere radius (m) where the file has none",
+    )
+    hands.add_argument("--name", help="import: the hand's name (default: the file's stem)")
+    hands.add_argument("--out", help="import: the hand description to write (YAML)")
+    hands.set_defaults(run=_hands)
 
     tasks = sub.add_parser("tasks", help="the task library")
     tasks.add_argument("action", choices=["list", "show"])

@@ -114,25 +114,35 @@ def hand_jacobian(
 
     Parameters
     ----------
-    J_contact : list of k arrays, shapes (6, m_i) or planar (3, m_i)
-        Finger Jacobians in their contact frames, :func:`contact_jacobian`.
+    J_contact : list of k arrays, shapes (..., 6, m_i) or planar (..., 3, m_i)
+        Finger Jacobians in their contact frames, :func:`contact_jacobian`; leading batch
+        axes (N postures) broadcast.
     model : {"frictionless", "pcwf", "soft"}
 
     Returns
     -------
-    J_h : ndarray, shape (k * n_i, sum m_i); rows in the order of the contact
+    J_h : ndarray, shape (..., k * n_i, sum m_i); rows in the order of the contact
         coordinates (per contact: normal, tangents, torsion).
     """
     if len(J_contact) == 0:
         raise ValueError("hand_jacobian: at least one finger Jacobian is needed")
-    B = wrench_basis(model, planar)
+    B_T = wrench_basis(model, planar).T
     blocks = []
     for i, J in enumerate(J_contact):
         J = np.asarray(J, dtype=float)
-        if J.ndim != 2 or J.shape[0] != B.shape[0]:
-            raise ValueError(f"J_contact[{i}]: expected shape ({B.shape[0]}, m_i), got {J.shape}")
-        blocks.append(B.T @ J)
-    return block_diag(*blocks)
+        if J.ndim < 2 or J.shape[-2] != B_T.shape[1]:
+            raise ValueError(
+                f"J_contact[{i}]: expected shape (..., {B_T.shape[1]}, m_i), got {J.shape}"
+            )
+        blocks.append(B_T @ J)
+    batch = np.broadcast_shapes(*(b.shape[:-2] for b in blocks))
+    n_i = B_T.shape[0]
+    J_h = np.zeros((*batch, n_i * len(blocks), sum(b.shape[-1] for b in blocks)))
+    col = 0
+    for i, block in enumerate(blocks):
+        J_h[..., i * n_i : (i + 1) * n_i, col : col + block.shape[-1]] = block
+        col += block.shape[-1]
+    return J_h
 
 
 def contact_velocities(G: np.ndarray, twist: np.ndarray) -> np.ndarray:

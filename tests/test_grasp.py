@@ -121,7 +121,7 @@ def test_hand_jacobian_is_block_diagonal_B_transpose_J(rng):
     assert np.allclose(J_h[:3, :3], J1[[2, 0, 1]]) and np.allclose(J_h[3:, 3:], J2[[2, 0, 1]])
     assert np.allclose(J_h[:3, 3:], 0) and np.allclose(J_h[3:, :3], 0)
     assert np.allclose(hand_jacobian([J1], "soft")[3], J1[5])
-    with pytest.raises(ValueError, match=r"J_contact\[1\]: expected shape \(6, m_i\)"):
+    with pytest.raises(ValueError, match=r"J_contact\[1\]: expected shape \(\.\.\., 6, m_i\)"):
         hand_jacobian([J1, J2[:3]], "pcwf")
     with pytest.raises(ValueError, match="at least one"):
         hand_jacobian([], "pcwf")
@@ -264,3 +264,11 @@ def test_grasp_map_closed_form_on_a_box():
 def test_grasp_map_rejects_bad_shapes_and_values(p, R, message):
     with pytest.raises(ValueError, match=message):
         grasp_map(p, R, "pcwf")
+
+
+def test_hand_jacobian_batches_like_single_postures(rng):
+    J1, J2 = rng.normal(size=(5, 6, 3)), rng.normal(size=(5, 6, 2))
+    J_h = hand_jacobian([J1, J2], "soft")
+    assert J_h.shape == (5, 8, 5)
+    for i in range(5):
+        assert np.array_equal(J_h[i], hand_jacobian([J1[i], J2[i]], "soft"))

@@ -1,0 +1,760 @@
+r"""Hand descriptions: a strict YAML/JSON schema for :class:`planner.hands.model.Hand`.
+
+A description is a mapping; every field is checked, and an unknown field, a missing required
+field or a wrong value raises :class:`HandError` naming the file and the field's dotted path
+(``fingers[1].joints[0].axis``), saying what is allowed. The format (``?`` marks optional
+fields, with their defaults)::
+
+    name: three-finger                 # str
+    description?: ""                   # str
+    planar?: false                     # bool: revolute axes along the palm's z, in-plane origins
+    contact_model?: pcwf               # frictionless | pcwf | soft (not soft when planar)
+    mu?: 0.5                           # Coulomb coefficient, >= 0
+    mu_torsion?: 0.0                   # torsional coefficient (m), >= 0
+    imported_from?: null               # str: the file an imported hand came from
+    extra?: {}                         # free-form mapping, kept as is
+    palm?:
+      capsules?: [capsule, ...]        # in the palm frame
+    fingers:                           # non-empty list
+      - name: index                    # str, unique
+        joints:                        # the serial chain palm -> tip (2.2-5), non-empty
+          - name: index_0              # str, unique over the hand
+            type: revolute             # revolute | prismatic | fixed
+            axis: [0, 0, 1]            # moving joints: non-zero; normalised on load
+            origin?: {xyz?: [0, 0, 0], rpy?: [0, 0, 0]}   # or a 4x4 nested list
+            limits: {lower: -1.0, upper: 1.0}              # moving joints: lower <= upper
+            link?:                     # the link this joint moves
+              capsules?: [capsule, ...]                    # in this joint's moving frame
+              inertial?: {mass: 1.0, com: [0, 0, 0],
+                          inertia: {ixx: .., iyy: .., izz: .., ixy?: 0, ixz?: 0, iyz?: 0}}
+        tip:
+          origin?: {xyz: [...], rpy: [...]}   # fingertip frame in the last joint's frame
+          shape: sphere                # sphere | pad
+          radius: 0.009                # sphere: >= 0 (0: a point finger); pad: 0 or omitted
+          patch_radius: 0.004          # contact patch radius a of Appendix A, >= 0
+
+    capsule: {a: [x, y, z], b: [x, y, z], radius: r}   # r > 0
+
+Origins follow URDF: ``rpy`` are fixed-axis roll, pitch, yaw, ``R = Rz(yaw) Ry(pitch)
+Rx(roll)``, and ``xyz`` the translation, the pose of the joint frame in the previous frame.
+
+A description written by the URDF/MJCF importer may carry, instead of ``fingers`` (and
+``palm``), a ``source`` block::
+
+    source: {format: urdf, file: hand.urdf, palm: palm_link, tips: [a_tip, b_tip],
+             tip_radius?: 0.01, patch_radius?: .., tip_offset?: [..], root?: ..}
+
+``file`` (and ``root``) are relative to the description's folder; the hand is then built by
+``planner.hands.urdf.hand_from_urdf(file, palm=, tips=, ...)`` (or
+``planner.hands.mjcf.hand_from_mjcf``) with the optional keys passed only when given, and the
+description's own ``name``, ``description``, ``contact_model``, ``mu`` and ``mu_torsion``
+(when given) override the imported ones; its ``extra`` is merged over the imported one.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import numbers
+from dataclasses import replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from planner.contacts import ContactModel
+from planner.hands.model import Capsule, Finger, Fingertip, Hand, Inertial, Joint
+from planner.transforms import rotation_about, se3
+
+__all__ = [
+    "BUILTIN_HANDS",
+    "HandError",
+    "builtin_hands",
+    "hand_from_dict",
+    "hand_summary",
+    "hand_to_dict",
+    "load_hand",
+    "origin_from_xyz_rpy",
+    "xyz_rpy_from_origin",
+]
+
+BUILTIN_HANDS = ("planar-two-finger", "three-finger", "four-finger")
+"""Names of the hands shipped in ``planner/hands/builtin``."""
+
+JOINT_TYPES = ("revolute", "prismatic", "fixed")
+TIP_SHAPES = ("sphere", "pad")
+SOURCE_FORMATS = ("urdf", "mjcf")
+_ROTATION_TOL = 1e-6
+"""Largest deviation of a given 4x4 origin's rotation from orthonormality."""
+_PLANAR_TOL = 1e-9
+"""Largest out-of-plane component of a planar hand's origins and axes."""
+
+_TOP_FIELDS = {
+    "name": True,
+    "description": False,
+    "planar": False,
+    "contact_model": False,
+    "mu": False,
+    "mu_torsion": False,
+    "imported_from": False,
+    "extra": False,
+    "palm": False,
+    "fingers": True,
+}
+_SOURCE_TOP_FIELDS = {
+    "name": False,
+    "description": False,
+    "contact_model": False,
+    "mu": False,
+    "mu_torsion": False,
+    "extra": False,
+    "source": True,
+}
+_SOURCE_FIELDS = {
+    "format": True,
+    "file": True,
+    "palm": True,
+    "tips": True,
+    "tip_radius": False,
+    "patch_radius": False,
+    "tip_offset": False,
+    "root": False,
+}
+_PALM_FIELDS = {"capsules": False}
+_FINGER_FIELDS = {"name": True, "joints": True, "tip": True}
+_JOINT_FIELDS = {
+    "name": True,
+    "type": True,
+    "axis": False,
+    "origin": False,
+    "limits": False,
+    "link": False,
+}
+_LIMIT_FIELDS = {"lower": True, "upper": True}
+_LINK_FIELDS = {"capsules": False, "inertial": False}
+_CAPSULE_FIELDS = {"a": True, "b": True, "radius": True}
+_INERTIAL_FIELDS = {"mass": True, "com": True, "inertia": True}
+_INERTIA_FIELDS = {
+    "ixx": True,
+    "iyy": True,
+    "izz": True,
+    "ixy": False,
+    "ixz": False,
+    "iyz": False,
+}
+_TIP_FIELDS = {"origin": False, "shape": True, "radius": False, "patch_radius": True}
+_ORIGIN_FIELDS = {"xyz": False, "rpy": False}
+
+
+class HandError(ValueError):
+    """A hand description that cannot be used; the message names the file and the field."""
+
+
+# --------------------------------------------------------------------------------------------
+# small checked readers: each takes the value, its dotted path and the source label
+# --------------------------------------------------------------------------------------------
+
+
+class _Ctx:
+    """Where a value came from: the source label, for error messages."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def error(self, path: str, message: str) -> HandError:
+        where = f"{self.source}: {path}" if path else self.source
+        return HandError(f"{where}: {message}")
+
+
+def _mapping(value: Any, path: str, ctx: _Ctx, fields: dict[str, bool]) -> dict:
+    """Check ``value`` is a mapping with only ``fields`` and all the required ones."""
+    if not isinstance(value, dict):
+        raise ctx.error(path, f"must be a mapping, got {_kind(value)}")
+    for key in value:
+        if key not in fields:
+            hint = difflib.get_close_matches(str(key), list(fields), n=1)
+            did_you_mean = f" (did you mean {hint[0]!r}?)" if hint else ""
+            raise ctx.error(
+                _join(path, str(key)),
+                f"unknown field{did_you_mean}; allowed fields: {', '.join(fields)}",
+            )
+    for key, required in fields.items():
+        if required and key not in value:
+            raise ctx.error(_join(path, key), "missing (required field)")
+    return value
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def _kind(value: Any) -> str:
+    if value is None:
+        return "null"
+    return {dict: "a mapping", list: "a list", str: "a string", bool: "a boolean"}.get(
+        type(value), type(value).__name__
+    )
+
+
+def _string(value: Any, path: str, ctx: _Ctx) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise ctx.error(path, f"must be a non-empty string, got {_kind(value)}")
+    return value
+
+
+def _number(value: Any, path: str, ctx: _Ctx, *, minimum: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ctx.error(path, f"must be a number, got {_kind(value)}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ctx.error(path, f"must be finite, got {value}")
+    if minimum is not None and value < minimum:
+        raise ctx.error(path, f"must be >= {minimum:g}, got {value:g}")
+    return value
+
+
+def _positive(value: Any, path: str, ctx: _Ctx) -> float:
+    value = _number(value, path, ctx)
+    if value <= 0:
+        raise ctx.error(path, f"must be > 0, got {value:g}")
+    return value
+
+
+def _bool(value: Any, path: str, ctx: _Ctx) -> bool:
+    if not isinstance(value, bool):
+        raise ctx.error(path, f"must be true or false, got {_kind(value)}")
+    return value
+
+
+def _vector(value: Any, path: str, ctx: _Ctx, n: int = 3) -> np.ndarray:
+    if not isinstance(value, list | tuple) or len(value) != n:
+        got = f"{len(value)} values" if isinstance(value, list | tuple) else _kind(value)
+        raise ctx.error(path, f"must be a list of {n} numbers, got {got}")
+    return np.array([_number(v, f"{path}[{i}]", ctx) for i, v in enumerate(value)])
+
+
+def _list(value: Any, path: str, ctx: _Ctx, *, nonempty: bool = False) -> list:
+    if not isinstance(value, list):
+        raise ctx.error(path, f"must be a list, got {_kind(value)}")
+    if nonempty and not value:
+        raise ctx.error(path, "must not be empty")
+    return value
+
+
+def _choice(value: Any, path: str, ctx: _Ctx, allowed: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in allowed:
+        raise ctx.error(path, f"must be one of {', '.join(allowed)}; got {value!r}")
+    return value
+
+
+# --------------------------------------------------------------------------------------------
+# origins
+# --------------------------------------------------------------------------------------------
+
+
+def origin_from_xyz_rpy(xyz: np.ndarray, rpy: np.ndarray) -> np.ndarray:
+    """The URDF origin: ``R = Rz(yaw) Ry(pitch) Rx(roll)``, translation ``xyz``; (4, 4)."""
+    roll, pitch, yaw = np.asarray(rpy, dtype=float)
+    R = rotation_about([0, 0, 1], yaw) @ rotation_about([0, 1, 0], pitch)
+    return se3(R @ rotation_about([1, 0, 0], roll), np.asarray(xyz, dtype=float))
+
+
+def xyz_rpy_from_origin(X: np.ndarray) -> tuple[list[float], list[float]]:
+    """The inverse of :func:`origin_from_xyz_rpy` (yaw taken as 0 at gimbal lock)."""
+    R = np.asarray(X, dtype=float)[:3, :3]
+    pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
+    if math.hypot(R[2, 1], R[2, 2]) < 1e-12:  # gimbal lock: only roll -/+ yaw is defined
+        roll, yaw = math.atan2(-R[1, 2], R[1, 1]), 0.0
+    else:
+        roll, yaw = math.atan2(R[2, 1], R[2, 2]), math.atan2(R[1, 0], R[0, 0])
+    return [float(v) for v in X[:3, 3]], [roll, pitch, yaw]
+
+
+def _origin(value: Any, path: str, ctx: _Ctx) -> np.ndarray:
+    if value is None:
+        return np.eye(4)
+    if isinstance(value, list):
+        return _matrix_origin(value, path, ctx)
+    value = _mapping(value, path, ctx, _ORIGIN_FIELDS)
+    xyz = _vector(value["xyz"], f"{path}.xyz", ctx) if "xyz" in value else np.zeros(3)
+    rpy = _vector(value["rpy"], f"{path}.rpy", ctx) if "rpy" in value else np.zeros(3)
+    return origin_from_xyz_rpy(xyz, rpy)
+
+
+def _matrix_origin(value: list, path: str, ctx: _Ctx) -> np.ndarray:
+    if len(value) != 4:
+        raise ctx.error(path, "a matrix origin must be 4 rows of 4 numbers")
+    X = np.array([_vector(row, f"{path}[{i}]", ctx, 4) for i, row in enumerate(value)])
+    if not np.allclose(X[3], [0, 0, 0, 1], atol=1e-12):
+        raise ctx.error(path, f"the last row of a 4x4 origin must be [0, 0, 0, 1], got {X[3]}")
+    R = X[:3, :3]
+    if np.abs(R.T @ R - np.eye(3)).max() > _ROTATION_TOL or np.linalg.det(R) < 0:
+        raise ctx.error(path, "the upper-left 3x3 block must be a rotation (orthonormal, det +1)")
+    return X
+
+
+# --------------------------------------------------------------------------------------------
+# parts
+# --------------------------------------------------------------------------------------------
+
+
+def _capsules(value: Any, path: str, ctx: _Ctx, joint: int) -> tuple[Capsule, ...]:
+    out = []
+    for i, item in enumerate(_list(value, path, ctx)):
+        p = f"{path}[{i}]"
+        item = _mapping(item, p, ctx, _CAPSULE_FIELDS)
+        a, b = _vector(item["a"], f"{p}.a", ctx), _vector(item["b"], f"{p}.b", ctx)
+        out.append(Capsule(joint, a, b, _positive(item["radius"], f"{p}.radius", ctx)))
+    return tuple(out)
+
+
+def _inertial(value: Any, path: str, ctx: _Ctx, joint: int) -> Inertial:
+    value = _mapping(value, path, ctx, _INERTIAL_FIELDS)
+    mass = _positive(value["mass"], f"{path}.mass", ctx)
+    com = _vector(value["com"], f"{path}.com", ctx)
+    ip = f"{path}.inertia"
+    given = _mapping(value["inertia"], ip, ctx, _INERTIA_FIELDS)
+    e = {k: _number(given.get(k, 0.0), f"{ip}.{k}", ctx) for k in _INERTIA_FIELDS}
+    inertia = np.array(
+        [
+            [e["ixx"], e["ixy"], e["ixz"]],
+            [e["ixy"], e["iyy"], e["iyz"]],
+            [e["ixz"], e["iyz"], e["izz"]],
+        ]
+    )
+    if np.linalg.eigvalsh(inertia).min() < -1e-12 * max(1.0, np.abs(inertia).max()):
+        raise ctx.error(ip, "must be positive semi-definite (a physical inertia tensor)")
+    return Inertial(joint, mass, com, inertia)
+
+
+def _joint(value: Any, path: str, ctx: _Ctx) -> Joint:
+    value = _mapping(value, path, ctx, _JOINT_FIELDS)
+    name = _string(value["name"], f"{path}.name", ctx)
+    kind = _choice(value["type"], f"{path}.type", ctx, JOINT_TYPES)
+    origin = _origin(value.get("origin"), f"{path}.origin", ctx)
+    if kind == "fixed":
+        for key in ("limits",):
+            if key in value:
+                raise ctx.error(f"{path}.{key}", "a fixed joint has no limits; remove the field")
+        axis = np.array([1.0, 0.0, 0.0])
+        if "axis" in value:
+            axis = _unit_axis(value["axis"], f"{path}.axis", ctx)
+        return Joint(name, kind, origin, axis)
+    for key in ("axis", "limits"):
+        if key not in value:
+            raise ctx.error(f"{path}.{key}", f"missing (required for a {kind} joint)")
+    axis = _unit_axis(value["axis"], f"{path}.axis", ctx)
+    lp = f"{path}.limits"
+    limits = _mapping(value["limits"], lp, ctx, _LIMIT_FIELDS)
+    lower = _number(limits["lower"], f"{lp}.lower", ctx)
+    upper = _number(limits["upper"], f"{lp}.upper", ctx)
+    if lower > upper:
+        raise ctx.error(lp, f"lower ({lower:g}) must be <= upper ({upper:g})")
+    return Joint(name, kind, origin, axis, lower, upper)
+
+
+def _unit_axis(value: Any, path: str, ctx: _Ctx) -> np.ndarray:
+    axis = _vector(value, path, ctx)
+    norm = float(np.linalg.norm(axis))
+    if norm < 1e-12:
+        raise ctx.error(path, "must be a non-zero vector (the joint's axis)")
+    return axis / norm
+
+
+def _tip(value: Any, path: str, ctx: _Ctx) -> tuple[np.ndarray, Fingertip]:
+    value = _mapping(value, path, ctx, _TIP_FIELDS)
+    origin = _origin(value.get("origin"), f"{path}.origin", ctx)
+    shape = _choice(value["shape"], f"{path}.shape", ctx, TIP_SHAPES)
+    patch = _number(value["patch_radius"], f"{path}.patch_radius", ctx, minimum=0.0)
+    if shape == "sphere":
+        if "radius" not in value:
+            raise ctx.error(f"{path}.radius", "missing (required for a sphere fingertip)")
+        radius = _number(value["radius"], f"{path}.radius", ctx, minimum=0.0)
+    else:
+        radius = _number(value.get("radius", 0.0), f"{path}.radius", ctx)
+        if radius != 0.0:
+            raise ctx.error(f"{path}.radius", f"a pad is flat: radius must be 0, got {radius:g}")
+    return origin, Fingertip(shape, radius, patch)
+
+
+def _finger(value: Any, path: str, ctx: _Ctx) -> Finger:
+    value = _mapping(value, path, ctx, _FINGER_FIELDS)
+    name = _string(value["name"], f"{path}.name", ctx)
+    joints, capsules, inertials = [], [], []
+    for j, item in enumerate(_list(value["joints"], f"{path}.joints", ctx, nonempty=True)):
+        jp = f"{path}.joints[{j}]"
+        joints.append(_joint(item, jp, ctx))
+        link = _mapping(item.get("link", {}), f"{jp}.link", ctx, _LINK_FIELDS)
+        if "capsules" in link:
+            capsules.extend(_capsules(link["capsules"], f"{jp}.link.capsules", ctx, j))
+        if "inertial" in link:
+            inertials.append(_inertial(link["inertial"], f"{jp}.link.inertial", ctx, j))
+    tip, fingertip = _tip(value["tip"], f"{path}.tip", ctx)
+    return Finger(name, tuple(joints), tip, fingertip, tuple(capsules), tuple(inertials))
+
+
+def _check_unique_names(fingers: tuple[Finger, ...], ctx: _Ctx) -> None:
+    seen_fingers, seen_joints = {}, {}
+    for i, finger in enumerate(fingers):
+        if finger.name in seen_fingers:
+            raise ctx.error(
+                f"fingers[{i}].name",
+                f"duplicate finger name {finger.name!r} "
+                f"(also fingers[{seen_fingers[finger.name]}])",
+            )
+        seen_fingers[finger.name] = i
+        for j, joint in enumerate(finger.joints):
+            if joint.name in seen_joints:
+                raise ctx.error(
+                    f"fingers[{i}].joints[{j}].name",
+                    f"duplicate joint name {joint.name!r} (also {seen_joints[joint.name]})",
+                )
+            seen_joints[joint.name] = f"fingers[{i}].joints[{j}]"
+
+
+def _check_planar(fingers: tuple[Finger, ...], model: str, ctx: _Ctx) -> None:
+    """A planar hand moves in the palm's x-y plane: every origin is a rotation about z with no
+    z offset, revolute axes are along +-z, prismatic axes lie in the plane."""
+    if model == ContactModel.SOFT.value:
+        raise ctx.error("contact_model", "'soft' has no planar form; use 'frictionless' or 'pcwf'")
+    for i, finger in enumerate(fingers):
+        frames = [(f"fingers[{i}].joints[{j}]", jt) for j, jt in enumerate(finger.joints)]
+        for path, joint in frames:
+            _check_planar_origin(joint.origin, f"{path}.origin", ctx)
+            along_z = abs(abs(joint.axis[2]) - 1.0) < _PLANAR_TOL
+            if joint.type == "revolute" and not along_z:
+                raise ctx.error(f"{path}.axis", "a planar hand's revolute axes must be +-z")
+            if joint.type == "prismatic" and abs(joint.axis[2]) > _PLANAR_TOL:
+                raise ctx.error(f"{path}.axis", "a planar hand's prismatic axes must lie in x-y")
+        _check_planar_origin(finger.tip, f"fingers[{i}].tip.origin", ctx)
+
+
+def _check_planar_origin(X: np.ndarray, path: str, ctx: _Ctx) -> None:
+    if abs(X[2, 2] - 1.0) > _PLANAR_TOL or abs(X[2, 3]) > _PLANAR_TOL:
+        raise ctx.error(path, "a planar hand's origins must be rotations about z with z = 0")
+
+
+# --------------------------------------------------------------------------------------------
+# the public readers
+# --------------------------------------------------------------------------------------------
+
+
+def hand_from_dict(
+    data: Any, source: str = "<dict>", *, base_dir: str | Path | None = None
+) -> Hand:
+    """Build a :class:`~planner.hands.model.Hand` from a parsed description.
+
+    Parameters
+    ----------
+    data : mapping
+        The description (see the module docstring for the schema).
+    source : str
+        The file (or other label) it came from; every error message starts with it.
+    base_dir : path, optional
+        Folder against which a ``source.file`` of an importer description is resolved
+        (default: the current directory).
+
+    Raises
+    ------
+    HandError
+        Naming ``source`` and the dotted path of the offending field.
+    """
+    ctx = _Ctx(source)
+    if not isinstance(data, dict):
+        raise ctx.error(
+            "", f"a hand description must be a mapping (name:, fingers:), got {_kind(data)}"
+        )
+    if "source" in data:
+        return _imported_hand(data, ctx, Path(base_dir) if base_dir is not None else Path("."))
+    data = _mapping(data, "", ctx, _TOP_FIELDS)
+    common = {**_DEFAULTS, **_common_fields(data, ctx)}
+    planar = _bool(data.get("planar", False), "planar", ctx)
+    fingers = tuple(
+        _finger(item, f"fingers[{i}]", ctx)
+        for i, item in enumerate(_list(data["fingers"], "fingers", ctx, nonempty=True))
+    )
+    _check_unique_names(fingers, ctx)
+    if planar:
+        _check_planar(fingers, common["contact_model"], ctx)
+    palm = _mapping(data.get("palm", {}), "palm", ctx, _PALM_FIELDS)
+    palm_capsules = _capsules(palm.get("capsules", []), "palm.capsules", ctx, -1)
+    imported = data.get("imported_from")
+    if imported is not None:
+        imported = _string(imported, "imported_from", ctx)
+    return Hand(
+        fingers=fingers,
+        planar=planar,
+        palm_capsules=palm_capsules,
+        source=imported,
+        **common,
+    )
+
+
+_DEFAULTS = {"description": "", "contact_model": "pcwf", "mu": 0.5, "mu_torsion": 0.0}
+
+
+def _common_fields(data: dict, ctx: _Ctx) -> dict:
+    """The fields of ``data`` among name, description, contact model, friction and extra."""
+    out: dict[str, Any] = {}
+    if "name" in data:
+        out["name"] = _string(data["name"], "name", ctx)
+    if "description" in data:
+        if not isinstance(data["description"], str):
+            raise ctx.error("description", f"must be a string, got {_kind(data['description'])}")
+        out["description"] = data["description"]
+    if "contact_model" in data:
+        models = tuple(m.value for m in ContactModel)
+        out["contact_model"] = _choice(data["contact_model"], "contact_model", ctx, models)
+    for key in ("mu", "mu_torsion"):
+        if key in data:
+            out[key] = _number(data[key], key, ctx, minimum=0.0)
+    if "extra" in data:
+        if not isinstance(data["extra"], dict):
+            raise ctx.error("extra", f"must be a mapping, got {_kind(data['extra'])}")
+        out["extra"] = dict(data["extra"])
+    return out
+
+
+def _imported_hand(data: dict, ctx: _Ctx, base_dir: Path) -> Hand:
+    """A description with a ``source`` block: call the URDF/MJCF importer, then override."""
+    data = _mapping(data, "", ctx, _SOURCE_TOP_FIELDS)
+    src = _mapping(data["source"], "source", ctx, _SOURCE_FIELDS)
+    fmt = _choice(src["format"], "source.format", ctx, SOURCE_FORMATS)
+    path = Path(_string(src["file"], "source.file", ctx))
+    path = path if path.is_absolute() else base_dir / path
+    if not path.is_file():
+        raise ctx.error("source.file", f"no such file: {path}")
+    palm = _string(src["palm"], "source.palm", ctx)
+    tips = [
+        _string(t, f"source.tips[{i}]", ctx)
+        for i, t in enumerate(_list(src["tips"], "source.tips", ctx, nonempty=True))
+    ]
+    kwargs: dict[str, Any] = {"palm": palm, "tips": tips}
+    if "tip_radius" in src:
+        kwargs["tip_radius"] = _tip_radius(src["tip_radius"], len(tips), ctx)
+    if "patch_radius" in src:
+        kwargs["patch_radius"] = _number(
+            src["patch_radius"], "source.patch_radius", ctx, minimum=0.0
+        )
+    if "tip_offset" in src:
+        kwargs["tip_offset"] = src["tip_offset"]  # checked by the importer
+    if "root" in src:
+        root = Path(_string(src["root"], "source.root", ctx))
+        kwargs["root"] = str(root if root.is_absolute() else base_dir / root)
+    if fmt == "urdf":
+        from planner.hands.urdf import hand_from_urdf as importer
+    else:
+        from planner.hands.mjcf import hand_from_mjcf as importer
+    try:
+        hand = importer(str(path), **kwargs)
+    except HandError:
+        raise
+    except (ValueError, KeyError, OSError) as exc:
+        raise ctx.error("source", f"importing {path} ({fmt}) failed: {exc}") from exc
+    overrides = _common_fields(data, ctx)
+    if "extra" in overrides:
+        overrides["extra"] = {**hand.extra, **overrides["extra"]}
+    return replace(hand, **overrides)
+
+
+def _tip_radius(value: Any, n: int, ctx: _Ctx) -> float | list[float]:
+    if isinstance(value, list):
+        if len(value) != n:
+            raise ctx.error("source.tip_radius", f"a list must have one radius per tip ({n})")
+        return [
+            _number(v, f"source.tip_radius[{i}]", ctx, minimum=0.0) for i, v in enumerate(value)
+        ]
+    return _number(value, "source.tip_radius", ctx, minimum=0.0)
+
+
+def _parse_text(text: str, label: str, suffix: str) -> Any:
+    if suffix == ".json":
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise HandError(
+                f"{label}: not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}"
+            ) from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise HandError(f"{label}: not valid YAML: {problem}{where}") from None
+
+
+def builtin_hands() -> list[str]:
+    """Names of the built-in hands, for :func:`load_hand`."""
+    return list(BUILTIN_HANDS)
+
+
+def load_hand(ref: str | Path | Hand) -> Hand:
+    """Load a hand: a built-in name (:func:`builtin_hands`) or a ``.yaml``/``.yml``/``.json``
+    description file. A :class:`Hand` is returned unchanged.
+
+    Raises
+    ------
+    HandError
+        Unknown name or missing file (with the built-in names), unreadable or invalid content.
+    """
+    if isinstance(ref, Hand):
+        return ref
+    if isinstance(ref, str) and ref in BUILTIN_HANDS:
+        text = resources.files("planner.hands.builtin").joinpath(f"{ref}.yaml").read_text()
+        return hand_from_dict(_parse_text(text, ref, ".yaml"), f"builtin:{ref}")
+    path = Path(ref)
+    if path.suffix.lower() not in (".yaml", ".yml", ".json"):
+        hint = difflib.get_close_matches(str(ref), BUILTIN_HANDS, n=1)
+        did_you_mean = f" (did you mean {hint[0]!r}?)" if hint else ""
+        raise HandError(
+            f"{ref}: not a built-in hand{did_you_mean} ({', '.join(BUILTIN_HANDS)}) nor a "
+            ".yaml, .yml or .json description file"
+        )
+    if not path.is_file():
+        raise HandError(f"{ref}: no such file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise HandError(f"{ref}: cannot be read: {exc}") from None
+    data = _parse_text(text, str(path), path.suffix.lower())
+    return hand_from_dict(data, str(path), base_dir=path.parent)
+
+
+# --------------------------------------------------------------------------------------------
+# writing
+# --------------------------------------------------------------------------------------------
+
+
+def _origin_dict(X: np.ndarray) -> dict:
+    xyz, rpy = xyz_rpy_from_origin(X)
+    return {"xyz": xyz, "rpy": rpy}
+
+
+def _capsule_dict(c: Capsule) -> dict:
+    return {"a": c.a.tolist(), "b": c.b.tolist(), "radius": float(c.radius)}
+
+
+def _inertial_dict(inertial: Inertial) -> dict:
+    inertia = inertial.inertia
+    names = {
+        "ixx": (0, 0),
+        "iyy": (1, 1),
+        "izz": (2, 2),
+        "ixy": (0, 1),
+        "ixz": (0, 2),
+        "iyz": (1, 2),
+    }
+    return {
+        "mass": float(inertial.mass),
+        "com": np.asarray(inertial.com, dtype=float).tolist(),
+        "inertia": {k: float(inertia[ij]) for k, ij in names.items()},
+    }
+
+
+def _joint_dict(finger: Finger, j: int) -> dict:
+    joint = finger.joints[j]
+    out: dict[str, Any] = {"name": joint.name, "type": joint.type}
+    out["axis"] = np.asarray(joint.axis, dtype=float).tolist()
+    out["origin"] = _origin_dict(joint.origin)
+    if joint.type != "fixed":
+        out["limits"] = {"lower": float(joint.lower), "upper": float(joint.upper)}
+    link: dict[str, Any] = {}
+    capsules = [_capsule_dict(c) for c in finger.capsules if c.joint == j]
+    if capsules:
+        link["capsules"] = capsules
+    inertials = [i for i in finger.inertials if i.joint == j]
+    if inertials:
+        link["inertial"] = _inertial_dict(inertials[0])
+    if link:
+        out["link"] = link
+    return out
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def hand_to_dict(hand: Hand) -> dict:
+    """The description of ``hand`` as a JSON/YAML-ready mapping; ``hand_from_dict`` of it
+    rebuilds the same hand (origins pass through xyz/rpy, exact to rounding)."""
+    fingers = []
+    for finger in hand.fingers:
+        tip = {
+            "origin": _origin_dict(finger.tip),
+            "shape": finger.fingertip.shape,
+            "radius": float(finger.fingertip.radius),
+            "patch_radius": float(finger.fingertip.patch_radius),
+        }
+        joints = [_joint_dict(finger, j) for j in range(len(finger.joints))]
+        fingers.append({"name": finger.name, "joints": joints, "tip": tip})
+    out: dict[str, Any] = {
+        "name": hand.name,
+        "description": hand.description,
+        "planar": bool(hand.planar),
+        "contact_model": str(getattr(hand.contact_model, "value", hand.contact_model)),
+        "mu": float(hand.mu),
+        "mu_torsion": float(hand.mu_torsion),
+    }
+    if hand.source is not None:
+        out["imported_from"] = str(hand.source)
+    if hand.extra:
+        out["extra"] = _jsonable(hand.extra)
+    if hand.palm_capsules:
+        out["palm"] = {"capsules": [_capsule_dict(c) for c in hand.palm_capsules]}
+    out["fingers"] = fingers
+    return out
+
+
+def hand_summary(hand: Hand) -> dict:
+    """A JSON-ready summary for ``grasp-planner hands show REF --json``: fingers, joints with
+    types, axes and limits, fingertips, contact model, friction, and the joint order of theta
+    (2.2-12)."""
+    fingers = []
+    for finger in hand.fingers:
+        joints = [
+            {
+                "name": j.name,
+                "type": j.type,
+                "axis": np.asarray(j.axis, dtype=float).tolist(),
+                **({"lower": float(j.lower), "upper": float(j.upper)} if j.type != "fixed" else {}),
+            }
+            for j in finger.joints
+        ]
+        fingers.append(
+            {
+                "name": finger.name,
+                "dof": len(finger.moving_joints),
+                "joints": joints,
+                "fingertip": {
+                    "shape": finger.fingertip.shape,
+                    "radius": float(finger.fingertip.radius),
+                    "patch_radius": float(finger.fingertip.patch_radius),
+                },
+                "capsules": len(finger.capsules),
+            }
+        )
+    return {
+        "name": hand.name,
+        "description": hand.description,
+        "planar": bool(hand.planar),
+        "dof": hand.dof,
+        "joint_names": hand.joint_names,
+        "contact_model": str(getattr(hand.contact_model, "value", hand.contact_model)),
+        "mu": float(hand.mu),
+        "mu_torsion": float(hand.mu_torsion),
+        "source": hand.source,
+        "palm_capsules": len(hand.palm_capsules),
+        "fingers": fingers,
+    }

@@ -1,0 +1,392 @@
+r"""Finger kinematics of Section 2.2: forward kinematics (2.2-5), the fingertip Jacobians
+:math:`\bar J_i` (2.2-6), the contact-frame Jacobians :math:`J_i` (2.2-7) and the hand
+Jacobian :math:`J_h = B^T J` (2.2-10) with J block diagonal (2.2-12).
+
+Conventions (DESIGN.md section 3):
+
+- Joint values ``q`` have shape (..., m), ordered as :attr:`Hand.joint_names` (finger by
+  finger, chain order, fixed joints skipped): theta of (2.2-12). Every function is batched
+  over the leading axes ``...`` in one numpy pass (loops run over fingers and joints only).
+- Poses are ``X_PT`` (4, 4), the fingertip frame T in the palm frame P.
+- :math:`\bar J_i` maps joint rates to the **body twist** ``(v, omega)`` of the fingertip frame
+  in fingertip coordinates, :math:`g^{-1}\dot g = [S(\omega), v; 0, 0]` (2.1-10). Planar
+  hands use the rows ``(v_x, v_y, omega_z)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from planner.grasp import contact_jacobian, hand_jacobian
+from planner.hands.model import Finger, Hand
+from planner.transforms import planar_twist_transform, skew, twist_transform
+
+__all__ = [
+    "PLANAR_ROWS",
+    "contact_jacobians",
+    "finger_slices",
+    "fk_json",
+    "forward_kinematics",
+    "hand_jacobian_at",
+    "hand_jacobian_from_object",
+    "joint_frames",
+    "joint_values",
+    "tip_jacobian",
+    "tip_point_jacobian",
+]
+
+PLANAR_ROWS = (0, 1, 5)
+"""Rows of a spatial twist ``(v, omega)`` kept by planar hands: ``(v_x, v_y, omega_z)``."""
+
+
+def finger_slices(hand: Hand) -> list[slice]:
+    """For each finger, the slice of its joint variables :math:`\\theta_i` in ``q``."""
+    out, start = [], 0
+    for finger in hand.fingers:
+        m_i = len(finger.moving_joints)
+        out.append(slice(start, start + m_i))
+        start += m_i
+    return out
+
+
+def _checked_q(hand: Hand, q: Any) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    if q.ndim == 0 or q.shape[-1] != hand.dof:
+        raise ValueError(
+            f"q: expected shape (..., {hand.dof}) for hand {hand.name!r} "
+            f"(joints {', '.join(hand.joint_names)}), got {q.shape}"
+        )
+    if not np.all(np.isfinite(q)):
+        raise ValueError("q: joint values must be finite")
+    return q
+
+
+def _motion(joint_type: str, axis: np.ndarray, value: np.ndarray) -> np.ndarray:
+    """The joint's motion (..., 4, 4): rotation about / translation along ``axis``."""
+    M = np.zeros((*value.shape, 4, 4))
+    M[..., 3, 3] = 1.0
+    if joint_type == "prismatic":
+        M[..., :3, :3] = np.eye(3)
+        M[..., :3, 3] = value[..., None] * axis
+        return M
+    K = skew(axis)
+    s, c = np.sin(value)[..., None, None], np.cos(value)[..., None, None]
+    M[..., :3, :3] = np.eye(3) + s * K + (1.0 - c) * (K @ K)
+    return M
+
+
+def _chain(finger: Finger, q_i: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+    """Moving frames of every joint of ``finger`` and the fingertip frame, in the palm.
+
+    ``q_i`` (..., m_i). Returns a list of (..., 4, 4) arrays, one per joint (fixed ones
+    included), and ``X_PT`` (..., 4, 4).
+    """
+    X = np.broadcast_to(np.eye(4), (*q_i.shape[:-1], 4, 4))
+    frames, col = [], 0
+    for joint in finger.joints:
+        X = X @ joint.origin
+        if joint.type != "fixed":
+            X = X @ _motion(joint.type, np.asarray(joint.axis, float), q_i[..., col])
+            col += 1
+        frames.append(X)
+    return frames, X @ finger.tip
+
+
+def forward_kinematics(hand: Hand, q: Any) -> np.ndarray:
+    """Fingertip poses :math:`g_{pf_i}(\\theta_i)` of (2.2-5) for every finger.
+
+    Parameters
+    ----------
+    hand : Hand
+    q : array_like, shape (..., m)
+
+    Returns
+    -------
+    X_PT : ndarray, shape (..., k, 4, 4)
+        Fingertip frames (the centre of each fingertip sphere or pad face) in the palm frame.
+    """
+    q = _checked_q(hand, q)
+    tips = [_chain(f, q[..., s])[1] for f, s in zip(hand.fingers, finger_slices(hand), strict=True)]
+    return np.stack(tips, axis=-3)
+
+
+def joint_frames(hand: Hand, q: Any) -> list[np.ndarray]:
+    """The moving frame of every joint in the palm frame, for collision geometry.
+
+    Returns
+    -------
+    frames : list of k ndarrays, shapes (..., n_joints_i, 4, 4)
+        Finger i's frames in chain order, fixed joints included (the frames that
+        :class:`~planner.hands.model.Capsule` and ``Inertial`` refer to by index).
+    """
+    q = _checked_q(hand, q)
+    return [
+        np.stack(_chain(f, q[..., s])[0], axis=-3)
+        for f, s in zip(hand.fingers, finger_slices(hand), strict=True)
+    ]
+
+
+def tip_point_jacobian(finger: Finger, q_i: Any) -> tuple[np.ndarray, np.ndarray]:
+    r"""The fingertip frame's origin and its Jacobian in palm coordinates, for one finger.
+
+    Parameters
+    ----------
+    finger : Finger
+    q_i : array_like, shape (..., m_i)
+        The finger's joint values :math:`\theta_i`.
+
+    Returns
+    -------
+    p_PT : ndarray, shape (..., 3)
+        The fingertip frame's origin (the sphere centre) in the palm.
+    J_p : ndarray, shape (..., 3, m_i)
+        :math:`\partial p_{PT} / \partial \theta_i`; equal to ``R_PT`` times the v rows of
+        :math:`\bar J_i` (2.2-6).
+    """
+    frames, X_PT = _chain(finger, np.asarray(q_i, dtype=float))
+    p_tip = X_PT[..., :3, 3]
+    columns = []
+    for joint, X in zip(finger.joints, frames, strict=True):
+        if joint.type == "fixed":
+            continue
+        w = X[..., :3, :3] @ np.asarray(joint.axis, float)
+        columns.append(w if joint.type == "prismatic" else np.cross(w, p_tip - X[..., :3, 3]))
+    if not columns:
+        return p_tip, np.zeros((*p_tip.shape, 0))
+    return p_tip, np.stack(columns, axis=-1)
+
+
+def _finger_body_jacobian(finger: Finger, q_i: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:math:`\\bar J_i` (..., 6, m_i) in fingertip coordinates and ``X_PT`` (..., 4, 4)."""
+    frames, X_PT = _chain(finger, q_i)
+    p_tip = X_PT[..., :3, 3]
+    columns = []
+    for joint, X in zip(finger.joints, frames, strict=True):
+        if joint.type == "fixed":
+            continue
+        w = X[..., :3, :3] @ np.asarray(joint.axis, float)  # the axis in the palm
+        if joint.type == "prismatic":
+            columns.append(np.concatenate([w, np.zeros_like(w)], axis=-1))
+        else:
+            v = np.cross(w, p_tip - X[..., :3, 3])
+            columns.append(np.concatenate([v, w], axis=-1))
+    J_palm = np.stack(columns, axis=-1) if columns else np.zeros((*q_i.shape[:-1], 6, 0))
+    R_TP = np.swapaxes(X_PT[..., :3, :3], -1, -2)
+    J_bar = np.concatenate([R_TP @ J_palm[..., :3, :], R_TP @ J_palm[..., 3:, :]], axis=-2)
+    return J_bar, X_PT
+
+
+def tip_jacobian(hand: Hand, q: Any) -> list[np.ndarray]:
+    r"""The fingertip Jacobians :math:`\bar J_i(\theta_i)` of (2.2-6).
+
+    :math:`(v, \omega) = \bar J_i \dot\theta_i` is the body twist (2.1-10) of fingertip frame
+    i, in fingertip coordinates: with ``X = X_PT(q)``, :math:`X^{-1}\,\partial X/\partial
+    \theta_{ij} = [S(\omega_j), v_j; 0, 0]` for column j.
+
+    Parameters
+    ----------
+    hand : Hand
+    q : array_like, shape (..., m)
+
+    Returns
+    -------
+    J_bar : list of k ndarrays, shapes (..., 6, m_i), or (..., 3, m_i) for planar hands
+        (rows ``(v_x, v_y, omega_z)``). A list, not a padded array, because fingers may have
+        different numbers of joints; column j of finger i is joint ``finger_slices(hand)[i]``.
+    """
+    q = _checked_q(hand, q)
+    out = []
+    for finger, s in zip(hand.fingers, finger_slices(hand), strict=True):
+        J_bar = _finger_body_jacobian(finger, q[..., s])[0]
+        out.append(J_bar[..., list(PLANAR_ROWS), :] if hand.planar else J_bar)
+    return out
+
+
+def _contact_inputs(hand: Hand, q: np.ndarray, points: Any, frames: Any):
+    points, frames = np.asarray(points, dtype=float), np.asarray(frames, dtype=float)
+    k, dim = len(hand.fingers), 2 if hand.planar else 3
+    if hand.planar and points.shape[-1:] == (3,):
+        points = points[..., :2]
+    if points.shape[-2:] != (k, dim) or frames.shape[-3:] != (k, dim, dim):
+        raise ValueError(
+            f"contact points and frames: expected (..., {k}, {dim}) and (..., {k}, {dim}, {dim}) "
+            f"for hand {hand.name!r}, got {points.shape} and {frames.shape}"
+        )
+    return points, frames
+
+
+def contact_jacobians(
+    hand: Hand, q: Any, contact_points_P: Any, contact_frames_P: Any
+) -> list[np.ndarray]:
+    r"""The finger Jacobians in their contact frames, :math:`J_i` of (2.2-7), at the contacts.
+
+    The paper's contact frame and fingertip frame share their origin. Here the fingertip
+    frame is at the centre of the fingertip sphere, so the twist is first moved, by the twist
+    transform (2.1-13) with the fingertip frame's orientation and the offset :math:`r` from
+    the sphere centre to the contact point (the point on the fingertip surface), to the
+    fingertip-fixed point at the contact; then :math:`J_i = \mathrm{diag}(A^T, A^T)\bar J_i`
+    rotates it into the contact frame (:func:`planner.grasp.contact_jacobian`).
+
+    Parameters
+    ----------
+    hand : Hand
+    q : array_like, shape (..., m)
+    contact_points_P : array_like, shape (..., k, 3) or planar (..., k, 2)
+        Contact points in the palm frame, one per finger (on its fingertip surface).
+    contact_frames_P : array_like, shape (..., k, 3, 3) or planar (..., k, 2, 2)
+        Contact frame orientations ``R_PC`` in the palm frame (columns as
+        :func:`planner.contacts.contact_frames`: z, or the planar first axis, the inward
+        normal of the object).
+
+    Returns
+    -------
+    J : list of k ndarrays, shapes (..., 6, m_i) or planar (..., 3, m_i)
+        Joint rates to the contact-frame twist of the fingertip point at the contact.
+    """
+    q = _checked_q(hand, q)
+    points, frames = _contact_inputs(hand, q, contact_points_P, contact_frames_P)
+    out = []
+    for i, (finger, s) in enumerate(zip(hand.fingers, finger_slices(hand), strict=True)):
+        J_bar, X_PT = _finger_body_jacobian(finger, q[..., s])
+        if hand.planar:
+            R_PT = X_PT[..., :2, :2]
+            R_TP = np.swapaxes(R_PT, -1, -2)
+            r_TC = np.einsum("...ij,...j->...i", R_TP, points[..., i, :] - X_PT[..., :2, 3])
+            shift = planar_twist_transform(np.broadcast_to(np.eye(2), R_PT.shape), r_TC)
+            J_at_c = shift @ J_bar[..., list(PLANAR_ROWS), :]
+        else:
+            R_PT = X_PT[..., :3, :3]
+            R_TP = np.swapaxes(R_PT, -1, -2)
+            r_TC = np.einsum("...ij,...j->...i", R_TP, points[..., i, :] - X_PT[..., :3, 3])
+            J_at_c = twist_transform(np.broadcast_to(np.eye(3), R_PT.shape), r_TC) @ J_bar
+        R_CT = np.swapaxes(frames[..., i, :, :], -1, -2) @ R_PT
+        out.append(contact_jacobian(J_at_c, R_CT))
+    return out
+
+
+def hand_jacobian_at(
+    hand: Hand,
+    q: Any,
+    contact_points_P: Any,
+    contact_frames_P: Any,
+    model: str | None = None,
+) -> np.ndarray:
+    r"""The hand Jacobian :math:`J_h(\theta) = B^T J(\theta)` (2.2-10) at given contacts.
+
+    ``J`` is block diagonal in the :math:`J_i` of (2.2-7) (:func:`contact_jacobians`), as in
+    (2.2-12), so that :math:`J_h\dot\theta = G^T (v, \omega)` (2.2-11) holds with the grasp
+    map G (2.2-4) of the same contacts, frames and model.
+
+    Parameters
+    ----------
+    hand : Hand
+    q : array_like, shape (..., m)
+    contact_points_P, contact_frames_P : see :func:`contact_jacobians`.
+    model : {"frictionless", "pcwf", "soft"}, optional
+        The contact model; default ``hand.contact_model``.
+
+    Returns
+    -------
+    J_h : ndarray, shape (..., k n_i, m); rows per contact: normal, tangents, torsion.
+    """
+    model = hand.contact_model if model is None else model
+    J = contact_jacobians(hand, q, contact_points_P, contact_frames_P)
+    return hand_jacobian(J, model, hand.planar)
+
+
+def hand_jacobian_from_object(
+    hand: Hand,
+    q: Any,
+    X_PO: Any,
+    p_OC: Any,
+    R_OC: Any,
+    model: str | None = None,
+) -> np.ndarray:
+    """:func:`hand_jacobian_at` with the contacts given in the object frame.
+
+    Parameters
+    ----------
+    X_PO : array_like, shape (..., 4, 4) (planar hands: also SE(2), (..., 3, 3))
+        Object pose in the palm frame (planar hands: motions in the x-y plane).
+    p_OC : array_like, shape (..., k, 3) (planar: (..., k, 2))
+    R_OC : array_like, shape (..., k, 3, 3) (planar: (..., k, 2, 2))
+
+    Returns
+    -------
+    J_h : ndarray, shape (..., k n_i, m)
+    """
+    X_PO, p_OC, R_OC = (np.asarray(a, dtype=float) for a in (X_PO, p_OC, R_OC))
+    dim = 2 if hand.planar else 3
+    column = 2 if X_PO.shape[-2:] == (3, 3) else 3  # SE(2) or SE(3)
+    R_PO, p_PO = X_PO[..., None, :dim, :dim], X_PO[..., None, :dim, column]
+    points = np.einsum("...ij,...j->...i", R_PO, p_OC[..., :dim]) + p_PO
+    return hand_jacobian_at(hand, q, points, R_PO @ R_OC, model)
+
+
+def joint_values(hand: Hand, q: Any) -> np.ndarray:
+    """Joint values (m,) from a mapping joint name -> value or a list in ``joint_names`` order.
+
+    Raises
+    ------
+    ValueError
+        Naming an unknown or missing joint, or the expected length.
+    """
+    names = hand.joint_names
+    if isinstance(q, Mapping):
+        unknown = [k for k in q if k not in names]
+        if unknown:
+            raise ValueError(
+                f"q: unknown joint {unknown[0]!r} for hand {hand.name!r}; "
+                f"joints: {', '.join(names)}"
+            )
+        missing = [n for n in names if n not in q]
+        if missing:
+            raise ValueError(f"q: missing joint {missing[0]!r} (every joint needs a value)")
+        values = [q[n] for n in names]
+    elif isinstance(q, Sequence | np.ndarray) and not isinstance(q, str):
+        values = list(q)
+        if len(values) != len(names):
+            raise ValueError(
+                f"q: expected {len(names)} values in the order {', '.join(names)}, "
+                f"got {len(values)}"
+            )
+    else:
+        raise ValueError("q: expected a mapping joint name -> value or a list of values")
+    for name, v in zip(names, values, strict=True):
+        if isinstance(v, bool) or not isinstance(v, int | float | np.number):
+            raise ValueError(f"q: {name}: expected a number, got {v!r}")
+    return _checked_q(hand, np.array(values, dtype=float))
+
+
+def fk_json(hand: Hand, q: Any) -> dict:
+    """JSON-ready forward kinematics for ``grasp-planner hands fk REF --q Q.json``.
+
+    ``q`` is a mapping joint name -> value or a list in ``hand.joint_names`` order
+    (:func:`joint_values`). Returns the joint values, whether each is within its limits, and
+    per finger the fingertip pose ``X_PT`` (4x4), its position and, for a sphere fingertip,
+    its radius.
+    """
+    values = joint_values(hand, q)
+    X_PT = forward_kinematics(hand, values)
+    joints = [j for f in hand.fingers for j in f.moving_joints]
+    fingers = []
+    for i, finger in enumerate(hand.fingers):
+        fingers.append(
+            {
+                "name": finger.name,
+                "X_PT": X_PT[i].tolist(),
+                "position": X_PT[i, :3, 3].tolist(),
+                "fingertip_radius": float(finger.fingertip.radius),
+            }
+        )
+    return {
+        "hand": hand.name,
+        "q": {j.name: float(v) for j, v in zip(joints, values, strict=True)},
+        "within_limits": {
+            j.name: bool(j.lower <= v <= j.upper) for j, v in zip(joints, values, strict=True)
+        },
+        "fingers": fingers,
+    }

@@ -34,11 +34,11 @@ import os
 import platform
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import scipy
 import trimesh
+from machine import cpu_model  # benchmarks/machine.py, beside this script
 
 from planner.geometry import curvature as curvature_module
 from planner.geometry import ycb
@@ -54,16 +54,6 @@ from planner.geometry.mesh import load_mesh
 from planner.geometry.sampling import sample_surface_contacts
 
 TARGET_C_SECONDS = 0.2
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def machine() -> dict:

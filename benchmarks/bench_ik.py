@@ -34,6 +34,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
+from machine import cpu_model  # noqa: E402  (benchmarks/machine.py, beside this script)
 from scipy.optimize import least_squares  # noqa: E402
 
 from planner.hands.description import load_hand  # noqa: E402
@@ -51,17 +52,6 @@ from planner.hands.kinematics import (  # noqa: E402
 
 TARGET_RATE = 500.0
 TOL = 1e-6
-
-
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def machine() -> dict:

@@ -38,6 +38,7 @@ import time
 
 import numpy as np
 import scipy
+from machine import cpu_model  # benchmarks/machine.py, beside this script
 from scipy.spatial import ConvexHull, QhullError
 
 from planner.contacts import contact_frames
@@ -289,17 +290,6 @@ def bench_epsilon(grasps: dict, eps_n: int, repeat: int) -> dict:
     }
 
 
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
 def _openblas_runtime() -> dict:
     """Core type and thread count reported by the loaded OpenBLAS, when it exposes them."""
     try:
@@ -333,7 +323,7 @@ def machine_info() -> dict:
     info = {
         "platform": platform.platform(),
         "python": platform.python_version(),
-        "cpu": _cpu_model(),
+        "cpu": cpu_model(),
         "cpu_count": os.cpu_count(),
         "cpus_usable": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
         "numpy": np.__version__,

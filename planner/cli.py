@@ -97,6 +97,38 @@ def _reproduce(args: argparse.Namespace) -> None:
     _print_json(result)
 
 
+def _simulate(args: argparse.Namespace) -> None:
+    from planner.reproduce.section42 import (
+        animate_section_4_2,
+        animation_available,
+        plot_section_4_2,
+        section_4_2,
+    )
+
+    if not args.duration > 0:
+        raise UsageError(f"--duration must be positive, got {args.duration}")
+    if args.animation and not animation_available():
+        raise UsageError("--animation needs Pillow (pip install pillow)")
+    result = section_4_2(args.internal_force, args.duration)
+    if args.plot:
+        plot_section_4_2(result, args.plot)
+    if args.animation:
+        animate_section_4_2(result, args.animation)
+    if args.json:
+        _print_json(result.to_dict())
+        return
+    s = result.summary()
+    print("Section 4.2 (Li, Hsu & Sastry 1987): planar two-fingered hand, law (4.1-9)")
+    print(f"internal force {args.internal_force:g}, {args.duration:g} s simulated")
+    print(
+        f"|e_p|: initial {result.e_p[0]:.4g}, final {s['e_p_final']:.3g}; largest deviation "
+        f"from (4.1-18) {s['max_deviation_rel']:.2e} of the initial error"
+    )
+    print(f"|e_f| largest {s['e_f_max']:.3g}; constraint drift {s['drift_max']:.1e}")
+    inside = "inside" if s["cone_margin_min"] >= 0 else "OUTSIDE at times"
+    print(f"smallest cone margin mu f_n - |f_t| = {s['cone_margin_min']:.4g} ({inside})")
+
+
 def _tasks(args: argparse.Namespace) -> None:
     from planner.tasks import get_task, task_library
 
@@ -229,6 +261,22 @@ def build_parser() -> argparse.ArgumentParser:
         "--step", type=float, default=6.0, help="figure-11: grid step in degrees (the paper's is 6)"
     )
     reproduce.set_defaults(run=_reproduce)
+
+    simulate = sub.add_parser("simulate", help="Section 4.2: the coordinated control law")
+    simulate.add_argument(
+        "--internal-force",
+        type=float,
+        default=10.0,
+        metavar="F",
+        help="desired squeeze per contact (the paper's 0 or 10 units)",
+    )
+    simulate.add_argument(
+        "--duration", type=float, default=10.0, metavar="T", help="simulated seconds"
+    )
+    simulate.add_argument("--plot", metavar="FILE.png", help="write the plot (Figures 13-15)")
+    simulate.add_argument("--animation", metavar="FILE.gif", help="write a GIF (needs Pillow)")
+    simulate.add_argument("--json", action="store_true", help="print the time series as JSON")
+    simulate.set_defaults(run=_simulate)
 
     meshes = sub.add_parser("meshes", help="object meshes: inspect, list, fetch ycb")
     meshes.add_argument("action", choices=["inspect", "list", "fetch"])

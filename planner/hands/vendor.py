@@ -36,7 +36,7 @@ from pathlib import Path
 
 from planner.geometry.ycb import cache_root
 from planner.hands.urdf import HandImportError
-from planner.registry import pip_download, sha256_of
+from planner.registry import install_folder, pip_download, sha256_of
 
 __all__ = [
     "VENDOR_HANDS",
@@ -319,15 +319,14 @@ def _write_metadata(staging: Path, files: dict[str, int]) -> None:
 
 def _install(staging: Path, target: Path, work: Path) -> None:
     """Rename ``staging`` to ``target``; an incomplete ``target`` is moved aside first."""
-    if target.exists():
-        if _is_complete(target):  # another process finished first
-            return
-        target.rename(work / "incomplete-previous")
-    try:
-        staging.rename(target)
-    except OSError:
-        if not _is_complete(target):
-            raise HandImportError(f"could not move the vendor models into {target}") from None
+    install_folder(
+        staging,
+        target,
+        work,
+        is_complete=_is_complete,
+        error=HandImportError,
+        what="the vendor models",
+    )
 
 
 def _is_complete(folder: Path) -> bool:

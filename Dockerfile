@@ -1,5 +1,5 @@
-# The grasp-planner image. Until the HTTP service exists (issue 6) its default command is
-# the command-line tool's main job, the Figure 11 reproduction.
+# The grasp-planner service image: `grasp-planner serve` on port 8000, storage in /data.
+# Build: docker build -t grasp-planner .   Run: docker run -p 8000:8000 -v gp-data:/data grasp-planner
 FROM python:3.11-slim AS build
 WORKDIR /src
 COPY pyproject.toml README.md ./
@@ -10,12 +10,15 @@ COPY meshes ./meshes
 RUN pip wheel --no-cache-dir --wheel-dir /wheels .
 
 FROM python:3.11-slim
-RUN useradd --create-home --uid 1000 planner
+RUN useradd --create-home --uid 1000 planner && mkdir /data && chown planner /data
 COPY --from=build /wheels /wheels
 RUN pip install --no-cache-dir /wheels/*.whl && rm -rf /wheels
 USER planner
 WORKDIR /home/planner
-ENV MPLBACKEND=Agg
-HEALTHCHECK CMD grasp-planner tasks list > /dev/null || exit 1
+ENV MPLBACKEND=Agg GRASP_PLANNER_STORAGE_DIR=/data GRASP_PLANNER_CACHE=/data/cache
+VOLUME /data
+EXPOSE 8000
+HEALTHCHECK --interval=30s --timeout=5s \
+  CMD python -c "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/healthz', timeout=4)"
 ENTRYPOINT ["grasp-planner"]
-CMD ["reproduce", "figure-11"]
+CMD ["serve", "--host", "0.0.0.0", "--port", "8000"]

@@ -241,6 +241,17 @@ def _import_hand(args: argparse.Namespace) -> None:
     )
 
 
+def _serve(args: argparse.Namespace) -> None:
+    try:  # the web layer is imported here only: planner/ never imports it at module level
+        from api.app import serve
+    except ImportError as error:
+        raise UsageError(
+            f"serve needs the service dependencies ({error.name} is missing): "
+            "reinstall grasp-planner (pip install grasp-planner)"
+        ) from None
+    serve(args.host, args.port, workers=args.workers)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="grasp-planner",
@@ -343,6 +354,17 @@ def build_parser() -> argparse.ArgumentParser:
     tasks.add_argument("action", choices=["list", "show"])
     tasks.add_argument("id", nargs="?")
     tasks.set_defaults(run=_tasks)
+
+    serve = sub.add_parser("serve", help="run the HTTP service (uvicorn)")
+    serve.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    serve.add_argument("--port", type=int, default=8000, help="port (default 8000)")
+    serve.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="threads of the pool for CPU-bound work (default: GRASP_PLANNER_WORKERS)",
+    )
+    serve.set_defaults(run=_serve)
     return parser
 
 

@@ -1,0 +1,135 @@
+"""The FastAPI application: ``create_app(settings)``; ``uvicorn api.app:create_app --factory``."""
+
+from __future__ import annotations
+
+import json
+from contextlib import asynccontextmanager
+from http import HTTPStatus
+from typing import Any
+
+from fastapi import APIRouter, Depends, FastAPI
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from api.errors import PROBLEM_JSON, install_error_handlers, require_api_key
+from api.pool import WorkerPool
+from api.routers import evaluations, hands, health, meshes, tasks
+from api.routers.health import Metrics, MetricsMiddleware
+from api.settings import Settings
+from api.store import Store
+
+__all__ = ["create_app", "serve"]
+
+
+class BodyLimitMiddleware:
+    """413 problem+json for a request body over the limit: at once when Content-Length says
+    so; a body without Content-Length (chunked) is read up to the limit, then replayed."""
+
+    def __init__(self, app: ASGIApp, limit: int):
+        self.app = app
+        self.limit = limit
+
+    async def _reject(self, scope: Scope, send: Send) -> None:
+        body = json.dumps(
+            {
+                "type": "about:blank",
+                "title": HTTPStatus(413).phrase,
+                "status": 413,
+                "detail": f"the request body exceeds {self.limit} bytes",
+                "instance": scope.get("path", ""),
+            }
+        ).encode()
+        headers = [
+            (b"content-type", PROBLEM_JSON.encode()),
+            (b"content-length", str(len(body)).encode()),
+        ]
+        await send({"type": "http.response.start", "status": 413, "headers": headers})
+        await send({"type": "http.response.body", "body": body})
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        length = dict(scope.get("headers", [])).get(b"content-length")
+        if length is not None:
+            if not length.isdigit() or int(length) > self.limit:
+                await self._reject(scope, send)
+                return
+            await self.app(scope, receive, send)
+            return
+        chunks, size = [], 0
+        while True:
+            message = await receive()
+            if message["type"] != "http.request":  # disconnected
+                return
+            chunks.append(message.get("body", b""))
+            size += len(chunks[-1])
+            if size > self.limit:
+                await self._reject(scope, send)
+                return
+            if not message.get("more_body", False):
+                break
+        replayed = False
+
+        async def replay() -> Message:
+            nonlocal replayed
+            if not replayed:
+                replayed = True
+                return {"type": "http.request", "body": b"".join(chunks), "more_body": False}
+            return await receive()
+
+        await self.app(scope, replay, send)
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """The service, with its own store, worker pool and metrics."""
+    settings = settings or Settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        yield
+        app.state.pool.shutdown()
+        app.state.store.close()
+
+    app = FastAPI(
+        title="grasp-planner",
+        version="0.1.0",
+        description="Task-oriented grasp evaluation after Li, Hsu & Sastry (1987).",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.store = Store(settings.storage_dir)
+    app.state.pool = WorkerPool(settings.workers, settings.queue_limit, settings.retry_after)
+    app.state.metrics = Metrics()
+    install_error_handlers(app)
+
+    v1 = APIRouter(prefix="/v1", dependencies=[Depends(require_api_key)])
+    for module in (evaluations, meshes, tasks, hands):
+        v1.include_router(module.router)
+    app.include_router(v1)
+    app.include_router(health.router)
+
+    # multipart framing adds a little to the file itself
+    app.add_middleware(BodyLimitMiddleware, limit=settings.max_upload_bytes + 64 * 1024)
+    app.add_middleware(MetricsMiddleware, metrics=app.state.metrics)
+    return app
+
+
+def __getattr__(name: str) -> Any:
+    """``api.app.app``: an application built on first access (``uvicorn api.app:app``)."""
+    if name == "app":
+        global app
+        app = create_app()
+        return app
+    raise AttributeError(name)
+
+
+def serve(host: str = "127.0.0.1", port: int = 8000, workers: int | None = None) -> None:
+    """Run the service with uvicorn until interrupted (``grasp-planner serve``).
+
+    ``workers`` sets the threads of the worker pool for CPU-bound calls (default: the
+    setting ``GRASP_PLANNER_WORKERS``); the HTTP server itself is one process.
+    """
+    import uvicorn
+
+    overrides = {} if workers is None else {"workers": workers}
+    uvicorn.run(create_app(Settings(**overrides)), host=host, port=port)

@@ -1,0 +1,203 @@
+"""Errors at the edge: domain errors mapped to HTTP codes by one table, all as RFC 9457
+problem+json (``type``, ``title``, ``status``, ``detail``, ``instance``)."""
+
+from __future__ import annotations
+
+import logging
+import secrets
+from http import HTTPStatus
+from typing import Annotated, Any
+
+from fastapi import Depends, FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from fastapi.security import APIKeyHeader
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from planner.geometry.mesh import MeshError
+from planner.hands.description import HandError
+from planner.tasks import TaskError
+
+__all__ = [
+    "PROBLEM_JSON",
+    "ApiError",
+    "Conflict",
+    "NotFound",
+    "PayloadTooLarge",
+    "PoolFull",
+    "Unauthorized",
+    "install_error_handlers",
+    "problem_response",
+    "require_api_key",
+]
+
+log = logging.getLogger("api")
+
+PROBLEM_JSON = "application/problem+json"
+
+
+class ApiError(Exception):
+    """An error of the web layer itself, with its HTTP status."""
+
+    status = 400
+
+    def __init__(self, detail: str, headers: dict[str, str] | None = None):
+        super().__init__(detail)
+        self.detail = detail
+        self.headers = headers or {}
+
+
+class NotFound(ApiError):
+    status = 404
+
+
+class Conflict(ApiError):
+    status = 409
+
+
+class PayloadTooLarge(ApiError):
+    status = 413
+
+
+class Unauthorized(ApiError):
+    status = 401
+
+
+class PoolFull(ApiError):
+    """The worker pool and its queue are full; retry after ``retry_after`` seconds."""
+
+    status = 429
+
+    def __init__(self, detail: str, retry_after: int):
+        super().__init__(detail, {"Retry-After": str(retry_after)})
+
+
+PROBLEM_TYPE = "tag:grasp-planner,2026:{}"
+"""Problem types of this service (RFC 9457 3.1.1: tag URIs, not meant to be dereferenced);
+errors that are just their HTTP status use ``about:blank`` and the status phrase as title."""
+
+# The one table: domain error (ValueError subclasses of planner) -> (HTTP status, title).
+# Looked up along the exception's MRO, so the most specific entry wins.
+STATUS_OF: dict[type[BaseException], tuple[int, str]] = {
+    MeshError: (422, "Invalid mesh"),
+    TaskError: (422, "Invalid task"),
+    HandError: (422, "Invalid hand"),
+    ValueError: (422, "Invalid input"),
+}
+
+
+def problem_response(
+    request: Request,
+    status: int,
+    detail: str,
+    *,
+    title: str | None = None,
+    problem_type: str = "about:blank",
+    headers: dict[str, str] | None = None,
+    extra: dict[str, Any] | None = None,
+) -> JSONResponse:
+    """An ``application/problem+json`` response."""
+    phrase = HTTPStatus(status).phrase if status in HTTPStatus._value2member_map_ else "Error"
+    body: dict[str, Any] = {
+        "type": problem_type,
+        "title": title or phrase,
+        "status": status,
+        "detail": detail,
+        "instance": request.url.path,
+    }
+    if extra:
+        body |= extra
+    return JSONResponse(body, status_code=status, headers=headers, media_type=PROBLEM_JSON)
+
+
+def _status_of(error: BaseException) -> tuple[int, str]:
+    for cls in type(error).__mro__:
+        if cls in STATUS_OF:
+            return STATUS_OF[cls]
+    return STATUS_OF[ValueError]
+
+
+def _slug(title: str) -> str:
+    return title.lower().replace(" ", "-")
+
+
+def _location(loc: tuple | list) -> str:
+    parts = [str(p) for p in loc if p not in ("body",)] or [str(p) for p in loc]
+    text = ""
+    for p in parts:
+        text += f"[{p}]" if p.isdigit() and text else (f".{p}" if text else p)
+    return text
+
+
+async def _validation(request: Request, error: RequestValidationError) -> JSONResponse:
+    errors = error.errors()
+    messages = [
+        f"body: invalid JSON at character {e.get('loc', ('', '?'))[-1]}"
+        if e.get("type") == "json_invalid"
+        else f"{_location(e.get('loc', ()))}: {e.get('msg', 'invalid')}"
+        for e in errors
+    ]
+    errors_out = [
+        {"loc": [str(p) for p in e.get("loc", ())], "msg": str(e.get("msg", ""))} for e in errors
+    ]
+    return problem_response(
+        request,
+        422,
+        "; ".join(messages) or "invalid request",
+        title="Invalid request",
+        problem_type=PROBLEM_TYPE.format("invalid-request"),
+        extra={"errors": errors_out},
+    )
+
+
+async def _http(request: Request, error: StarletteHTTPException) -> JSONResponse:
+    detail = error.detail if isinstance(error.detail, str) else HTTPStatus(error.status_code).phrase
+    if error.status_code == 404 and detail == "Not Found":
+        detail = f"no resource at {request.url.path}"
+    elif error.status_code == 405 and detail == "Method Not Allowed":
+        detail = f"{request.method} is not allowed on {request.url.path}"
+    return problem_response(
+        request, error.status_code, detail, headers=getattr(error, "headers", None)
+    )
+
+
+async def _api(request: Request, error: ApiError) -> JSONResponse:
+    return problem_response(request, error.status, error.detail, headers=error.headers)
+
+
+async def _domain(request: Request, error: ValueError) -> JSONResponse:
+    status, title = _status_of(error)
+    return problem_response(
+        request, status, str(error), title=title, problem_type=PROBLEM_TYPE.format(_slug(title))
+    )
+
+
+async def _unexpected(request: Request, error: Exception) -> JSONResponse:
+    log.exception("unexpected error on %s %s", request.method, request.url.path)
+    return problem_response(request, 500, "internal error; it has been logged")
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Register every handler: validation, HTTP, web-layer, domain and the last resort."""
+    app.add_exception_handler(RequestValidationError, _validation)
+    app.add_exception_handler(StarletteHTTPException, _http)
+    app.add_exception_handler(ApiError, _api)
+    app.add_exception_handler(ValueError, _domain)
+    app.add_exception_handler(Exception, _unexpected)
+
+
+API_KEY_HEADER = APIKeyHeader(
+    name="X-API-Key", auto_error=False, description="needed when GRASP_PLANNER_API_KEY is set"
+)
+
+
+def require_api_key(
+    request: Request, given: Annotated[str | None, Depends(API_KEY_HEADER)] = None
+) -> None:
+    """401 unless the header X-API-Key matches the setting (when one is set)."""
+    key = request.app.state.settings.api_key
+    if key is None:
+        return
+    given = given or ""
+    if not secrets.compare_digest(given.encode(), key.get_secret_value().encode()):
+        raise Unauthorized("missing or wrong X-API-Key header", {"WWW-Authenticate": "X-API-Key"})

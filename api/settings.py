@@ -1,0 +1,42 @@
+"""Service settings: one BaseSettings, environment variables prefixed ``GRASP_PLANNER_``."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated
+
+from fastapi import Depends, Request
+from pydantic import Field, SecretStr
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+__all__ = ["Settings", "SettingsDep", "get_settings"]
+
+
+class Settings(BaseSettings):
+    """Every limit and location of the service, e.g. ``GRASP_PLANNER_STORAGE_DIR=/data``."""
+
+    model_config = SettingsConfigDict(env_prefix="GRASP_PLANNER_", extra="ignore")
+
+    storage_dir: Path = Field(
+        Path("grasp-planner-data"), description="directory of the SQLite store (created)"
+    )
+    max_upload_bytes: int = Field(50_000_000, gt=0, description="largest request body, bytes")
+    max_faces: int = Field(500_000, gt=0, description="largest mesh accepted, triangles")
+    max_contacts: int = Field(64, gt=0, description="most contacts in one evaluation")
+    workers: int = Field(
+        max(1, min(4, os.cpu_count() or 1)), gt=0, description="threads for CPU-bound work"
+    )
+    queue_limit: int = Field(16, ge=0, description="jobs waiting beyond the busy workers")
+    retry_after: int = Field(1, gt=0, description="seconds, the Retry-After of a 429")
+    api_key: SecretStr | None = Field(
+        None, description="when set, every /v1 route needs the header X-API-Key"
+    )
+
+
+def get_settings(request: Request) -> Settings:
+    """The settings of the app serving the request (a FastAPI dependency)."""
+    return request.app.state.settings
+
+
+SettingsDep = Annotated[Settings, Depends(get_settings)]

@@ -1,0 +1,142 @@
+"""The embedded store: SQLite in WAL mode in the storage directory.
+
+Uploaded meshes (by content hash: the bytes and their summary) and custom tasks survive a
+restart. One connection guarded by a lock, usable from any thread.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import threading
+import time
+from pathlib import Path
+from typing import Annotated, Any
+
+from fastapi import Depends, Request
+
+__all__ = ["Store", "StoreDep", "get_store"]
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS meshes (
+    id TEXT PRIMARY KEY,
+    format TEXT NOT NULL,
+    scale REAL NOT NULL,
+    filename TEXT,
+    size INTEGER NOT NULL,
+    content BLOB NOT NULL,
+    summary TEXT NOT NULL,
+    created REAL NOT NULL
+);
+CREATE TABLE IF NOT EXISTS tasks (
+    id TEXT PRIMARY KEY,
+    entry TEXT NOT NULL,
+    created REAL NOT NULL
+);
+"""
+
+
+class Store:
+    """``storage_dir/grasp-planner.sqlite3``, created on first use."""
+
+    def __init__(self, storage_dir: str | Path):
+        self.directory = Path(storage_dir)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.path = self.directory / "grasp-planner.sqlite3"
+        self._lock = threading.Lock()
+        self._db = sqlite3.connect(self.path, check_same_thread=False, timeout=10)
+        self._db.row_factory = sqlite3.Row
+        with self._lock:
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=NORMAL")
+            self._db.executescript(SCHEMA)
+            self._db.commit()
+
+    def close(self) -> None:
+        with self._lock:
+            self._db.close()
+
+    def ping(self) -> bool:
+        """True when the database answers a query."""
+        try:
+            with self._lock:
+                self._db.execute("SELECT 1").fetchone()
+            return True
+        except sqlite3.Error:
+            return False
+
+    # meshes ---------------------------------------------------------------------------------
+
+    def put_mesh(
+        self,
+        mesh_id: str,
+        *,
+        file_format: str,
+        scale: float,
+        filename: str | None,
+        content: bytes,
+        summary: dict[str, Any],
+    ) -> bool:
+        """Store a mesh; False when it was already there (same content, format and scale)."""
+        with self._lock, self._db:
+            cursor = self._db.execute(
+                "INSERT OR IGNORE INTO meshes VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    mesh_id,
+                    file_format,
+                    scale,
+                    filename,
+                    len(content),
+                    content,
+                    json.dumps(summary, allow_nan=False),
+                    time.time(),
+                ),
+            )
+            return cursor.rowcount == 1
+
+    def get_mesh(self, mesh_id: str) -> dict[str, Any] | None:
+        """``{id, format, scale, filename, size, summary}`` or None."""
+        with self._lock:
+            row = self._db.execute(
+                "SELECT id, format, scale, filename, size, summary FROM meshes WHERE id = ?",
+                (mesh_id,),
+            ).fetchone()
+        if row is None:
+            return None
+        out = dict(row)
+        out["summary"] = json.loads(out["summary"])
+        return out
+
+    def get_mesh_content(self, mesh_id: str) -> bytes | None:
+        with self._lock:
+            row = self._db.execute("SELECT content FROM meshes WHERE id = ?", (mesh_id,)).fetchone()
+        return None if row is None else bytes(row["content"])
+
+    # tasks ----------------------------------------------------------------------------------
+
+    def put_task(self, task_id: str, entry: dict[str, Any]) -> bool:
+        """Store a custom task entry; False when the id exists."""
+        with self._lock, self._db:
+            cursor = self._db.execute(
+                "INSERT OR IGNORE INTO tasks VALUES (?, ?, ?)",
+                (task_id, json.dumps(entry, allow_nan=False), time.time()),
+            )
+            return cursor.rowcount == 1
+
+    def get_task(self, task_id: str) -> dict[str, Any] | None:
+        with self._lock:
+            row = self._db.execute("SELECT entry FROM tasks WHERE id = ?", (task_id,)).fetchone()
+        return None if row is None else json.loads(row["entry"])
+
+    def list_tasks(self) -> list[dict[str, Any]]:
+        with self._lock:
+            rows = self._db.execute("SELECT entry FROM tasks ORDER BY id").fetchall()
+        return [json.loads(row["entry"]) for row in rows]
+
+
+def get_store(request: Request) -> Store:
+    """The store of the app serving the request (a FastAPI dependency)."""
+    return request.app.state.store
+
+
+StoreDep = Annotated[Store, Depends(get_store)]

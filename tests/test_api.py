@@ -1,0 +1,429 @@
+"""The HTTP service through FastAPI's TestClient: every endpoint and every error path."""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+from http import HTTPStatus
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("fastapi")
+pytest.importorskip("httpx")
+
+from fastapi.testclient import TestClient
+
+from api.app import create_app
+from api.routers.evaluations import jsonable
+from api.settings import Settings
+from planner.evaluate import evaluate_grasp
+from planner.tasks import task_library
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE_3_8 = json.loads((ROOT / "docs/examples/example_3_8.json").read_text())
+SPHERE = json.loads((ROOT / "docs/examples/sphere_three_fingers.json").read_text())
+BOX_STL = (ROOT / "meshes/box.stl").read_bytes()
+PROBLEM = "application/problem+json"
+
+CUSTOM_TASK = {
+    "id": "gentle_lift",
+    "title": "Gentle lift",
+    "description": "Lift a light object slowly.",
+    "dimension": 6,
+    "axes": "z up",
+    "wrench": {"radii": [1, 1, 2, 0.05, 0.05, 0.05]},
+    "twist": {"radii": [0.1, 0.1, 0.1, 0.5, 0.5, 0.5]},
+    "gamma": 0.5,
+    "rationale": "small forces, mostly vertical",
+}
+
+
+def make_client(tmp_path: Path, **overrides) -> TestClient:
+    settings = Settings(storage_dir=tmp_path / "store", **overrides)
+    return TestClient(create_app(settings))
+
+
+@pytest.fixture
+def client(tmp_path):
+    with make_client(tmp_path) as c:
+        yield c
+
+
+def assert_problem(response, status: int, detail_part: str = "") -> dict:
+    assert response.status_code == status, response.text
+    assert response.headers["content-type"].startswith(PROBLEM)
+    body = response.json()
+    assert {"type", "title", "status", "detail", "instance"} <= set(body)
+    assert body["status"] == status
+    assert detail_part in body["detail"]
+    if body["type"] == "about:blank":  # RFC 9457 4.2.1: the title is the status phrase
+        assert body["title"] == HTTPStatus(status).phrase
+    else:
+        assert body["type"].startswith("tag:grasp-planner,")
+    return body
+
+
+def close(a, b) -> bool:
+    if isinstance(a, dict):
+        return set(a) == set(b) and all(close(a[k], b[k]) for k in a)
+    if isinstance(a, list):
+        return len(a) == len(b) and all(close(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, float) or isinstance(b, float):
+        if a is None or b is None:
+            return a is b
+        return math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-12)
+    return a == b
+
+
+# health ----------------------------------------------------------------------------------------
+
+
+def test_health_and_readiness(client):
+    assert client.get("/healthz").json() == {"status": "ok"}
+    assert client.get("/readyz").json() == {"status": "ready"}
+
+
+def test_openapi_has_the_stable_operation_ids(client):
+    spec = client.get("/openapi.json").json()
+    ids = {op["operationId"] for path in spec["paths"].values() for op in path.values()}
+    assert {
+        "evaluate_grasp",
+        "upload_mesh",
+        "get_mesh",
+        "list_tasks",
+        "get_task",
+        "create_task",
+        "list_hands",
+        "get_hand",
+    } <= ids
+
+
+# evaluations -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("example", [EXAMPLE_3_8, SPHERE], ids=["example_3_8", "sphere"])
+def test_evaluation_equals_the_library(client, example):
+    response = client.post("/v1/evaluations", json=example)
+    assert response.status_code == 200, response.text
+    expected = json.loads(json.dumps(evaluate_grasp(example)))
+    assert close(response.json(), expected)
+
+
+def test_evaluation_with_a_custom_task_by_id(client):
+    assert client.post("/v1/tasks", json=CUSTOM_TASK).status_code == 201
+    grasp = {k: v for k, v in SPHERE.items() if k != "task"} | {"task": "gentle_lift"}
+    response = client.post("/v1/evaluations", json=grasp)
+    assert response.status_code == 200, response.text
+    expected = evaluate_grasp(grasp | {"task": CUSTOM_TASK})
+    assert response.json()["task"] == "gentle_lift"
+    assert math.isclose(response.json()["pm"], expected["pm"], rel_tol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("body", "detail"),
+    [
+        ({**EXAMPLE_3_8, "colour": "red"}, "colour"),
+        ({**EXAMPLE_3_8, "mu": "lots"}, "mu"),
+        ({**EXAMPLE_3_8, "mu": "NaN"}, "mu"),
+        ({**EXAMPLE_3_8, "planar": "yes"}, "planar"),
+        ({**EXAMPLE_3_8, "contacts": []}, "contacts"),
+        ({**EXAMPLE_3_8, "normals": "sideways"}, "normals"),
+        ({**EXAMPLE_3_8, "cone_edges": 2}, "cone_edges"),
+        ({**SPHERE, "cone_edges": 10**9}, "cone_edges"),
+        ({"contacts": [{"point": [0, 0, 1]}], "normals": "inward"}, "normal"),
+        ({"contacts": [{"point": [0, 0, 1], "normal": [0, 0, 0]}], "normals": "outward"}, "zero"),
+        (
+            {"contacts": [{"point": [0, "NaN", 1], "normal": [0, 0, 1]}], "normals": "inward"},
+            "contacts[0].point[1]",
+        ),
+        ({"contacts": [{"point": [0, 1], "normal": [0, 1]}], "normals": "inward"}, "shape"),
+        ({**EXAMPLE_3_8, "J_h": [[1.0]]}, "J_h"),
+        ({**EXAMPLE_3_8, "task": "no_such_task"}, "unknown task"),
+        ({**EXAMPLE_3_8, "task": {"id": "x"}}, "task"),
+        ([1, 2, 3], "body"),
+    ],
+)
+def test_bad_evaluations_are_422_naming_the_field(client, body, detail):
+    assert_problem(client.post("/v1/evaluations", json=body), 422, detail)
+
+
+@pytest.mark.parametrize("number", [b"NaN", b"Infinity", b"-1e999", b"1e400"])
+def test_non_finite_numbers_are_422(client, number):
+    # JSON has no NaN; Python's parser reads these tokens anyway: the planner refuses them
+    body = b'{"contacts": [{"point": [0, %s, 1], "normal": [0, 0, 1]}], "normals": "inward"}'
+    response = client.post(
+        "/v1/evaluations", content=body % number, headers={"content-type": "application/json"}
+    )
+    assert_problem(response, 422, "contacts[0].point: values must be finite")
+    mu = b'{"contacts": [{"point": [0, 0, 1], "normal": [0, 0, 1]}], "normals": "inward", '
+    response = client.post(
+        "/v1/evaluations",
+        content=mu + b'"mu": %s}' % number,
+        headers={"content-type": "application/json"},
+    )
+    assert_problem(response, 422, "mu")
+
+
+@pytest.mark.parametrize(
+    "body",
+    [
+        {"contacts": [{"point": [0, 0, 0], "normal": [0, 0, 1]}], "normals": "inward"},
+        {"contacts": [{"point": [1e300, 0, 0], "normal": [0, 0, 1]}], "normals": "inward"},
+        {
+            "contacts": [{"point": [1e300, 0, 0], "normal": [1e300, 0, 1]}] * 3,
+            "normals": "inward",
+            "J_h": [[1e300] * 3] * 9,
+        },
+        {**EXAMPLE_3_8, "J_h": [[0.0] * 4] * 4},
+        {**EXAMPLE_3_8, "torque_scale": 1e-300},
+        {**EXAMPLE_3_8, "mass": 1e-300},
+    ],
+)
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the planner's overflow warnings
+def test_degenerate_grasps_are_answered_not_500(client, body):
+    response = client.post("/v1/evaluations", json=body)
+    assert response.status_code == 200, response.text
+    expected = json.loads(json.dumps(jsonable(evaluate_grasp(body))))
+    assert close(response.json(), expected)
+
+
+def test_bad_json_is_422(client):
+    response = client.post(
+        "/v1/evaluations", content=b"{bad", headers={"content-type": "application/json"}
+    )
+    assert_problem(response, 422, "invalid JSON")
+
+
+def test_too_many_contacts_is_422(tmp_path):
+    with make_client(tmp_path, max_contacts=1) as c:
+        assert_problem(c.post("/v1/evaluations", json=EXAMPLE_3_8), 422, "at most 1")
+
+
+def test_body_too_large_is_413(tmp_path):
+    with make_client(tmp_path, max_upload_bytes=100) as c:
+        big = {**EXAMPLE_3_8, "J_h": [[0.0] * 10_000] * 4}
+        assert_problem(c.post("/v1/evaluations", json=big), 413, "exceeds")
+        assert_problem(c.post("/v1/meshes", files={"file": ("b.stl", BOX_STL)}), 413)
+
+        def chunks():  # no Content-Length: streamed
+            yield b'{"contacts": ['
+            yield b" " * 70_000
+            yield b"]}"
+
+        streamed = c.post(
+            "/v1/evaluations", content=chunks(), headers={"content-type": "application/json"}
+        )
+        assert_problem(streamed, 413, "exceeds")
+        small = c.post("/v1/evaluations", content=iter([b"[1", b"]"]))
+        assert_problem(small, 422)
+
+
+def test_upload_limit_is_the_file_size(tmp_path):
+    with make_client(tmp_path, max_upload_bytes=len(BOX_STL) - 1) as c:
+        # the request fits the allowance for multipart framing, the file does not
+        response = c.post("/v1/meshes", files={"file": ("b.stl", BOX_STL)})
+        assert_problem(response, 413, f"exceeds {len(BOX_STL) - 1} bytes")
+
+
+def test_pool_full_is_429_with_retry_after(tmp_path):
+    with make_client(tmp_path, workers=1, queue_limit=0, retry_after=7) as c:
+        release = threading.Event()
+        pool = c.app.state.pool
+        blocker = pool.submit(release.wait, 10)  # the slow job holds the only slot
+        try:
+            response = c.post("/v1/evaluations", json=EXAMPLE_3_8)
+            assert_problem(response, 429, "busy")
+            assert response.headers["retry-after"] == "7"
+            metrics = c.get("/metrics").text
+            assert "grasp_planner_pool_running 1" in metrics
+            assert "grasp_planner_pool_rejected_total 1" in metrics
+        finally:
+            release.set()
+            blocker.result(timeout=10)
+        assert c.post("/v1/evaluations", json=EXAMPLE_3_8).status_code == 200
+
+
+# meshes ----------------------------------------------------------------------------------------
+
+
+def test_mesh_upload_and_read_back(client):
+    response = client.post("/v1/meshes", files={"file": ("box.stl", BOX_STL)})
+    assert response.status_code == 201, response.text
+    record = response.json()
+    assert len(record["id"]) == 64 and record["format"] == "stl" and record["size"] == len(BOX_STL)
+    assert record["summary"]["report"]["faces"] == 12
+    assert record["summary"]["body_frame"]["volume"] > 0
+    again = client.get(f"/v1/meshes/{record['id']}")
+    assert again.status_code == 200 and again.json() == record
+    # same bytes, format and scale: the same id, answered 200 from the store
+    repeat = client.post("/v1/meshes", files={"file": ("other.stl", BOX_STL)})
+    assert repeat.status_code == 200 and repeat.json()["id"] == record["id"]
+    scaled = client.post(
+        "/v1/meshes", files={"file": ("box.stl", BOX_STL)}, data={"scale": "0.5", "format": "STL"}
+    )
+    assert scaled.status_code == 201 and scaled.json()["id"] != record["id"]
+
+
+def test_sample_mesh_reference(client):
+    response = client.get("/v1/meshes/sample:box")
+    assert response.status_code == 200 and response.json()["summary"]["report"]["faces"] == 12
+    assert_problem(client.get("/v1/meshes/sample:nothing"), 404, "unknown sample")
+
+
+@pytest.mark.parametrize(
+    ("files", "data", "detail"),
+    [
+        ({"file": ("x.stl", b"random bytes \x00\x01\x02")}, {}, "not a valid STL"),
+        ({"file": ("x.bin", BOX_STL)}, {}, "format"),
+        ({"file": ("x.stl", BOX_STL)}, {"format": "xyz"}, "xyz"),
+        ({"file": ("x.stl", BOX_STL)}, {"scale": "nan"}, "scale"),
+        ({"file": ("x.stl", BOX_STL)}, {"scale": "-1"}, "scale"),
+        ({"file": ("x.stl", BOX_STL)}, {"scale": "big"}, "scale"),
+        ({}, {"format": "stl"}, "file"),
+        ({"file": ("x.stl", b"")}, {}, ""),
+        ({"file": ("x.glb", b"glTF" + bytes(range(256)))}, {}, ""),
+        ({"file": ("x.obj", b"v 0 0 0\nv 1 0 0\nf 1 2 3\n")}, {}, ""),
+        ({"file": ("x.stl", BOX_STL)}, {"scale": "1e400"}, "scale"),
+    ],
+)
+def test_bad_uploads_are_422(client, files, data, detail):
+    assert_problem(client.post("/v1/meshes", files=files or None, data=data), 422, detail)
+
+
+def test_mesh_errors_carry_the_mesh_error_message(client):
+    from planner.geometry.mesh import MeshError, load_mesh
+
+    junk = b"random bytes \x00\x01\x02"
+    with pytest.raises(MeshError) as expected:
+        load_mesh(junk, file_type="stl")
+    body = assert_problem(client.post("/v1/meshes", files={"file": ("x.stl", junk)}), 422)
+    assert body["detail"] == str(expected.value)
+    assert body["title"] == "Invalid mesh"
+    assert body["type"] == "tag:grasp-planner,2026:invalid-mesh"
+
+
+def test_face_limit_is_422(tmp_path):
+    with make_client(tmp_path, max_faces=4) as c:
+        assert_problem(c.post("/v1/meshes", files={"file": ("b.stl", BOX_STL)}), 422, "4")
+
+
+def test_unknown_and_malformed_mesh_ids(client):
+    assert_problem(client.get("/v1/meshes/" + "0" * 64), 404, "unknown mesh")
+    assert_problem(client.get("/v1/meshes/not-hex"), 422, "mesh_id")
+    assert_problem(client.get("/v1/meshes/" + "A" * 64), 422, "mesh_id")
+
+
+# tasks -----------------------------------------------------------------------------------------
+
+
+def test_task_library_and_custom_tasks(client):
+    listed = client.get("/v1/tasks").json()["tasks"]
+    assert {t["id"] for t in listed} == set(task_library())
+    one = client.get("/v1/tasks/lift_and_place").json()
+    assert one["origin"] == "library"
+    assert one["entry"] == task_library()["lift_and_place"].to_dict()
+
+    created = client.post("/v1/tasks", json=CUSTOM_TASK)
+    assert created.status_code == 201 and created.json()["origin"] == "custom"
+    assert client.get("/v1/tasks/gentle_lift").json()["entry"]["title"] == "Gentle lift"
+    assert "gentle_lift" in {t["id"] for t in client.get("/v1/tasks").json()["tasks"]}
+    assert_problem(client.post("/v1/tasks", json=CUSTOM_TASK), 409, "exists")
+    library_id = {**CUSTOM_TASK, "id": "lift_and_place"}
+    assert_problem(client.post("/v1/tasks", json=library_id), 409, "library")
+
+
+def test_custom_tasks_survive_a_new_app(tmp_path):
+    with make_client(tmp_path) as c:
+        assert c.post("/v1/tasks", json=CUSTOM_TASK).status_code == 201
+        mesh_id = c.post("/v1/meshes", files={"file": ("b.stl", BOX_STL)}).json()["id"]
+    with make_client(tmp_path) as c:
+        assert c.get("/v1/tasks/gentle_lift").json()["origin"] == "custom"
+        assert c.get(f"/v1/meshes/{mesh_id}").status_code == 200
+
+
+@pytest.mark.parametrize(
+    ("entry", "detail"),
+    [
+        ({**CUSTOM_TASK, "colour": "red"}, "colour"),
+        ({**CUSTOM_TASK, "gamma": 2}, "gamma"),
+        ({**CUSTOM_TASK, "id": "Bad Id"}, "id"),
+        ({k: v for k, v in CUSTOM_TASK.items() if k != "twist"}, "twist"),
+        ({**CUSTOM_TASK, "wrench": {"radii": [1, 1, 1]}}, "wrench.radii"),
+    ],
+)
+def test_bad_tasks_are_422(client, entry, detail):
+    assert_problem(client.post("/v1/tasks", json=entry), 422, detail)
+
+
+def test_unknown_and_malformed_task_ids(client):
+    assert_problem(client.get("/v1/tasks/no_such_task"), 404, "unknown task")
+    assert_problem(client.get("/v1/tasks/Not-Valid"), 422, "task_id")
+
+
+# hands -----------------------------------------------------------------------------------------
+
+
+def test_hands(client):
+    from planner.hands.description import builtin_hands, hand_summary, load_hand
+
+    assert client.get("/v1/hands").json() == {"hands": builtin_hands()}
+    for name in builtin_hands():
+        response = client.get(f"/v1/hands/{name}")
+        assert response.status_code == 200
+        assert close(response.json(), json.loads(json.dumps(hand_summary(load_hand(name)))))
+    assert_problem(client.get("/v1/hands/no-such-hand"), 404, "unknown hand")
+    # a path is not a hand name: nothing is read from disk
+    assert_problem(client.get("/v1/hands/..%2Fpyproject.toml"), 404)
+
+
+# the edge --------------------------------------------------------------------------------------
+
+
+def test_unknown_route_and_wrong_method_are_problems(client):
+    assert_problem(client.get("/v1/nothing"), 404, "/v1/nothing")
+    assert_problem(client.delete("/v1/tasks"), 405, "DELETE")
+    assert_problem(client.put("/v1/evaluations", json={}), 405)
+
+
+def test_api_key(tmp_path):
+    with make_client(tmp_path, api_key="s3cret") as c:
+        assert_problem(c.get("/v1/tasks"), 401, "X-API-Key")
+        assert_problem(c.get("/v1/hands", headers={"X-API-Key": "wrong"}), 401)
+        assert c.get("/v1/tasks", headers={"X-API-Key": "s3cret"}).status_code == 200
+        assert c.get("/healthz").status_code == 200  # probes need no key
+    with make_client(tmp_path) as c:
+        assert c.get("/v1/tasks").status_code == 200
+
+
+def test_unexpected_errors_are_a_problem_500(tmp_path):
+    settings = Settings(storage_dir=tmp_path / "store")
+    app = create_app(settings)
+
+    @app.get("/boom")
+    def boom():
+        raise RuntimeError("bug")
+
+    with TestClient(app, raise_server_exceptions=False) as c:
+        assert_problem(c.get("/boom"), 500, "internal error")
+
+
+def test_metrics(client):
+    client.get("/v1/hands")
+    client.get("/v1/meshes/" + "0" * 64)
+    text = client.get("/metrics").text
+    assert 'grasp_planner_requests_total{method="GET",route="/v1/hands",status="200"} 1' in text
+    assert (
+        'grasp_planner_requests_total{method="GET",route="/v1/meshes/{mesh_id}",status="404"} 1'
+        in text
+    )
+    assert "# TYPE grasp_planner_request_duration_seconds histogram" in text
+    assert "grasp_planner_pool_queue_depth 0" in text
+
+
+def test_readiness_fails_when_the_store_is_gone(tmp_path):
+    with make_client(tmp_path) as c:
+        c.app.state.store.close()
+        assert_problem(c.get("/readyz"), 503, "store")
+        assert c.get("/healthz").status_code == 200

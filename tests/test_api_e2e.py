@@ -1,0 +1,120 @@
+"""The service as a real uvicorn process on a free loopback port: upload a mesh, restart the
+server on the same storage directory, read the mesh (and a custom task) back."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+httpx = pytest.importorskip("httpx")
+pytest.importorskip("uvicorn")
+
+ROOT = Path(__file__).resolve().parents[1]
+BOX_STL = (ROOT / "meshes/box.stl").read_bytes()
+HOST = "127.0.0.1"
+START_TIMEOUT = 30.0
+UVICORN = [sys.executable, "-m", "uvicorn", "api.app:create_app", "--factory"]
+TASK = {
+    "id": "e2e_task",
+    "title": "E2E",
+    "description": "A task stored across a restart.",
+    "dimension": 3,
+    "axes": "x right, y up",
+    "wrench": {"radii": [1, 1, 0.1]},
+    "twist": {"radii": [1, 1, 1]},
+    "gamma": 0.5,
+    "rationale": "test",
+}
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((HOST, 0))
+        return s.getsockname()[1]
+
+
+class Server:
+    """``uvicorn api.app:create_app --factory`` in a subprocess, always stopped on exit."""
+
+    def __init__(self, storage: Path, log: Path, via_serve: bool = False):
+        self.port = free_port()
+        self.url = f"http://{HOST}:{self.port}"
+        env = os.environ | {"GRASP_PLANNER_STORAGE_DIR": str(storage), "GRASP_PLANNER_WORKERS": "1"}
+        env.pop("GRASP_PLANNER_API_KEY", None)
+        self.log = log.open("ab")
+        if via_serve:  # api.app.serve, what ``grasp-planner serve`` calls
+            code = f"from api.app import serve; serve({HOST!r}, {self.port}, workers=1)"
+            command = [sys.executable, "-c", code]
+        else:
+            command = [*UVICORN, "--host", HOST, "--port", str(self.port), "--log-level", "warning"]
+        self.process = subprocess.Popen(
+            command,
+            cwd=ROOT,
+            env=env,
+            stdout=self.log,
+            stderr=subprocess.STDOUT,
+        )
+
+    def __enter__(self) -> Server:
+        try:
+            self.wait_ready()
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def wait_ready(self) -> None:
+        deadline = time.monotonic() + START_TIMEOUT
+        while time.monotonic() < deadline:
+            if self.process.poll() is not None:
+                raise RuntimeError(f"server exited with {self.process.returncode}")
+            try:
+                if httpx.get(self.url + "/readyz", timeout=1.0).status_code == 200:
+                    return
+            except httpx.TransportError:
+                pass
+            time.sleep(0.1)
+        raise TimeoutError(f"server not ready after {START_TIMEOUT} s")
+
+    def stop(self) -> None:
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(timeout=10)
+        self.log.close()
+
+
+def test_mesh_and_task_survive_a_restart(tmp_path):
+    storage, log = tmp_path / "store", tmp_path / "server.log"
+    with Server(storage, log) as server, httpx.Client(base_url=server.url, timeout=20) as c:
+        response = c.post("/v1/meshes", files={"file": ("box.stl", BOX_STL)})
+        assert response.status_code == 201, response.text
+        record = response.json()
+        assert c.post("/v1/tasks", json=TASK).status_code == 201
+        assert c.get("/metrics").status_code == 200
+    assert server.process.returncode is not None
+
+    with (
+        Server(storage, log, via_serve=True) as server,
+        httpx.Client(base_url=server.url, timeout=20) as c,
+    ):
+        again = c.get(f"/v1/meshes/{record['id']}")
+        assert again.status_code == 200, again.text
+        assert again.json() == record
+        assert c.get("/v1/tasks/e2e_task").json()["origin"] == "custom"
+        missing = c.get("/v1/meshes/" + "f" * 64)
+        assert missing.status_code == 404
+        assert missing.headers["content-type"].startswith("application/problem+json")
+    assert server.process.returncode is not None

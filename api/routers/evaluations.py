@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 from fastapi import APIRouter
 
 from api.models import EvaluationRequest, EvaluationResult, Problem
@@ -12,23 +11,9 @@ from api.pool import PoolDep
 from api.settings import SettingsDep
 from api.store import StoreDep
 from planner.evaluate import evaluate_grasp
+from planner.serialize import jsonable
 
 router = APIRouter(prefix="/evaluations", tags=["evaluations"])
-
-
-def jsonable(value: Any) -> Any:
-    """Plain JSON types; non-finite floats become None (JSON has no NaN or infinity)."""
-    if isinstance(value, dict):
-        return {k: jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        return jsonable(value.item())
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    return value
 
 
 @router.post(

@@ -12,12 +12,12 @@ from fastapi.responses import JSONResponse
 from api.errors import NotFound, PayloadTooLarge
 from api.models import MeshRecord, Problem
 from api.pool import PoolDep
-from api.routers.evaluations import jsonable
 from api.settings import SettingsDep
 from api.store import StoreDep
 from planner.geometry.body import body_frame
 from planner.geometry.mesh import FILE_TYPES, MeshError, load_mesh
 from planner.geometry.summary import mesh_summary
+from planner.serialize import jsonable
 
 router = APIRouter(prefix="/meshes", tags=["meshes"])
 

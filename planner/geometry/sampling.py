@@ -43,7 +43,12 @@ from planner.geometry.friction import (
     normalized_conforming_coefficient,
 )
 
-__all__ = ["DEFAULT_ANTIPODAL_ANGLE", "SAMPLE_WEIGHTS", "sample_surface_contacts"]
+__all__ = [
+    "DEFAULT_ANTIPODAL_ANGLE",
+    "SAMPLE_WEIGHTS",
+    "inward_ray_exits",
+    "sample_surface_contacts",
+]
 
 SAMPLE_WEIGHTS = ("area", "mu_e")
 DEFAULT_ANTIPODAL_ANGLE = math.radians(10.0)
@@ -72,7 +77,7 @@ def _friction_factor(
     return friction_law(normalized_conforming_coefficient(c, a))
 
 
-def _exits(
+def inward_ray_exits(
     mesh: trimesh.Trimesh, points: np.ndarray, normals: np.ndarray, faces: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """First exit of the inward ray at each point: (hit mask (n,), points (h,3), faces (h,)).
@@ -206,7 +211,7 @@ def sample_surface_contacts(
         drawn += batch
         if antipodal:
             normals = normals_all[face]
-            hit, exit_points, exit_faces = _exits(mesh, points, normals, face)
+            hit, exit_points, exit_faces = inward_ray_exits(mesh, points, normals, face)
             opposite = np.sum(normals_all[exit_faces] * normals[hit], axis=1) <= -cos_tol
             first = np.stack([points[hit][opposite], exit_points[opposite]], axis=1)
             faces = np.stack([face[hit][opposite], exit_faces[opposite]], axis=1)

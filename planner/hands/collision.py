@@ -4,7 +4,7 @@ Every link (and the palm) is a union of capsules (:class:`planner.hands.model.Ca
 **clearance** of a capsule is the smallest distance from its surface to the object: points
 are sampled along its axis segment (no more than ``spacing`` apart, by default half the
 capsule radius, both ends included), the object's signed distance at each is taken
-(:func:`trimesh.proximity.signed_distance`, negated so that it is positive outside), and the
+(:func:`planner.geometry.distance.signed_distance`, positive outside), and the
 capsule radius is subtracted. Negative clearance is penetration depth along the axis samples.
 
 **The fingertip contact is not a collision.** The fingertip sphere is the contact body: it
@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
+from planner.geometry.distance import signed_distance
 from planner.geometry.mesh import ObjectMesh
 from planner.hands.kinematics import forward_kinematics, joint_frames
 from planner.hands.model import Capsule, Hand
@@ -161,7 +162,7 @@ def link_clearances(
     points_P = _sample_points(hand, q, samples)
     X_OP = np.broadcast_to(se3_inverse(X_PO), (*batch, 4, 4))
     points_O = np.einsum("...ij,...sj->...si", X_OP[..., :3, :3], points_P) + X_OP[..., None, :3, 3]
-    outside = -trimesh.proximity.signed_distance(_trimesh(mesh), points_O.reshape(-1, 3))
+    outside = signed_distance(_trimesh(mesh), points_O.reshape(-1, 3))
     radius = np.array([c.radius for _, c in samples.capsules])[samples.owner]
     per_sample = outside.reshape(points_O.shape[:-1]) - radius
     per_sample = np.where(_excluded(hand, q, points_P, samples, tip_margin), np.inf, per_sample)
@@ -181,7 +182,7 @@ def fingertip_clearances(hand: Hand, q: Any, mesh: Any, X_PO: Any) -> np.ndarray
     centres_P = forward_kinematics(hand, np.broadcast_to(q, (*batch, q.shape[-1])))[..., :3, 3]
     X_OP = np.broadcast_to(se3_inverse(X_PO), (*batch, 4, 4))
     centres = np.einsum("...ij,...sj->...si", X_OP[..., :3, :3], centres_P) + X_OP[..., None, :3, 3]
-    outside = -trimesh.proximity.signed_distance(_trimesh(mesh), centres.reshape(-1, 3))
+    outside = signed_distance(_trimesh(mesh), centres.reshape(-1, 3))
     radii = np.array([f.fingertip.radius for f in hand.fingers])
     return outside.reshape(centres.shape[:-1]) - radii
 

@@ -1,0 +1,503 @@
+r"""Stage 2 of the planner: a stage-1 grasp refined by a CasADi NLP solved with IPOPT.
+
+Decision variables
+    The object pose in the palm, :math:`X_{PO}(\xi) = \exp(\hat\xi)\,X_{PO}^{(1)}` with
+    :math:`\xi = (v, \omega)` a palm-frame twist from the stage-1 pose (or, with a constrained
+    motion, :math:`X_{PO}(s) = \exp(\sum_j s_j\hat\xi_j)X^0_{PO}`, s within its bounds); the
+    joint angles :math:`\theta`; and, when contacts are searched, each contact's coordinates
+    :math:`(u_i, v_i)` on a local quadric patch of the surface.
+Surface
+    Around each stage-1 contact :math:`p_i` (outward normal :math:`n_i`, tangents
+    :math:`t_1, t_2`) the mesh vertices within :data:`PATCH_FACTOR` patch radii are fitted by
+    :math:`h(u, v) = l_1 u + l_2 v + a u^2 + b uv + c v^2` (Appendix A's graph
+    parametrisation (a-1)); the contact is :math:`p_i + u t_1 + v t_2 + h n_i`, its outward
+    normal :math:`\propto n_i - h_u t_1 - h_v t_2`, and :math:`(u, v)` stays in the fitted
+    disc (a trust region).
+Constraints
+    Fingertip centres at :math:`p_i + r_i N_i` (forward kinematics in CasADi); joint limits as
+    bounds; no penetration: every link and palm axis sample that was within
+    :data:`ACTIVE_DISTANCE` of the object at the stage-1 posture keeps its capsule radius plus
+    the clearance on the outer side of the tangent plane at its closest surface point (the
+    surface is re-anchored at the start of each refinement).
+Objective
+    The reported PM itself, :math:`-PM`, evaluated by the numpy code of stage 1
+    (:func:`planner.search.grasp_measures`) inside a :class:`casadi.Callback`; its gradient by
+    central differences evaluated as one batched numpy call (the measures are min/max singular
+    values and an exact trust-region maximum, which have no closed-form derivative
+    everywhere). IPOPT runs with a limited-memory Hessian and a wall-time limit.
+
+Afterwards the refined grasp is **put back on the mesh** (each contact projected to its
+closest surface point, the mesh's face normal taken), the inverse kinematics re-solved from the
+NLP's solution, and the grasp re-checked and re-scored from scratch by
+:func:`planner.plan.make_grasp`; it is kept only when valid (force closure with mu_e, fingertips
+on the contacts, no collision) and better than the grasp it started from.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Any
+
+import casadi as ca
+import numpy as np
+
+from planner.geometry.distance import closest_surface_points
+from planner.hands.collision import _excluded, _sample_points, _samples
+from planner.hands.ik import joint_limits, solve_ik, solve_ik_palm_free
+from planner.hands.kinematics import finger_slices
+from planner.search import grasp_matrices, grasp_measures
+
+if TYPE_CHECKING:
+    from planner.plan import Grasp, Problem
+
+__all__ = ["refine_grasp"]
+
+PATCH_FACTOR = 2.5
+"""The quadric patch (and trust region) radius, in fingertip patch radii."""
+MIN_PATCH = 2e-3
+"""Smallest patch radius (m)."""
+ACTIVE_DISTANCE = 0.02
+"""Link samples nearer than this (m) to the object get a no-penetration constraint."""
+SAFETY = 1e-3
+"""Extra clearance (m) in the linearised no-penetration constraints (the tangent planes
+under-estimate how fast a curved surface comes closer)."""
+MAX_ITER = 40
+"""IPOPT iterations per refinement."""
+POSE_STEP = (0.02, 0.2)
+"""Largest translation (m) and rotation (rad) of the object pose from the stage-1 pose."""
+FD_STEP = 1e-6
+"""Relative central-difference step of the objective's gradient."""
+
+
+# --------------------------------------------------------------------------------------------
+# symbolic kinematics
+# --------------------------------------------------------------------------------------------
+
+
+def _joint_motion(joint, value):
+    axis = np.asarray(joint.axis, dtype=float)
+    M = ca.SX.eye(4)
+    if joint.type == "prismatic":
+        M[:3, 3] = ca.DM(axis) * value
+        return M
+    K = ca.DM(np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]]))
+    M[:3, :3] = ca.DM.eye(3) + ca.sin(value) * K + (1 - ca.cos(value)) * ca.mtimes(K, K)
+    return M
+
+
+def _finger_frames(finger, q_i):
+    """Symbolic moving frames of every joint and the tip frame, in the palm (4 x 4 SX)."""
+    X, frames, col = ca.SX.eye(4), [], 0
+    for joint in finger.joints:
+        X = ca.mtimes(X, ca.DM(joint.origin))
+        if joint.type != "fixed":
+            X = ca.mtimes(X, _joint_motion(joint, q_i[col]))
+            col += 1
+        frames.append(X)
+    return frames, ca.mtimes(X, ca.DM(finger.tip))
+
+
+def _se3_exp(xi):
+    """exp of a twist (v, omega) (6 SX) as a 4 x 4 SX matrix (Rodrigues, smooth at 0)."""
+    v, w = xi[:3], xi[3:]
+    theta2 = ca.dot(w, w)
+    small = theta2 < 1e-6
+    t2 = ca.if_else(small, 1.0, theta2)  # a safe denominator; the Taylor branch is used below
+    theta = ca.sqrt(t2)
+    K = ca.skew(w)
+    A = ca.if_else(small, 1 - theta2 / 6, ca.sin(theta) / theta)
+    B = ca.if_else(small, 0.5 - theta2 / 24, (1 - ca.cos(theta)) / t2)
+    C = ca.if_else(small, 1.0 / 6 - theta2 / 120, (theta - ca.sin(theta)) / (t2 * theta))
+    R = ca.SX.eye(3) + A * K + B * ca.mtimes(K, K)
+    V = ca.SX.eye(3) + B * K + C * ca.mtimes(K, K)
+    X = ca.SX.eye(4)
+    X[:3, :3] = R
+    X[:3, 3] = ca.mtimes(V, v)
+    return X
+
+
+# --------------------------------------------------------------------------------------------
+# the surface: local quadric patches
+# --------------------------------------------------------------------------------------------
+
+
+def _quadric_patch(mesh_O, point, normal, radius):
+    """Tangents t1, t2 and coefficients (l1, l2, a, b, c) of the graph fit at a contact."""
+    t1 = np.eye(3)[np.argmin(np.abs(normal))]
+    t1 = t1 - (t1 @ normal) * normal
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(normal, t1)
+    V = np.asarray(mesh_O.vertices)
+    d = V - point
+    near = np.linalg.norm(d, axis=1) <= radius
+    near &= d @ normal > -radius  # the same sheet of the surface
+    if near.sum() < 6:
+        near = np.argsort(np.linalg.norm(d, axis=1))[:12]
+    d = d[near]
+    u, v, h = d @ t1, d @ t2, d @ normal
+    A = np.stack([u, v, u * u, u * v, v * v], axis=1)
+    coeffs = np.linalg.lstsq(A, h, rcond=None)[0]
+    return t1, t2, coeffs
+
+
+def _patch_point(p0, n, t1, t2, coeffs, u, v):
+    l1, l2, a, b, c = (float(x) for x in coeffs)
+    h = l1 * u + l2 * v + a * u * u + b * u * v + c * v * v
+    hu, hv = l1 + 2 * a * u + b * v, l2 + b * u + 2 * c * v
+    p = ca.DM(p0) + u * ca.DM(t1) + v * ca.DM(t2) + h * ca.DM(n)
+    N = ca.DM(n) - hu * ca.DM(t1) - hv * ca.DM(t2)
+    return p, N / ca.norm_2(N)
+
+
+# --------------------------------------------------------------------------------------------
+# the objective: PM through a callback with batched central differences
+# --------------------------------------------------------------------------------------------
+
+
+class _Objective(ca.Callback):
+    """-PM of the geometry vector g = (X_PO rows 1-3 (12), q (m), points (3k), normals (3k))."""
+
+    def __init__(self, name: str, size: int, values, opts: dict | None = None):
+        ca.Callback.__init__(self)
+        self._size, self._values = size, values
+        self._jacobian = None
+        self.construct(name, {} if opts is None else opts)
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self._size, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1, 1)
+
+    def eval(self, arg):
+        return [float(self._values(np.asarray(arg[0]).reshape(1, -1))[0])]
+
+    def has_jacobian(self, *args):
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._jacobian = _Gradient(name, self._size, self._values, opts)
+        return self._jacobian
+
+
+class _Gradient(ca.Callback):
+    def __init__(self, name: str, size: int, values, opts: dict):
+        ca.Callback.__init__(self)
+        self._size, self._values = size, values
+        self.construct(name, opts)
+
+    def get_n_in(self):
+        return 2
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self._size, 1) if i == 0 else ca.Sparsity.dense(1, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1, self._size)
+
+    def eval(self, arg):
+        x = np.asarray(arg[0]).ravel()
+        h = FD_STEP * np.maximum(1.0, np.abs(x))
+        E = np.diag(h)
+        f = self._values(np.vstack([x + E, x - E]))
+        n = len(x)
+        return [ca.DM((f[:n] - f[n:]) / (2 * h)).T]
+
+
+def _values_function(problem: Problem, grasp: Grasp):
+    """Batched -PM of geometry vectors (B, size) -> (B,)."""
+    hand = problem.hand
+    k, m = len(hand.fingers), hand.dof
+    mu = np.broadcast_to(grasp.mu_e, (1, k))
+    mu_t = mu / max(problem.mu0, 1e-300) * problem.mu_torsion0
+    measure = problem.options.measure
+
+    def values(g: np.ndarray) -> np.ndarray:
+        B = len(g)
+        X = np.zeros((B, 4, 4))
+        X[:, :3, :] = g[:, :12].reshape(B, 3, 4)
+        X[:, 3, 3] = 1.0
+        q = g[:, 12 : 12 + m]
+        points = g[:, 12 + m : 12 + m + 3 * k].reshape(B, k, 3)
+        normals = g[:, 12 + m + 3 * k :].reshape(B, k, 3)
+        G, J_h, W, _ = grasp_matrices(
+            hand,
+            q,
+            X,
+            points,
+            normals,
+            problem.contact_model,
+            np.repeat(mu, B, 0),
+            np.repeat(mu_t, B, 0),
+            problem.options.cone_edges,
+            problem.torque_scale,
+        )
+        eps = None if measure == "epsilon" else np.zeros(B)
+        out = grasp_measures(G, J_h, W, problem.ellipsoids, measure, problem.gamma, eps)
+        return -out["pm"]
+
+    return values, 12 + m + 6 * k
+
+
+# --------------------------------------------------------------------------------------------
+# the NLP
+# --------------------------------------------------------------------------------------------
+
+
+def _no_penetration(problem: Problem, grasp: Grasp, X_OP_sym, frames_sym):
+    """Linearised clearance constraints (expressions >= 0) at the active link samples."""
+    hand, mesh_O = problem.hand, problem.mesh_O
+    samples = _samples(hand, None)
+    if samples.starts.size == 0 or mesh_O is None:
+        return []
+    q = grasp.q[None]
+    points_P = _sample_points(hand, q, samples)[0]
+    excluded = _excluded(hand, q, points_P[None], samples, None)[0]
+    X_OP = np.linalg.inv(grasp.X_PO)
+    points_O = points_P @ X_OP[:3, :3].T + X_OP[:3, 3]
+    closest, _, dist = closest_surface_points(mesh_O, points_O)
+    radius = np.array([c.radius for _, c in samples.capsules])[samples.owner]
+    active = np.flatnonzero(~excluded & (dist - radius < ACTIVE_DISTANCE) & (dist > 1e-9))
+    out = []
+    for s in active:
+        finger, capsule = samples.capsules[samples.owner[s]]
+        t = samples.t[s]
+        local = (1 - t) * np.asarray(capsule.a) + t * np.asarray(capsule.b)
+        X = ca.SX.eye(4) if finger < 0 else frames_sym[finger][capsule.joint]
+        x_P = ca.mtimes(X[:3, :3], ca.DM(local)) + X[:3, 3]
+        x_O = ca.mtimes(X_OP_sym[:3, :3], x_P) + X_OP_sym[:3, 3]
+        normal = (points_O[s] - closest[s]) / dist[s]
+        out.append(ca.dot(ca.DM(normal), x_O - ca.DM(closest[s])) - radius[s])
+    return out
+
+
+def _internal_force(problem: Problem, grasp: Grasp, points, normals, f):
+    r"""Force closure as constraints (Cor. 2-5): G has full rank (checked afterwards) and an
+    internal force lies inside the friction cones. With contact forces :math:`f_i` (object
+    frame) :math:`\sum f_i = 0`, :math:`\sum p_i \times f_i = 0`, normal components summing to
+    1, and each :math:`f_i` inside the cone of half-angle :math:`\arctan(0.95\,\mu_e\cos(\pi/m))`
+    (inside the inscribed linearised cone of m edges, with a margin)."""
+    if f.numel() == 0:
+        return [], []
+    k = len(problem.hand.fingers)
+    mu = 0.95 * grasp.mu_e * np.cos(np.pi / problem.options.cone_edges)
+    forces = [f[3 * i : 3 * i + 3] for i in range(k)]
+    total = sum(forces[1:], forces[0])
+    moment = sum(
+        (ca.cross(points[i], forces[i]) for i in range(1, k)), ca.cross(points[0], forces[0])
+    )
+    pressing = [-ca.dot(normals[i], forces[i]) for i in range(k)]
+    eq = [total, moment, sum(pressing[1:], pressing[0]) - 1]
+    cone = []
+    for i in range(k):
+        tangential = forces[i] + pressing[i] * normals[i]
+        cone.append(pressing[i])
+        cone.append(float(mu[i]) ** 2 * pressing[i] ** 2 - ca.dot(tangential, tangential))
+    return eq, cone
+
+
+def _initial_internal_force(problem: Problem, grasp: Grasp) -> np.ndarray:
+    """The stage-1 grasp's deepest internal force (the force-closure LP's), in the object
+    frame, scaled to unit total normal force: (3k,)."""
+    from planner.grasp import force_closure
+    from planner.search import primitive_forces
+
+    k = len(problem.hand.fingers)
+    mu = grasp.mu_e[None]
+    F = primitive_forces(problem.contact_model, mu, 0 * mu, problem.options.cone_edges)[0]
+    x = force_closure(grasp.G, F).internal_force
+    if x is None:
+        return np.zeros(3 * k)
+    n_i = len(x) // k
+    x = x.reshape(k, n_i)[:, :3]  # normal, tangent x, tangent y
+    R = grasp.frames_O  # columns x, y, z = inward normal
+    f = x[:, 0, None] * R[:, :, 2] + x[:, 1, None] * R[:, :, 0] + x[:, 2, None] * R[:, :, 1]
+    return (f / max(x[:, 0].sum(), 1e-12)).ravel()
+
+
+def _inverse(X):
+    R, p = X[:3, :3], X[:3, 3]
+    out = ca.SX.eye(4)
+    out[:3, :3] = R.T
+    out[:3, 3] = -ca.mtimes(R.T, p)
+    return out
+
+
+def refine_grasp(
+    problem: Problem, grasp: Grasp, *, time_limit: float = 1.0
+) -> tuple[Grasp | None, dict[str, Any]]:
+    """Refine one stage-1 grasp (module docstring).
+
+    Parameters
+    ----------
+    problem : planner.plan.Problem
+    grasp : planner.plan.Grasp
+        A valid stage-1 grasp.
+    time_limit : float
+        IPOPT's wall-time limit (s).
+
+    Returns
+    -------
+    refined : Grasp or None
+        The refined grasp, re-checked and re-scored, when it is valid and better.
+    report : dict
+        ``status`` (IPOPT's return status), ``iterations``, ``pm_before``, ``pm_nlp`` (the
+        NLP's PM at its solution, before projecting back onto the mesh), ``pm_after`` (the
+        re-scored PM, or None), ``accepted`` and ``reason``, ``seconds``.
+    """
+    from planner.plan import is_valid, make_grasp
+
+    start = time.perf_counter()
+    hand, opts = problem.hand, problem.options
+    k, m = len(hand.fingers), hand.dof
+    fixed = opts.contacts is not None
+    motion = opts.motion
+
+    # ---- decision variables -----------------------------------------------------------------
+    q = ca.SX.sym("theta", m)
+    lo_q, hi_q = joint_limits(hand)
+    if motion is not None:
+        from planner.plan import _check_motion
+
+        xi_dirs, lo_s, hi_s = _check_motion(motion)
+        s = ca.SX.sym("s", len(lo_s))
+        X0 = np.eye(4) if motion.X_PO0 is None else np.asarray(motion.X_PO0, dtype=float)
+        X_PO = ca.mtimes(_se3_exp(ca.mtimes(ca.DM(xi_dirs).T, s)), ca.DM(X0))
+        s0 = np.linalg.lstsq(xi_dirs.T, _log_twist(grasp.X_PO @ np.linalg.inv(X0)), rcond=None)[0]
+        pose_lo, pose_hi, pose0 = lo_s, hi_s, s0
+    else:
+        s = ca.SX.sym("xi", 6)
+        X_PO = ca.mtimes(_se3_exp(s), ca.DM(grasp.X_PO))
+        step = np.r_[np.full(3, POSE_STEP[0]), np.full(3, POSE_STEP[1])]
+        pose_lo, pose_hi, pose0 = -step, step, np.zeros(6)
+    if hand.planar and motion is None:
+        return None, _report("skipped: planar hands refine only along a constrained motion", grasp)
+    uv = ca.SX.sym("uv", 0 if fixed else 2 * k)
+
+    # ---- contacts on the surface ----------------------------------------------------------
+    points, normals, bounds_uv = [], [], []
+    for i, finger in enumerate(hand.fingers):
+        p0, n0 = grasp.points_O[i], grasp.normals_O[i]
+        if fixed:
+            points.append(ca.DM(p0))
+            normals.append(ca.DM(n0))
+            continue
+        radius = max(PATCH_FACTOR * finger.fingertip.patch_radius, MIN_PATCH)
+        t1, t2, coeffs = _quadric_patch(problem.mesh_O, p0, n0, radius)
+        p, N = _patch_point(p0, n0, t1, t2, coeffs, uv[2 * i], uv[2 * i + 1])
+        points.append(p)
+        normals.append(N)
+        bounds_uv.append(radius / np.sqrt(2))
+
+    # ---- constraints ------------------------------------------------------------------------
+    frames, tips = [], []
+    for finger, cols in zip(hand.fingers, finger_slices(hand), strict=True):
+        f, tip = _finger_frames(finger, q[cols])
+        frames.append(f)
+        tips.append(tip[:3, 3])
+    X_OP = _inverse(X_PO)
+    dim = 2 if hand.planar else 3
+    g_tips = []
+    for i, finger in enumerate(hand.fingers):
+        centre_O = points[i] + finger.fingertip.radius * normals[i]
+        tip_O = ca.mtimes(X_OP[:3, :3], tips[i]) + X_OP[:3, 3]
+        g_tips.append((tip_O - centre_O)[:dim])
+    g_clear = _no_penetration(problem, grasp, X_OP, frames) if problem.model is not None else []
+    f = ca.SX.sym("f", 0 if fixed or problem.contact_model == "frictionless" else 3 * k)
+    g_eq, g_cone = _internal_force(problem, grasp, points, normals, f)
+    g = ca.vertcat(*g_tips, *g_eq, *g_clear, *g_cone)
+    n_eq = dim * k + sum(int(e.numel()) for e in g_eq)
+    lbg = np.r_[
+        np.zeros(n_eq), np.full(len(g_clear), opts.clearance + SAFETY), np.zeros(len(g_cone))
+    ]
+    ubg = np.r_[np.zeros(n_eq), np.full(len(g_clear) + len(g_cone), np.inf)]
+
+    # ---- objective --------------------------------------------------------------------------
+    values, size = _values_function(problem, grasp)
+    objective = _Objective("neg_pm", size, values)
+    geometry = ca.vertcat(
+        ca.reshape(X_PO[:3, :].T, 12, 1), q, *[p for p in points], *[n for n in normals]
+    )
+    z = ca.vertcat(s, q, uv, f)
+    nlp = {"x": z, "f": objective(geometry), "g": g}
+    solver = ca.nlpsol(
+        "refine",
+        "ipopt",
+        nlp,
+        {
+            "ipopt.hessian_approximation": "limited-memory",
+            "ipopt.max_wall_time": max(float(time_limit), 0.05),
+            "ipopt.max_iter": MAX_ITER,
+            "ipopt.tol": 1e-7,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "print_time": False,
+        },
+    )
+    uv_b = np.repeat(bounds_uv, 2) if not fixed else np.zeros(0)
+    f0 = _initial_internal_force(problem, grasp) if f.numel() else np.zeros(0)
+    lbx = np.r_[pose_lo, lo_q, -uv_b, np.full(f.numel(), -np.inf)]
+    ubx = np.r_[pose_hi, hi_q, uv_b, np.full(f.numel(), np.inf)]
+    x0 = np.clip(np.r_[pose0, grasp.q, np.zeros(len(uv_b)), f0], lbx, ubx)
+
+    # ---- solve ------------------------------------------------------------------------------
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    stats = solver.stats()
+    z_opt = np.asarray(sol["x"]).ravel()
+    geom_fn = ca.Function("geometry", [z], [geometry])
+    pm_nlp = -float(values(np.asarray(geom_fn(z_opt)).reshape(1, -1))[0])
+    report = _report(stats.get("return_status", "unknown"), grasp)
+    report |= {"iterations": int(stats.get("iter_count", 0)), "pm_nlp": pm_nlp}
+
+    # ---- back on the mesh, re-solved, re-checked, re-scored ---------------------------------
+    pose_fn = ca.Function("pose", [z], [X_PO, ca.horzcat(*points).T, ca.horzcat(*normals).T])
+    X_new, p_new, n_new = (np.asarray(a) for a in pose_fn(z_opt))
+    q_new = z_opt[len(pose0) : len(pose0) + m]
+    faces = grasp.faces
+    if not fixed:
+        p_new, faces, _ = closest_surface_points(problem.mesh_O, p_new)
+        from planner.geometry.curvature import outward_face_normals
+
+        n_new = outward_face_normals(problem.mesh_O)[faces]
+    else:
+        p_new, n_new = grasp.points_O, grasp.normals_O
+    if motion is not None:
+        ik = solve_ik(hand, X_new, p_new[:, :dim], n_new[:, :dim], q0=q_new, tol=1e-6, restarts=0)
+    else:
+        ik = solve_ik_palm_free(hand, p_new, n_new, X_PO0=X_new, q0=q_new, tol=1e-6, restarts=0)
+    if not bool(ik.success):
+        return None, report | _verdict(None, "the posture did not reach the projected contacts")
+    refined = make_grasp(problem, p_new, n_new, faces, ik.q, ik.X_PO, "refined")
+    valid, why = is_valid(problem, refined)
+    report["pm_after"] = refined.pm
+    report["seconds"] = time.perf_counter() - start
+    if not valid:
+        return None, report | _verdict(None, f"rejected after re-checking: {why}")
+    if refined.pm <= grasp.pm:
+        return None, report | _verdict(None, "not better than the grasp it started from")
+    return refined, report | _verdict(refined, "valid and better")
+
+
+def _report(status: str, grasp: Grasp) -> dict[str, Any]:
+    return {"status": status, "iterations": 0, "pm_before": grasp.pm, "pm_after": None}
+
+
+def _verdict(grasp: Grasp | None, reason: str) -> dict[str, Any]:
+    return {"accepted": grasp is not None, "reason": reason}
+
+
+def _log_twist(X: np.ndarray) -> np.ndarray:
+    """The palm-frame twist (6,) whose exponential is X (4, 4) (rotation angle < pi)."""
+    from scipy.linalg import logm
+
+    L = np.real(logm(X))
+    return np.r_[L[:3, 3], L[2, 1], L[0, 2], L[1, 0]]

@@ -1,0 +1,1042 @@
+r"""The grasp planner: the grasp that maximises the task's PM (3.1-6) for a mesh, a hand and a
+task, with every number needed to trust it.
+
+``plan(mesh, hand, task, options)`` runs the two stages of DESIGN.md section 8:
+
+- **Stage 1** (:mod:`planner.search`): contact sets sampled on the surface (antipodal-biased
+  and weighted by the curvature-adjusted friction of Appendix A), rejected unless in force
+  closure with :math:`\mu_e`, inverse kinematics with the palm free, collisions dropped,
+  every survivor scored in batch.
+- **Stage 2** (:mod:`planner.optimize`): the best few refined by a CasADi NLP (IPOPT) over the
+  object pose in the palm, the joint angles and the contact positions on local quadric
+  patches of the surface; each refined grasp is put back on the mesh, re-solved, re-checked
+  and re-scored by the numpy code of stage 1, and kept only if it is valid and better. The
+  result is never worse than the best sampled candidate.
+
+Two more problem forms, as in Example 3-8: **fixed contacts** (``PlanOptions.contacts``, no
+contact search; the mesh is then optional) and a **constrained object motion**
+(``PlanOptions.motion``: the object pose in the palm moves only along given twists within
+bounds; it needs fixed contacts).
+
+Frames (DESIGN.md section 3): O is the object's body frame (centre of mass, principal axes;
+:mod:`planner.geometry.body`), M the mesh file's frame, P the palm frame. ``X_PO`` is the
+object's pose in the palm, ``X_MO`` the body frame in the mesh frame. Contacts are reported in
+O and in M. Task ellipsoids are given in the task's frame (``mesh_at_com``: M's axes at the
+centre of mass; ``principal_axes``: O) and rotated into O.
+
+Determinism: the same inputs and seed give the same grasp, unless the time budget cut a stage
+short (``PlanResult.budget_exhausted`` says so).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from planner.geometry.friction import (
+    conforming_coefficient,
+    friction_law,
+    normalized_conforming_coefficient,
+)
+from planner.geometry.mesh import ObjectMesh, load_mesh
+from planner.grasp import force_closure
+from planner.hands.description import load_hand
+from planner.hands.ik import solve_ik, solve_ik_palm_free
+from planner.hands.kinematics import forward_kinematics
+from planner.hands.model import Hand
+from planner.search import (
+    MEASURES,
+    ObjectModel,
+    StageCounts,
+    TaskEllipsoids,
+    _surface_fingertip,
+    approach_poses,
+    closure_epsilon,
+    contact_model_name,
+    effective_mu,
+    grasp_matrices,
+    grasp_measures,
+    hand_geometry,
+    posture_clearances,
+    prepare_object,
+    reachable_distances,
+    sample_contact_sets,
+)
+from planner.serialize import jsonable
+from planner.tasks import Task, get_task
+
+__all__ = ["FixedContacts", "Grasp", "ObjectMotion", "PlanOptions", "PlanResult", "plan"]
+
+IK_TOL = 1e-6
+"""Fingertip-to-contact residual (m) a posture must reach."""
+TIP_TOLERANCE = 5e-4
+"""A fingertip sphere deeper than this (m) in the object is a collision."""
+BATCH = 256
+"""Contact sets per stage-1 batch (the time budget is checked between batches)."""
+APPROACH_ANGLES = np.radians([0.0, 60.0, -60.0])
+"""Turns of the palm about the opposition axis tried as initial poses (search.approach_poses)."""
+STAGE1_SHARE = 0.6
+"""Share of the time budget stage 1 may use when refinements are asked for."""
+
+
+# --------------------------------------------------------------------------------------------
+# inputs
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FixedContacts:
+    """Contacts given by the caller, one per finger in finger order, in the object frame O
+    (with a mesh: the body frame of :mod:`planner.geometry.body`; without one: the frame of
+    the given points, its origin at the centre of mass).
+
+    ``points`` and outward unit ``normals`` (k, 3), or planar (k, 2).
+    """
+
+    points: Any
+    normals: Any
+
+
+@dataclass(frozen=True)
+class ObjectMotion:
+    r"""The object poses allowed: :math:`X_{PO}(s) = \exp(\sum_j s_j \hat\xi_j)\,X_{PO}^0`.
+
+    ``directions`` (j, 6) are twists :math:`(v, \omega)` in the palm frame, ``lower`` and
+    ``upper`` (j,) the bounds of s, ``X_PO0`` (4, 4) the pose at s = 0. Example 3-8: the
+    object moves only vertically with alpha = 0, ``directions = [[0, 1, 0, 0, 0, 0]]``.
+    """
+
+    directions: Any
+    lower: Any
+    upper: Any
+    X_PO0: Any = None
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """What the planner searches and how long.
+
+    Attributes
+    ----------
+    measure : {"task", "minmax", "volume", "epsilon"}
+        The measures PM is made of (:data:`planner.search.MEASURES`); "task" uses the task's
+        ellipsoids in Definitions 3-5 and 3-6 (unit balls without a task).
+    gamma : float, optional
+        PM weight in [0, 1]; default the task's gamma, else 0.5.
+    contact_model : {"frictionless", "pcwf", "soft"}, optional
+        Default the hand's.
+    mu, mu_torsion : float, optional
+        Nominal friction mu_0 and torsional coefficient (m); default the hand's.
+    curvature : bool
+        Narrow the cones by the local curvature (Appendix A, mu_e = g(c_hat) mu_0).
+    candidates : int
+        Contact sets (or, with a constrained motion, object poses) sampled in stage 1.
+    refine : int
+        Stage-1 grasps refined by the CasADi NLP (0: stage 1 only).
+    time_budget : float
+        Wall-clock seconds for the whole plan after the object is prepared (> 0).
+    seed : int
+    top_k : int
+        Grasps listed in the result, best first.
+    cone_edges : int
+        Edges of each linearised friction cone (inscribed).
+    clearance : float
+        Smallest allowed distance (m) between a link or the palm and the object.
+    pool_size : int
+        Surface samples of the object's candidate pool (each with its antipode).
+    mass : float, optional
+        Object mass (kg) for tasks with a gravity term; default a uniform solid of water
+        density.
+    contacts : FixedContacts, optional
+        Fixed contact locations (no contact search).
+    motion : ObjectMotion, optional
+        A constrained object motion (needs ``contacts``).
+    """
+
+    measure: str = "task"
+    gamma: float | None = None
+    contact_model: str | None = None
+    mu: float | None = None
+    mu_torsion: float | None = None
+    curvature: bool = True
+    candidates: int = 512
+    refine: int = 1
+    time_budget: float = 5.0
+    seed: int = 0
+    top_k: int = 5
+    cone_edges: int = 8
+    clearance: float = 0.0
+    pool_size: int = 1024
+    mass: float | None = None
+    contacts: FixedContacts | None = None
+    motion: ObjectMotion | None = None
+
+
+def _check_options(options: PlanOptions) -> None:
+    if options.measure not in MEASURES:
+        raise ValueError(f"measure: unknown {options.measure!r}; allowed: {', '.join(MEASURES)}")
+    for name, low in (("candidates", 1), ("refine", 0), ("top_k", 1), ("cone_edges", 3)):
+        value = getattr(options, name)
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"{name}: expected an integer >= {low}, got {value!r}")
+    budget = options.time_budget
+    if not isinstance(budget, int | float) or not math.isfinite(budget) or budget <= 0:
+        raise ValueError(
+            f"time_budget: expected a number of seconds > 0, got {budget!r} (a plan needs "
+            "some time; use a small budget such as 0.5 for a quick answer)"
+        )
+    if options.gamma is not None and not 0.0 <= options.gamma <= 1.0:
+        raise ValueError(f"gamma: must lie in [0, 1], got {options.gamma!r}")
+    for name in ("mu", "mu_torsion", "clearance"):
+        value = getattr(options, name)
+        if value is not None and (not math.isfinite(value) or value < 0):
+            raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
+    if options.motion is not None and options.contacts is None:
+        raise ValueError(
+            "motion: a constrained object motion needs fixed contacts (PlanOptions.contacts), "
+            "as in Example 3-8"
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# the result
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """One grasp, checked and scored.
+
+    Attributes
+    ----------
+    fingers : list of str
+        Finger names, in the order of every per-contact array.
+    points_O, normals_O : ndarray, shape (k, 3)
+        Contact points and outward unit normals in the body frame O.
+    frames_O : ndarray, shape (k, 3, 3)
+        Contact frames R_OC (columns x, y, z = inward normal; planar (k, 2, 2)).
+    points_M, normals_M : ndarray, shape (k, 3)
+        The same in the mesh file's frame M (None without a mesh).
+    faces : ndarray of int, shape (k,) or None
+        Mesh faces the contacts lie on.
+    mu_e, c, c_hat : ndarray, shape (k,)
+        Effective friction (a-9), conforming coefficient (a-7), m, and c / (pi a).
+    q : ndarray, shape (m,)
+        Joint values, in ``Hand.joint_names`` order.
+    X_PO : ndarray, shape (4, 4)
+        The object's pose in the palm frame.
+    G, J_h : ndarray
+        Grasp map (d, n) (2.2-4) and hand Jacobian (n, m) (2.2-10), contact coordinates in the
+        frames ``frames_O``.
+    measures : dict of float
+        Every measure of :func:`planner.search.grasp_measures` plus ``force_closure_margin``
+        (of :func:`planner.grasp.force_closure` with mu_e), ``link_clearance`` and
+        ``tip_clearance`` (m), ``ik_residual`` (m).
+    pm : float
+        The PM that ranks grasps (the chosen measure family).
+    stage : str
+        "sampled" or "refined".
+    """
+
+    fingers: list[str]
+    points_O: np.ndarray
+    normals_O: np.ndarray
+    frames_O: np.ndarray
+    points_M: np.ndarray | None
+    normals_M: np.ndarray | None
+    faces: np.ndarray | None
+    mu_e: np.ndarray
+    c: np.ndarray
+    c_hat: np.ndarray
+    q: np.ndarray
+    X_PO: np.ndarray
+    G: np.ndarray
+    J_h: np.ndarray
+    measures: dict[str, float]
+    pm: float
+    stage: str
+
+    def to_dict(self, joint_names: list[str], X_MO: np.ndarray | None) -> dict[str, Any]:
+        """Plain JSON types; every pose and point names its frame."""
+        contacts = []
+        for i, finger in enumerate(self.fingers):
+            entry = {
+                "finger": finger,
+                "point_O": self.points_O[i],
+                "normal_O": self.normals_O[i],
+                "frame_O": self.frames_O[i],
+                "mu_e": self.mu_e[i],
+                "c": self.c[i],
+                "c_hat": self.c_hat[i],
+            }
+            if self.points_M is not None:
+                entry |= {"point_M": self.points_M[i], "normal_M": self.normals_M[i]}
+            if self.faces is not None:
+                entry["face"] = int(self.faces[i])
+            contacts.append(entry)
+        out = {
+            "stage": self.stage,
+            "pm": self.pm,
+            "contacts": contacts,
+            "joints": dict(zip(joint_names, self.q.tolist(), strict=True)),
+            "q": self.q,
+            "X_PO": self.X_PO,
+            "G": self.G,
+            "J_h": self.J_h,
+            "measures": self.measures,
+        }
+        if X_MO is not None:
+            out["X_PM"] = self.X_PO @ np.linalg.inv(X_MO)
+        return jsonable(out)
+
+
+@dataclass
+class PlanResult:
+    """What :func:`plan` found, and how.
+
+    Attributes
+    ----------
+    found : bool
+    reason : str or None
+        Why no grasp was found.
+    grasp : Grasp or None
+        The best grasp.
+    top : list of Grasp
+        Up to ``top_k`` grasps, best first (``top[0] is grasp``).
+    hand, task, mesh : str
+        What was planned for (``mesh`` the mesh source, or None).
+    measure : str
+    gamma : float
+    contact_model : str
+    mu0, mu_torsion0 : float
+    curvature : bool
+    torque_scale : float
+    X_MO : ndarray (4, 4) or None
+        The body frame O in the mesh frame M.
+    mass : float or None
+    counts : StageCounts
+    refinements : list of dict
+        Per refined grasp: the solver's status, iterations, PM before and after, whether it
+        was accepted and why.
+    timings : dict of float
+        Seconds per step (prepare, sample, closure, ik, collision, score, refine, total).
+    seed : int
+    budget_exhausted : bool
+    best_sampled_pm : float
+    """
+
+    found: bool
+    reason: str | None
+    grasp: Grasp | None
+    top: list[Grasp]
+    hand: str
+    task: str | None
+    mesh: str | None
+    measure: str
+    gamma: float
+    contact_model: str
+    mu0: float
+    mu_torsion0: float
+    curvature: bool
+    torque_scale: float
+    X_MO: np.ndarray | None
+    mass: float | None
+    counts: StageCounts
+    refinements: list[dict]
+    timings: dict[str, float]
+    seed: int
+    budget_exhausted: bool
+    best_sampled_pm: float
+    joint_names: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON types (the schema of ``grasp-planner plan --out``)."""
+        return jsonable(
+            {
+                "found": self.found,
+                "reason": self.reason,
+                "grasp": None
+                if self.grasp is None
+                else self.grasp.to_dict(self.joint_names, self.X_MO),
+                "top": [g.to_dict(self.joint_names, self.X_MO) for g in self.top],
+                "hand": self.hand,
+                "task": self.task,
+                "mesh": self.mesh,
+                "measure": self.measure,
+                "gamma": self.gamma,
+                "contact_model": self.contact_model,
+                "mu0": self.mu0,
+                "mu_torsion0": self.mu_torsion0,
+                "curvature": self.curvature,
+                "torque_scale": self.torque_scale,
+                "X_MO": self.X_MO,
+                "mass": self.mass,
+                "counts": self.counts.to_dict(),
+                "refinements": self.refinements,
+                "timings": self.timings,
+                "seed": self.seed,
+                "budget_exhausted": self.budget_exhausted,
+                "best_sampled_pm": self.best_sampled_pm,
+                "frames": {
+                    "O": "object body frame: centre of mass, principal axes",
+                    "M": "the mesh file's frame",
+                    "P": "the palm frame",
+                },
+            }
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# the problem, as stage 1 and stage 2 see it
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One planning problem, resolved: hand, object, task ellipsoids in O, friction, options."""
+
+    hand: Hand
+    model: ObjectModel | None
+    task: Task | None
+    ellipsoids: TaskEllipsoids
+    contact_model: str
+    mu0: float
+    mu_torsion0: float
+    gamma: float
+    options: PlanOptions
+    torque_scale: float
+
+    @property
+    def mesh_O(self):
+        return None if self.model is None else self.model.mesh_O
+
+    @property
+    def planar(self) -> bool:
+        return self.hand.planar
+
+
+def _task_ellipsoids(task: Task | None, d: int, R_OT: np.ndarray, mass: float | None):
+    if task is None:
+        return TaskEllipsoids(np.eye(d), np.zeros(d), np.eye(d))
+    if task.dimension != d:
+        raise ValueError(
+            f"task: {task.id!r} is {'planar' if task.dimension == 3 else 'spatial'} "
+            f"(d = {task.dimension}), the hand is {'planar' if d == 3 else 'spatial'} (d = {d})"
+        )
+    if d == 3:
+        T = np.eye(3)
+    else:
+        T = scipy.linalg.block_diag(R_OT, R_OT)
+    centre = task.wrench_centre(mass if task.gravity is not None else None)
+    return TaskEllipsoids(T @ task.wrench_shape(), T @ centre, T @ task.twist_shape())
+
+
+def _problem(mesh, hand, task, options: PlanOptions) -> Problem:
+    _check_options(options)
+    hand = load_hand(hand) if not isinstance(hand, Hand) else hand
+    task = get_task(task) if isinstance(task, str) else task
+    if task is not None and not isinstance(task, Task):
+        raise TypeError(f"task: expected a Task, a task id or None, got {type(task).__name__}")
+    model = None
+    if mesh is not None:
+        obj = mesh if isinstance(mesh, ObjectMesh) else load_mesh(mesh)
+        model = prepare_object(
+            obj, pool_size=options.pool_size, seed=options.seed, mass=options.mass
+        )
+    elif options.contacts is None:
+        raise ValueError("mesh: needed unless the contacts are fixed (PlanOptions.contacts)")
+    if hand.planar and options.contacts is None:
+        raise ValueError(
+            f"hand: {hand.name!r} is planar; planar hands plan with fixed contacts "
+            "(PlanOptions.contacts), as in Example 3-8"
+        )
+    name = contact_model_name(hand, options.contact_model)
+    mu0 = hand.mu if options.mu is None else float(options.mu)
+    mu_t0 = hand.mu_torsion if options.mu_torsion is None else float(options.mu_torsion)
+    d = 3 if hand.planar else 6
+    if model is not None:
+        R_OM = model.body.R_MO.T
+        R_OT = R_OM if (task is None or task.frame == "mesh_at_com") else np.eye(3)
+        mass = model.body.mass
+        torque_scale = model.torque_scale
+    else:
+        R_OT, mass = np.eye(3), options.mass
+        pts = np.asarray(options.contacts.points, dtype=float)
+        torque_scale = float(np.linalg.norm(pts, axis=-1).max()) or 1.0
+    if task is not None and task.gravity is not None and mass is None:
+        raise ValueError(f"mass: task {task.id!r} has a gravity term; give the object's mass (kg)")
+    gamma = options.gamma if options.gamma is not None else (task.gamma if task else 0.5)
+    return Problem(
+        hand=hand,
+        model=model,
+        task=task,
+        ellipsoids=_task_ellipsoids(task, d, R_OT, mass),
+        contact_model=name,
+        mu0=mu0,
+        mu_torsion0=mu_t0,
+        gamma=float(gamma),
+        options=options,
+        torque_scale=torque_scale,
+    )
+
+
+def _friction_at(problem: Problem, points_O: np.ndarray, faces: np.ndarray | None):
+    """mu_e, c, c_hat (k,) at arbitrary contact points (not pool points)."""
+    k = len(points_O)
+    c = np.zeros(k)
+    c_hat = np.zeros(k)
+    g = np.ones(k)
+    if problem.options.curvature and problem.model is not None:
+        for i, finger in enumerate(problem.hand.fingers):
+            tip = finger.fingertip
+            c[i] = conforming_coefficient(
+                problem.mesh_O,
+                points_O[i : i + 1],
+                _surface_fingertip(tip.shape, tip.radius),
+                tip.patch_radius,
+                face_index=None if faces is None else faces[i : i + 1],
+            )[0]
+            c_hat[i] = normalized_conforming_coefficient(c[i], tip.patch_radius)
+            g[i] = friction_law(c_hat[i])
+    return g * problem.mu0, g * problem.mu_torsion0, c, c_hat
+
+
+def score_grasps(
+    problem: Problem,
+    points_O: np.ndarray,
+    normals_O: np.ndarray,
+    faces: np.ndarray | None,
+    q: np.ndarray,
+    X_PO: np.ndarray,
+    mu: np.ndarray,
+    mu_t: np.ndarray,
+    epsilon: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """The measures of a batch of grasps (B, ...), with G, J_h and the contact frames."""
+    G, J_h, W, R = grasp_matrices(
+        problem.hand,
+        q,
+        X_PO,
+        points_O,
+        normals_O,
+        problem.contact_model,
+        mu,
+        mu_t,
+        problem.options.cone_edges,
+        problem.torque_scale,
+    )
+    out = grasp_measures(
+        G, J_h, W, problem.ellipsoids, problem.options.measure, problem.gamma, epsilon
+    )
+    return out | {"G": G, "J_h": J_h, "frames": R}
+
+
+def make_grasp(
+    problem: Problem,
+    points_O: np.ndarray,
+    normals_O: np.ndarray,
+    faces: np.ndarray | None,
+    q: np.ndarray,
+    X_PO: np.ndarray,
+    stage: str,
+) -> Grasp:
+    """Check and score one grasp from scratch (contacts (k, 3), q (m,), X_PO (4, 4))."""
+    mu, mu_t, c, c_hat = _friction_at(problem, points_O, faces)
+    s = score_grasps(
+        problem, points_O[None], normals_O[None], faces, q[None], X_PO[None], mu[None], mu_t[None]
+    )
+    from planner.search import primitive_forces
+
+    F = primitive_forces(
+        problem.contact_model, mu[None], mu_t[None], problem.options.cone_edges, problem.planar
+    )[0]
+    closure = force_closure(s["G"][0], F)
+    measures = {key: float(v[0]) for key, v in s.items() if key not in ("G", "J_h", "frames")}
+    measures["force_closure"] = bool(closure.closure)
+    measures["force_closure_margin"] = float(closure.margin)
+    tips = forward_kinematics(problem.hand, q)[..., :3, 3]
+    centres = points_O + np.array([f.fingertip.radius for f in problem.hand.fingers])[:, None] * (
+        normals_O
+    )
+    X_OP = np.linalg.inv(X_PO)
+    dim = 2 if problem.planar else 3
+    tips_O = (tips @ X_OP[:3, :3].T + X_OP[:3, 3])[:, :dim]
+    measures["ik_residual"] = float(np.linalg.norm(tips_O - centres[:, :dim], axis=-1).max())
+    if problem.model is not None:
+        link, tip = posture_clearances(problem.hand, q[None], X_PO[None], problem.mesh_O, fine=True)
+        measures["link_clearance"] = float(link[0])
+        measures["tip_clearance"] = float(tip[0])
+    body = None if problem.model is None else problem.model.body
+    return Grasp(
+        fingers=[f.name for f in problem.hand.fingers],
+        points_O=points_O,
+        normals_O=normals_O,
+        frames_O=s["frames"][0],
+        points_M=None if body is None else body.mesh_from_body_points(points_O),
+        normals_M=None if body is None else body.mesh_from_body_vectors(normals_O),
+        faces=faces,
+        mu_e=mu,
+        c=c,
+        c_hat=c_hat,
+        q=q,
+        X_PO=X_PO,
+        G=s["G"][0],
+        J_h=s["J_h"][0],
+        measures=measures,
+        pm=float(s["pm"][0]),
+        stage=stage,
+    )
+
+
+def is_valid(problem: Problem, grasp: Grasp) -> tuple[bool, str]:
+    """Whether a grasp passes every check (closure with mu_e, IK, collisions), and if not why."""
+    m = grasp.measures
+    if not m["force_closure"]:
+        return False, "not in force closure with mu_e"
+    if m["ik_residual"] > 10 * IK_TOL:
+        return False, f"fingertips {m['ik_residual']:.2e} m from the contacts"
+    if problem.model is not None:
+        if m["link_clearance"] < problem.options.clearance:
+            return False, f"a link or the palm is {-m['link_clearance']:.2e} m inside the object"
+        if m["tip_clearance"] < -TIP_TOLERANCE:
+            return False, f"a fingertip is {-m['tip_clearance']:.2e} m inside the object"
+    return True, "ok"
+
+
+# --------------------------------------------------------------------------------------------
+# stage 1
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Candidates:
+    """Stage-1 survivors: contacts (B, k, 3), faces (B, k) or None, postures, friction, PM."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    faces: np.ndarray | None
+    q: np.ndarray
+    X_PO: np.ndarray
+    pm: np.ndarray
+    kept: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    """Rows of the input that survived (set by the collision filter)."""
+
+    @classmethod
+    def empty(cls, k: int, m: int, dim: int) -> Candidates:
+        return cls(
+            np.zeros((0, k, dim)),
+            np.zeros((0, k, dim)),
+            np.zeros((0, k), dtype=int),
+            np.zeros((0, m)),
+            np.zeros((0, 4, 4)),
+            np.zeros(0),
+        )
+
+    def extend(self, other: Candidates) -> Candidates:
+        faces = None
+        if self.faces is not None and other.faces is not None:
+            faces = np.concatenate([self.faces, other.faces])
+        return Candidates(
+            np.concatenate([self.points, other.points]),
+            np.concatenate([self.normals, other.normals]),
+            faces,
+            np.concatenate([self.q, other.q]),
+            np.concatenate([self.X_PO, other.X_PO]),
+            np.concatenate([self.pm, other.pm]),
+        )
+
+
+def _timed(timings: dict, key: str, start: float) -> float:
+    now = time.perf_counter()
+    timings[key] = timings.get(key, 0.0) + now - start
+    return now
+
+
+def _surviving(problem: Problem, points, normals, faces, q, X_PO, mu, mu_t, eps, counts, timings):
+    """Collision filter and scores of IK-feasible postures; returns Candidates."""
+    t = time.perf_counter()
+    if problem.model is not None and len(q):
+        link, tip = posture_clearances(problem.hand, q, X_PO, problem.mesh_O)
+        free = (link >= problem.options.clearance) & (tip >= -TIP_TOLERANCE)
+    else:
+        free = np.ones(len(q), dtype=bool)
+    counts.collision += int((~free).sum())
+    t = _timed(timings, "collision", t)
+    keep = np.flatnonzero(free)
+    pm = np.zeros(0)
+    if keep.size:
+        s = score_grasps(
+            problem,
+            points[keep],
+            normals[keep],
+            None,
+            q[keep],
+            X_PO[keep],
+            mu[keep],
+            mu_t[keep],
+            eps[keep],
+        )
+        pm = s["pm"]
+    counts.scored += int(keep.size)
+    _timed(timings, "score", t)
+    return Candidates(
+        points[keep],
+        normals[keep],
+        None if faces is None else faces[keep],
+        q[keep],
+        X_PO[keep],
+        pm,
+        keep,
+    )
+
+
+def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng):
+    """Stage 1 with sampled contacts and the palm free."""
+    hand, model, opts = problem.hand, problem.model, problem.options
+    geometry = hand_geometry(hand)
+    k = len(hand.fingers)
+    _, g_pool = effective_mu(model, hand, np.arange(len(model))[:, None].repeat(k, 1), 1.0, True)
+    weights = g_pool.mean(axis=1) if opts.curvature else np.ones(len(model))
+    weights = np.maximum(weights, 1e-6)
+    found = Candidates.empty(k, hand.dof, 3)
+    exhausted = False
+    remaining = opts.candidates
+    batch_index = 0
+    while remaining > 0:
+        if time.perf_counter() > deadline:
+            exhausted = True
+            break
+        t = time.perf_counter()
+        size = min(BATCH, remaining)
+        remaining -= size
+        sets = sample_contact_sets(model, geometry, size, weights, rng)
+        counts.sampled += len(sets)
+        unique = np.ones(sets.shape[:2], dtype=bool)
+        unique[:, 1] = np.any(sets[:, 0] != sets[:, 1], axis=-1)
+        idx = sets[unique]
+        counts.tried += len(idx)
+        points, normals = model.points[idx], model.normals[idx]
+        reach = reachable_distances(geometry, points, normals)
+        counts.unreachable += int((~reach).sum())
+        idx, points, normals = idx[reach], points[reach], normals[reach]
+        t = _timed(timings, "sample", t)
+        mu, g = effective_mu(model, hand, idx, problem.mu0, opts.curvature)
+        mu_t = g * problem.mu_torsion0
+        eps = closure_epsilon(
+            points,
+            normals,
+            problem.contact_model,
+            mu,
+            mu_t,
+            opts.cone_edges,
+            problem.torque_scale,
+        )
+        closed = eps > 0
+        counts.not_closure += int((~closed).sum())
+        keep = (idx, points, normals, mu, mu_t, eps)
+        idx, points, normals, mu, mu_t, eps = (a[closed] for a in keep)
+        t = _timed(timings, "closure", t)
+        if len(idx) == 0:
+            continue
+        centres = points + geometry.radii[:, None] * normals
+        X0 = approach_poses(geometry, centres, APPROACH_ANGLES)
+        open_sets = np.arange(len(idx))
+        for a in range(len(APPROACH_ANGLES)):
+            if open_sets.size == 0:
+                break
+            t = time.perf_counter()
+            ik = solve_ik_palm_free(
+                hand,
+                points[open_sets],
+                normals[open_sets],
+                X_PO0=X0[open_sets, a],
+                tol=IK_TOL,
+                restarts=0,
+                seed=opts.seed + batch_index,
+            )
+            ok = ik.success
+            if a == len(APPROACH_ANGLES) - 1:
+                counts.ik_failed += int((~ok).sum())
+            rows = open_sets[ok]
+            t = _timed(timings, "ik", t)
+            survivors = _surviving(
+                problem,
+                points[rows],
+                normals[rows],
+                idx[rows],
+                ik.q[ok],
+                ik.X_PO[ok],
+                mu[rows],
+                mu_t[rows],
+                eps[rows],
+                counts,
+                timings,
+            )
+            found = found.extend(survivors)
+            done = np.zeros(len(idx), dtype=bool)
+            done[rows[survivors.kept]] = True
+            open_sets = open_sets[~done[open_sets]]
+        batch_index += 1
+    if found.faces is not None and len(found.faces):
+        found.faces = model.faces[found.faces]
+    return found, exhausted
+
+
+def _motion_poses(motion: ObjectMotion, s: np.ndarray) -> np.ndarray:
+    """X_PO(s) (B, 4, 4) of :class:`ObjectMotion` at parameters s (B, j)."""
+    xi = np.asarray(motion.directions, dtype=float)
+    X0 = np.eye(4) if motion.X_PO0 is None else np.asarray(motion.X_PO0, dtype=float)
+    twist = s @ xi  # (B, 6)
+    hat = np.zeros((len(s), 4, 4))
+    w = twist[:, 3:]
+    hat[:, 0, 1], hat[:, 0, 2], hat[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
+    hat[:, 1, 0], hat[:, 2, 0], hat[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
+    hat[:, :3, 3] = twist[:, :3]
+    return scipy.linalg.expm(hat) @ X0
+
+
+def _check_motion(motion: ObjectMotion) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    xi = np.atleast_2d(np.asarray(motion.directions, dtype=float))
+    lo = np.atleast_1d(np.asarray(motion.lower, dtype=float))
+    hi = np.atleast_1d(np.asarray(motion.upper, dtype=float))
+    if xi.ndim != 2 or xi.shape[1] != 6 or len(xi) == 0:
+        raise ValueError(f"motion.directions: expected shape (j, 6) twists, got {xi.shape}")
+    if lo.shape != (len(xi),) or hi.shape != (len(xi),):
+        raise ValueError(f"motion.lower/upper: expected shape ({len(xi)},) each")
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi)):
+        raise ValueError("motion.lower/upper: must be finite with lower <= upper")
+    return xi, lo, hi
+
+
+def _fixed_contacts(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+    c = problem.options.contacts
+    k = len(problem.hand.fingers)
+    dim = 2 if problem.planar else 3
+    points = np.asarray(c.points, dtype=float)
+    normals = np.asarray(c.normals, dtype=float)
+    for name, a in (("points", points), ("normals", normals)):
+        if a.shape != (k, dim):
+            raise ValueError(
+                f"contacts.{name}: expected shape ({k}, {dim}) (one per finger of "
+                f"{problem.hand.name!r}), got {a.shape}"
+            )
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"contacts.{name}: must be finite")
+    norms = np.linalg.norm(normals, axis=1)
+    if np.any(norms < 1e-12):
+        raise ValueError("contacts.normals: must be non-zero")
+    normals = normals / norms[:, None]
+    if dim == 2:
+        points = np.hstack([points, np.zeros((k, 1))])
+        normals = np.hstack([normals, np.zeros((k, 1))])
+    return points, normals
+
+
+def _stage1_fixed(problem: Problem, deadline: float, counts, timings, rng):
+    """Stage 1 with fixed contacts: object poses sampled along the motion, or palm free."""
+    hand, opts = problem.hand, problem.options
+    k = len(hand.fingers)
+    points, normals = _fixed_contacts(problem)
+    faces = None
+    if problem.model is not None:
+        from planner.geometry.distance import closest_surface_points
+
+        _, faces, _ = closest_surface_points(problem.mesh_O, points)
+    mu, mu_t, _, _ = _friction_at(problem, points, faces)
+    counts.sampled = counts.tried = 1
+    eps = closure_epsilon(
+        points[None],
+        normals[None],
+        problem.contact_model,
+        mu[None],
+        mu_t[None],
+        opts.cone_edges,
+        problem.torque_scale,
+        planar=problem.planar,
+    )
+    if eps[0] <= 0:
+        counts.not_closure = 1
+        return Candidates.empty(k, hand.dof, 3), False
+    t = time.perf_counter()
+    if opts.motion is not None:
+        _, lo, hi = _check_motion(opts.motion)
+        n = opts.candidates
+        if len(lo) == 1:
+            s = np.linspace(lo, hi, n)
+        else:
+            s = lo + rng.random((n, len(lo))) * (hi - lo)
+        X = _motion_poses(opts.motion, s)
+        P = np.broadcast_to(points, (n, k, 3))
+        N = np.broadcast_to(normals, (n, k, 3))
+        dim = 2 if problem.planar else 3
+        ik = solve_ik(hand, X, P[..., :dim], N[..., :dim], tol=IK_TOL, seed=opts.seed)
+    else:
+        n = opts.candidates
+        P = np.broadcast_to(points, (1, k, 3))
+        N = np.broadcast_to(normals, (1, k, 3))
+        ik = solve_ik_palm_free(hand, P, N, tol=IK_TOL, restarts=max(16, n), seed=opts.seed)
+    ok = ik.success
+    counts.tried = len(ok)
+    counts.ik_failed += int((~ok).sum())
+    t = _timed(timings, "ik", t)
+    B = int(ok.sum())
+    out = _surviving(
+        problem,
+        np.broadcast_to(points, (len(ok), k, 3))[ok],
+        np.broadcast_to(normals, (len(ok), k, 3))[ok],
+        None if faces is None else np.broadcast_to(faces, (len(ok), k))[ok],
+        ik.q[ok],
+        ik.X_PO[ok],
+        np.broadcast_to(mu, (len(ok), k))[:B] if B else np.zeros((0, k)),
+        np.broadcast_to(mu_t, (len(ok), k))[:B] if B else np.zeros((0, k)),
+        np.full(B, eps[0]),
+        counts,
+        timings,
+    )
+    return out, time.perf_counter() > deadline
+
+
+# --------------------------------------------------------------------------------------------
+# the planner
+# --------------------------------------------------------------------------------------------
+
+
+def _distinct_best(c: Candidates, count: int) -> np.ndarray:
+    """Indices of the ``count`` best candidates by PM, one per distinct contact set."""
+    order = np.argsort(-c.pm, kind="stable")
+    seen, out = set(), []
+    for i in order:
+        key = tuple(np.round(c.points[i].ravel(), 6)) + tuple(np.round(c.X_PO[i, :3, 3], 4))
+        if key in seen:
+            continue
+        seen.add(key)
+        out.append(i)
+        if len(out) == count:
+            break
+    return np.array(out, dtype=int)
+
+
+def plan(
+    mesh: ObjectMesh | str | None,
+    hand: Hand | str,
+    task: Task | str | None,
+    options: PlanOptions | None = None,
+) -> PlanResult:
+    """The grasp that maximises PM (3.1-6) for a mesh, a hand and a task (module docstring).
+
+    Parameters
+    ----------
+    mesh : ObjectMesh, str or None
+        The object (a path, ``sample:<name>``, ``ycb:<id>``); None only with fixed contacts.
+    hand : Hand or str
+        A hand or a built-in hand's name / a hand file.
+    task : Task, str or None
+        A task or a library task id; None plans with unit balls.
+    options : PlanOptions, optional
+
+    Returns
+    -------
+    PlanResult
+        ``found`` False, with ``reason``, when no grasp passed every check; never a grasp
+        that failed one.
+
+    Raises
+    ------
+    ValueError
+        Bad options, a task of the wrong dimension, a gravity task without a mass.
+    """
+    options = PlanOptions() if options is None else options
+    start = time.perf_counter()
+    timings: dict[str, float] = {}
+    problem = _problem(mesh, hand, task, options)
+    t = _timed(timings, "prepare", start)
+    if problem.model is not None:
+        # the pool's friction is part of preparing the object (cached with it)
+        k = len(problem.hand.fingers)
+        effective_mu(problem.model, problem.hand, np.zeros((1, k), int), 1.0, options.curvature)
+        t = _timed(timings, "prepare", t)
+    budget_start = t
+    share = STAGE1_SHARE if options.refine > 0 else 1.0
+    deadline = budget_start + share * options.time_budget
+    counts = StageCounts()
+    rng = np.random.default_rng(options.seed)
+    if options.contacts is not None:
+        found, exhausted = _stage1_fixed(problem, deadline, counts, timings, rng)
+    else:
+        found, exhausted = _stage1_mesh(problem, deadline, counts, timings, rng)
+    t = time.perf_counter()
+    best = _distinct_best(found, max(options.top_k, options.refine))
+    top = [
+        make_grasp(
+            problem,
+            found.points[i],
+            found.normals[i],
+            None if found.faces is None else found.faces[i],
+            found.q[i],
+            found.X_PO[i],
+            "sampled",
+        )
+        for i in best
+    ]
+    top = [g for g in top if is_valid(problem, g)[0]]
+    t = _timed(timings, "check", t)
+    best_sampled = top[0].pm if top else 0.0
+    refinements: list[dict] = []
+    if top and options.refine > 0:
+        from planner.optimize import refine_grasp
+
+        end = budget_start + options.time_budget
+        for i, grasp in enumerate(list(top[: options.refine])):
+            left = end - time.perf_counter()
+            if left <= 0.05:
+                exhausted = True
+                refinements.append({"index": i, "status": "skipped: time budget exhausted"})
+                continue
+            refined, report = refine_grasp(problem, grasp, time_limit=left / (options.refine - i))
+            refinements.append({"index": i} | report)
+            if refined is not None:
+                top.append(refined)
+        t = _timed(timings, "refine", t)
+    top.sort(key=lambda g: -g.pm)
+    top = top[: options.top_k]
+    timings["total"] = time.perf_counter() - start
+    reason = None
+    if not top:
+        reason = counts.reason() if counts.scored == 0 else "no scored grasp passed the checks"
+        if exhausted:
+            reason += " (the time budget ended the search early)"
+    return PlanResult(
+        found=bool(top),
+        reason=reason,
+        grasp=top[0] if top else None,
+        top=top,
+        hand=problem.hand.name,
+        task=None if problem.task is None else problem.task.id,
+        mesh=None if problem.model is None else problem.model.obj.report.source,
+        measure=options.measure,
+        gamma=problem.gamma,
+        contact_model=problem.contact_model,
+        mu0=problem.mu0,
+        mu_torsion0=problem.mu_torsion0,
+        curvature=options.curvature,
+        torque_scale=problem.torque_scale,
+        X_MO=None if problem.model is None else problem.model.body.X_MO,
+        mass=None if problem.model is None else problem.model.body.mass,
+        counts=counts,
+        refinements=refinements,
+        timings=timings,
+        seed=options.seed,
+        budget_exhausted=exhausted,
+        best_sampled_pm=best_sampled,
+        joint_names=problem.hand.joint_names,
+    )
+
+
+def with_options(options: PlanOptions, **changes: Any) -> PlanOptions:
+    """A copy of ``options`` with some fields changed (validated when planning)."""
+    return replace(options, **changes)

@@ -1,0 +1,570 @@
+r"""Drawings of a grasp: a 3-D scene (glTF) and a static picture (PNG).
+
+What is drawn, and where
+------------------------
+Everything is expressed in the **object frame O**, the frame of the mesh and of the contacts.
+The hand is placed by ``X_PO`` (4x4), the object's pose in the palm frame P, so palm-frame
+geometry ``x_P`` is drawn at ``x_O = inv(X_PO) x_P``. Planar hands (``hand.planar``) are drawn
+in 3-D as they are (their chains lie in the palm's x-y plane, z = 0); their ``X_PO`` is still
+a 4x4 (embed an SE(2) pose yourself).
+
+- ``object``: the mesh, light grey and semi-transparent.
+- ``palm``: the palm capsules (blue-grey), all in one mesh; a hand without palm capsules gets
+  a small marker sphere at the palm origin instead.
+- ``<finger>.<joint>[j]``: the link capsules, blue-grey, named as
+  :func:`planner.hands.collision.capsule_names` (the joint whose moving frame carries them).
+- ``<finger>.tip``: the fingertip spheres (orange), centred on the fingertip frames of
+  :func:`planner.hands.kinematics.forward_kinematics`; fingertips of radius 0 (points, pads)
+  get a marker of 1% of the hand's reach.
+- ``contact[i]``: the contact points, small red spheres.
+- ``cone[i]``: the linearised friction cone at contact i, green and semi-transparent. Its
+  apex is at the contact and it opens outwards, on the finger's side: the base centre is at
+  ``p_i + h n_i`` (``n_i`` the outward normal, ``h`` the cone height) and the base radius is
+  ``h mu_i``, so the half-angle is ``atan(mu_i)``. The lines from the apex through the base
+  vertices are the lines of action of the primitive forces
+  :func:`planner.contacts.cone_edges` (inscribed, contact frames of
+  :func:`planner.contacts.contact_frames`), which push along ``-n_i`` into the object. The
+  mesh's vertex 0 is the apex, then the ring of ``cone_edges`` base vertices, then (spatial
+  cones) the base centre. Planar hands get the planar cone, a flat triangle in the x-y plane
+  with its two exact edges.
+
+Scene geometry is baked in O (every node transform is the identity), coloured with glTF PBR
+materials (transparent ones with ``alphaMode`` BLEND), so that :func:`write_scene` gives a GLB
+any glTF viewer shows as intended. :func:`render_png` draws the same grasp with matplotlib
+(no pyplot, the Agg canvas: headless and without touching the global backend).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import trimesh
+from numpy.typing import ArrayLike
+from trimesh.visual.material import PBRMaterial
+
+from planner.contacts import cone_edges as _primitive_forces
+from planner.contacts import contact_frames
+from planner.geometry.mesh import ObjectMesh
+from planner.hands.collision import capsule_names
+from planner.hands.kinematics import forward_kinematics, joint_frames
+from planner.hands.model import Capsule, Hand
+from planner.transforms import se3_inverse
+
+__all__ = ["COLOURS", "grasp_scene", "render_png", "write_scene"]
+
+COLOURS: dict[str, tuple[int, int, int, int]] = {
+    "object": (200, 200, 200, 110),
+    "link": (96, 125, 139, 255),
+    "fingertip": (255, 152, 0, 255),
+    "contact": (220, 30, 30, 255),
+    "cone": (40, 180, 70, 110),
+}
+"""RGBA (0-255) of each kind of node."""
+
+_RIGID_TOL = 1e-6  # |R^T R - I|, |det R - 1| and the last row of X_PO
+_PLANAR_TOL = 1e-9  # |n_z| of a planar hand's unit contact normals
+_MAX_PNG_FACES = 3000
+_CONE_HEIGHT_FRACTION = 0.25  # of the mesh's bounding-box diagonal
+_CONTACT_FRACTION = 0.015  # contact marker radius, of the bounding-box diagonal
+_MARKER_FRACTION = 0.01  # point-fingertip marker radius, of the hand's reach
+
+
+# --------------------------------------------------------------------------------------------
+# validation
+# --------------------------------------------------------------------------------------------
+
+
+def _mesh(mesh_O: Any) -> trimesh.Trimesh:
+    if isinstance(mesh_O, ObjectMesh):
+        mesh_O = mesh_O.mesh
+    if not isinstance(mesh_O, trimesh.Trimesh):
+        raise TypeError(
+            f"mesh_O: expected a trimesh.Trimesh or ObjectMesh, got {type(mesh_O).__name__}"
+        )
+    if len(mesh_O.faces) == 0 or not np.all(np.isfinite(mesh_O.vertices)):
+        raise ValueError("mesh_O: the mesh must have faces and finite vertices")
+    return mesh_O
+
+
+def _finite(value: ArrayLike, name: str, shape: tuple) -> np.ndarray:
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected numbers, got {value!r}") from None
+    wanted = tuple(a.shape[i] if s is None and i < a.ndim else s for i, s in enumerate(shape))
+    if a.shape != wanted:
+        text = "(" + ", ".join("k" if s is None else str(s) for s in shape)
+        text += ",)" if len(shape) == 1 else ")"
+        raise ValueError(f"{name}: expected shape {text}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: values must be finite (no nan or inf)")
+    return a
+
+
+def _rigid(X_PO: ArrayLike) -> np.ndarray:
+    X = _finite(X_PO, "X_PO", (4, 4))
+    R = X[:3, :3]
+    if np.abs(X[3] - [0.0, 0.0, 0.0, 1.0]).max() > _RIGID_TOL:
+        raise ValueError(f"X_PO: the last row must be [0, 0, 0, 1], got {X[3].tolist()}")
+    if np.abs(R.T @ R - np.eye(3)).max() > _RIGID_TOL or abs(np.linalg.det(R) - 1) > _RIGID_TOL:
+        raise ValueError(
+            "X_PO: the upper-left 3x3 block must be a rotation (R^T R = I, det R = +1); "
+            "X_PO is the object's pose in the palm frame, a rigid transform"
+        )
+    return X
+
+
+def _joint_values(hand: Hand, q: ArrayLike) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    if q.shape != (hand.dof,):
+        raise ValueError(
+            f"q: expected shape ({hand.dof},) for hand {hand.name!r} "
+            f"(joints {', '.join(hand.joint_names)}), got {q.shape}"
+        )
+    return _finite(q, "q", (hand.dof,))
+
+
+def _contacts(
+    points: ArrayLike, normals: ArrayLike, mu: ArrayLike, planar: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    p = _finite(points, "contact_points_O", (None, 3))
+    n = _finite(normals, "contact_normals_O", (None, 3))
+    if n.shape != p.shape:
+        raise ValueError(
+            f"contact_normals_O: expected one normal per contact point, shape {p.shape}, "
+            f"got {n.shape}"
+        )
+    length = np.linalg.norm(n, axis=1)
+    if np.any(length < 1e-12):
+        raise ValueError("contact_normals_O: zero vector; each normal must have non-zero length")
+    n = n / length[:, None]
+    if planar and np.any(np.abs(n[:, 2]) > _PLANAR_TOL):
+        raise ValueError("contact_normals_O: a planar hand's normals must lie in the x-y plane")
+    mu = np.asarray(mu, dtype=float)
+    if mu.ndim == 0:
+        mu = np.full(len(p), float(mu))
+    mu = _finite(mu, "mu", (len(p),))
+    if np.any(mu < 0):
+        raise ValueError(f"mu: friction coefficients must be >= 0, got {mu.tolist()}")
+    return p, n, mu
+
+
+def _positive(value: Any, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.number):
+        raise ValueError(f"{name}: expected a positive number, got {value!r}")
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name}: expected a positive finite number, got {value!r}")
+    return float(value)
+
+
+def _count(value: Any, name: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ValueError(f"{name}: expected an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _suffix(path: str | os.PathLike, suffix: str) -> Path:
+    path = Path(path)
+    if path.suffix.lower() != suffix:
+        raise ValueError(f"path: {str(path)!r} must end in {suffix} (the only format written)")
+    return path
+
+
+# --------------------------------------------------------------------------------------------
+# the grasp's geometry in O, shared by the scene and the picture
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Grasp:
+    """Everything to draw, in O. ``segments`` (c, 2, 3) capsule axes with ``radii`` (c,),
+    ``names`` (c,) node names ("palm" for palm capsules); ``tips`` (k, 3) and ``tip_radii``
+    (k,) (zero radii already replaced by the marker); ``cones`` list of (v, 3) vertex arrays
+    (apex, ring, base centre for spatial cones)."""
+
+    mesh: trimesh.Trimesh
+    segments: np.ndarray
+    radii: np.ndarray
+    names: tuple[str, ...]
+    tips: np.ndarray
+    tip_names: tuple[str, ...]
+    tip_radii: np.ndarray
+    points: np.ndarray
+    contact_radius: float
+    cones: tuple[np.ndarray, ...]
+    planar: bool
+
+
+def _to_O(X_OP: np.ndarray, x_P: np.ndarray) -> np.ndarray:
+    return x_P @ X_OP[:3, :3].T + X_OP[:3, 3]
+
+
+def _capsule_segments(hand: Hand, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Capsule axes in P (c, 2, 3), radii (c,) and node names, palm capsules first."""
+    frames = joint_frames(hand, q)
+    owned: list[tuple[np.ndarray, Capsule]] = [(np.eye(4), c) for c in hand.palm_capsules]
+    owned += [(frames[i][c.joint], c) for i, f in enumerate(hand.fingers) for c in f.capsules]
+    names = ["palm" if n.startswith("palm[") else n for n in capsule_names(hand)]
+    ends = [[X[:3, :3] @ c.a + X[:3, 3], X[:3, :3] @ c.b + X[:3, 3]] for X, c in owned]
+    segments = np.array(ends, dtype=float).reshape(-1, 2, 3)
+    return segments, np.array([c.radius for _, c in owned], dtype=float), names
+
+
+def _cone_vertices(p: np.ndarray, n: np.ndarray, mu: float, h: float, edges: int, planar: bool):
+    """Apex, base ring (and base centre, spatial) of one cone; see the module docstring."""
+    if planar:
+        R = contact_frames(n[:2], inward=False)
+        d = (R @ _primitive_forces("pcwf", mu, planar=True)).T  # (2, 2) force directions
+        ring = p - h * np.column_stack([d, np.zeros(2)])
+        return np.vstack([p, ring])
+    R = contact_frames(n, inward=False)[:, [2, 0, 1]]  # force coordinates: normal, x, y
+    ring = p - h * (R @ _primitive_forces("pcwf", mu, edges=edges)).T
+    return np.vstack([p, ring, p + h * n])
+
+
+def _grasp(mesh_O, hand, q, X_PO, points, normals, mu, cone_height, cone_edges) -> _Grasp:
+    """Validate every input, then place everything in O."""
+    mesh = _mesh(mesh_O)
+    if not isinstance(hand, Hand):
+        raise TypeError(f"hand: expected a planner.hands.model.Hand, got {type(hand).__name__}")
+    q = _joint_values(hand, q)
+    X_OP = se3_inverse(_rigid(X_PO))
+    p, n, mu = _contacts(points, normals, mu, hand.planar)
+    edges = _count(cone_edges, "cone_edges", 3)
+    diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    h = _CONE_HEIGHT_FRACTION * diagonal if cone_height is None else cone_height
+    h = _positive(h, "cone_height")
+
+    segments_P, radii, names = _capsule_segments(hand, q)
+    tips_P = forward_kinematics(hand, q)[:, :3, 3]
+    reach = np.linalg.norm(np.vstack([segments_P.reshape(-1, 3), tips_P]), axis=1).max()
+    marker = _MARKER_FRACTION * (reach if reach > 0 else diagonal)
+    radii = np.where(radii > 0, radii, marker)
+    if not hand.palm_capsules:  # a marker at the palm origin
+        segments_P = np.vstack([np.zeros((1, 2, 3)), segments_P])
+        radii, names = np.concatenate([[marker], radii]), ["palm", *names]
+    tip_radii = np.array([f.fingertip.radius for f in hand.fingers], dtype=float)
+    cones = tuple(_cone_vertices(p[i], n[i], mu[i], h, edges, hand.planar) for i in range(len(p)))
+    return _Grasp(
+        mesh=mesh,
+        segments=_to_O(X_OP, segments_P),
+        radii=radii,
+        names=tuple(names),
+        tips=_to_O(X_OP, tips_P),
+        tip_names=tuple(f"{f.name}.tip" for f in hand.fingers),
+        tip_radii=np.where(tip_radii > 0, tip_radii, marker),
+        points=p,
+        contact_radius=_CONTACT_FRACTION * diagonal,
+        cones=cones,
+        planar=hand.planar,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# the scene
+# --------------------------------------------------------------------------------------------
+
+
+def _coloured(mesh: trimesh.Trimesh, kind: str) -> trimesh.Trimesh:
+    rgba = COLOURS[kind]
+    mesh.visual = trimesh.visual.TextureVisuals(
+        material=PBRMaterial(
+            name=kind,
+            baseColorFactor=list(rgba),
+            metallicFactor=0.0,
+            roughnessFactor=0.8,
+            alphaMode="BLEND" if rgba[3] < 255 else "OPAQUE",
+            doubleSided=kind in ("object", "cone"),
+        )
+    )
+    return mesh
+
+
+def _capsule_mesh(a: np.ndarray, b: np.ndarray, radius: float) -> trimesh.Trimesh:
+    """A capsule around segment a -> b (trimesh's capsule runs along z, centred at 0)."""
+    axis = b - a
+    length = float(np.linalg.norm(axis))
+    if length <= 1e-12 * max(1.0, radius):
+        sphere = trimesh.creation.icosphere(subdivisions=2, radius=radius)
+        return sphere.apply_translation(a)
+    X = trimesh.geometry.align_vectors([0.0, 0.0, 1.0], axis / length)
+    X[:3, 3] = 0.5 * (a + b)
+    return trimesh.creation.capsule(height=length, radius=radius, count=[24, 12], transform=X)
+
+
+def _sphere(centre: np.ndarray, radius: float) -> trimesh.Trimesh:
+    return trimesh.creation.icosphere(subdivisions=2, radius=radius).apply_translation(centre)
+
+
+def _cone_faces(m: int, planar: bool) -> np.ndarray:
+    """Faces of a cone mesh with vertices apex, ring of m (and base centre)."""
+    if planar:
+        return np.array([[0, 1, 2], [0, 2, 1]])
+    j = np.arange(m)
+    side = np.column_stack([np.zeros(m, int), 1 + j, 1 + (j + 1) % m])
+    base = np.column_stack([np.full(m, m + 1), 1 + (j + 1) % m, 1 + j])
+    return np.vstack([side, base])
+
+
+def _cone_mesh(vertices: np.ndarray, planar: bool) -> trimesh.Trimesh:
+    m = len(vertices) - (1 if planar else 2)
+    return trimesh.Trimesh(vertices, _cone_faces(m, planar), process=False)
+
+
+def _link_meshes(g: _Grasp) -> dict[str, trimesh.Trimesh]:
+    """One mesh per link node (palm capsules concatenated into "palm")."""
+    parts: dict[str, list[trimesh.Trimesh]] = {}
+    for name, (a, b), r in zip(g.names, g.segments, g.radii, strict=True):
+        parts.setdefault(name, []).append(_capsule_mesh(a, b, r))
+    return {k: v[0] if len(v) == 1 else trimesh.util.concatenate(v) for k, v in parts.items()}
+
+
+def grasp_scene(
+    mesh_O: trimesh.Trimesh,
+    hand: Hand,
+    q: ArrayLike,
+    X_PO: ArrayLike,
+    contact_points_O: ArrayLike,
+    contact_normals_O: ArrayLike,
+    mu: ArrayLike,
+    *,
+    cone_height: float | None = None,
+    cone_edges: int = 8,
+) -> trimesh.Scene:
+    """The grasp as a trimesh scene in the object frame O (module docstring).
+
+    Parameters
+    ----------
+    mesh_O : trimesh.Trimesh or ObjectMesh
+        The object, in its frame O.
+    hand : Hand
+    q : array_like, shape (m,)
+        Joint values in ``hand.joint_names`` order (rad or m).
+    X_PO : array_like, shape (4, 4)
+        The object's pose in the palm frame (a rigid transform; planar hands: SE(2) embedded).
+    contact_points_O : array_like, shape (k, 3)
+    contact_normals_O : array_like, shape (k, 3)
+        **Outward** surface normals at the contacts (normalised here; planar hands: z = 0).
+    mu : float or array_like, shape (k,)
+        Coulomb friction coefficient of each contact, >= 0.
+    cone_height : float, optional
+        Height h of the drawn cones (m); default a quarter of the mesh's bounding-box
+        diagonal. The base radius is ``h mu``.
+    cone_edges : int
+        Edges of each spatial cone (>= 3); planar cones have their two exact edges.
+
+    Returns
+    -------
+    scene : trimesh.Scene
+        Nodes ``object``, ``palm``, ``<finger>.<joint>[j]``, ``<finger>.tip``, ``contact[i]``
+        and ``cone[i]`` (node and geometry share the name), geometry baked in O.
+
+    Raises
+    ------
+    ValueError
+        Naming the argument: wrong shapes, non-finite values, ``q`` of the wrong length,
+        ``X_PO`` not rigid, negative ``mu``, zero normals, non-positive ``cone_height``.
+    TypeError
+        ``mesh_O`` or ``hand`` of the wrong type.
+    """
+    g = _grasp(
+        mesh_O, hand, q, X_PO, contact_points_O, contact_normals_O, mu, cone_height, cone_edges
+    )
+    nodes = {"object": _coloured(g.mesh.copy(), "object")}
+    nodes.update({k: _coloured(v, "link") for k, v in _link_meshes(g).items()})
+    for name, centre, r in zip(g.tip_names, g.tips, g.tip_radii, strict=True):
+        nodes[name] = _coloured(_sphere(centre, r), "fingertip")
+    for i, (p, cone) in enumerate(zip(g.points, g.cones, strict=True)):
+        nodes[f"contact[{i}]"] = _coloured(_sphere(p, g.contact_radius), "contact")
+        nodes[f"cone[{i}]"] = _coloured(_cone_mesh(cone, g.planar), "cone")
+    scene = trimesh.Scene()
+    for name, mesh in nodes.items():
+        scene.add_geometry(mesh, node_name=name, geom_name=name)
+    scene.metadata["frame"] = "O"
+    return scene
+
+
+def write_scene(path: str | os.PathLike, scene: trimesh.Scene) -> None:
+    """Write ``scene`` as binary glTF (GLB).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Must end in ``.glb``.
+    scene : trimesh.Scene
+        E.g. from :func:`grasp_scene`.
+
+    Raises
+    ------
+    ValueError
+        ``path`` without the ``.glb`` suffix.
+    TypeError
+        ``scene`` not a ``trimesh.Scene``.
+    """
+    path = _suffix(path, ".glb")
+    if not isinstance(scene, trimesh.Scene):
+        raise TypeError(f"scene: expected a trimesh.Scene, got {type(scene).__name__}")
+    path.write_bytes(scene.export(file_type="glb"))
+
+
+# --------------------------------------------------------------------------------------------
+# the picture
+# --------------------------------------------------------------------------------------------
+
+
+def _cluster(vertices: np.ndarray, faces: np.ndarray, max_faces: int):
+    """Vertex clustering on a grid, coarsened until at most ``max_faces`` faces remain."""
+    cell = np.ptp(vertices, axis=0).max() / math.sqrt(max_faces)
+    while True:
+        keys = np.floor((vertices - vertices.min(axis=0)) / cell).astype(np.int64)
+        _, inverse = np.unique(keys, axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        f = inverse[faces]
+        f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+        f = f[np.unique(np.sort(f, axis=1), axis=0, return_index=True)[1]]
+        if len(f) <= max_faces:
+            count = np.bincount(inverse)
+            v = np.stack([np.bincount(inverse, vertices[:, i]) for i in range(3)], 1)
+            return v / count[:, None], f
+        cell *= 1.25
+
+
+def _decimated(mesh: trimesh.Trimesh, max_faces: int = _MAX_PNG_FACES):
+    """Vertices and faces of ``mesh`` with at most ``max_faces`` faces."""
+    if len(mesh.faces) <= max_faces:
+        return np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    try:  # needs the optional fast_simplification package
+        small = mesh.simplify_quadric_decimation(face_count=max_faces)
+        if 0 < len(small.faces) <= max_faces:
+            return np.asarray(small.vertices), np.asarray(small.faces)
+    except Exception:  # any failure (e.g. the package missing) falls back to clustering
+        pass
+    return _cluster(np.asarray(mesh.vertices), np.asarray(mesh.faces), max_faces)
+
+
+def _shaded(triangles: np.ndarray) -> np.ndarray:
+    """Grey RGBA per triangle, lit from a fixed direction (both sides lit)."""
+    normal = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+    light = np.array([0.4, -0.3, 0.87]) / np.linalg.norm([0.4, -0.3, 0.87])
+    grey = COLOURS["object"][0] / 255 * (0.55 + 0.45 * np.abs(normal @ light))
+    alpha = np.full_like(grey, 0.35)
+    return np.column_stack([grey, grey, grey, alpha])
+
+
+def _limits(g: _Grasp, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lower corner and ranges (3,) of everything drawn, padded by 5%."""
+    pts = [vertices, g.segments.reshape(-1, 3), g.tips, g.points, *g.cones]
+    pad = max(g.radii.max(initial=0.0), g.tip_radii.max(initial=0.0))
+    lo = np.min([p.min(axis=0) for p in pts if len(p)], axis=0) - pad
+    hi = np.max([p.max(axis=0) for p in pts if len(p)], axis=0) + pad
+    span = hi - lo
+    span = np.maximum(span, 1e-3 * span.max())
+    return lo - 0.05 * span, 1.1 * span
+
+
+def _rgb(kind: str, alpha: float | None = None) -> tuple[float, ...]:
+    r, g, b, a = (c / 255 for c in COLOURS[kind])
+    return (r, g, b, a if alpha is None else alpha)
+
+
+def _draw(ax, g: _Grasp, triangles: np.ndarray, colours: np.ndarray, per_m: float) -> None:
+    """Mesh, capsules, fingertips, contacts and cones on one 3-D axes; ``per_m`` points per
+    metre, for line widths and marker sizes."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    ax.add_collection3d(Poly3DCollection(triangles, facecolors=colours, linewidths=0))
+    for (a, b), r in zip(g.segments, g.radii, strict=True):
+        lw = float(np.clip(2 * r * per_m, 0.8, 25))
+        ax.plot(*np.column_stack([a, b]), color=_rgb("link"), lw=lw, solid_capstyle="round")
+    sizes = np.clip(2 * g.tip_radii * per_m, 3, 60) ** 2
+    ax.scatter(*g.tips.T, s=sizes, color=_rgb("fingertip"), depthshade=False)
+    if len(g.points):
+        ax.scatter(*g.points.T, s=16, color=_rgb("contact"), depthshade=False)
+    for cone in g.cones:
+        ring = cone[1 : 3 if g.planar else -1]
+        for v in ring:
+            ax.plot(*np.column_stack([cone[0], v]), color=_rgb("cone", 0.9), lw=0.8)
+        closed = ring if g.planar else np.vstack([ring, ring[:1]])
+        ax.plot(*closed.T, color=_rgb("cone", 0.9), lw=0.8)
+
+
+def render_png(
+    path: str | os.PathLike,
+    mesh_O: trimesh.Trimesh,
+    hand: Hand,
+    q: ArrayLike,
+    X_PO: ArrayLike,
+    contact_points_O: ArrayLike,
+    contact_normals_O: ArrayLike,
+    mu: ArrayLike,
+    *,
+    title: str | None = None,
+    cone_height: float | None = None,
+    cone_edges: int = 8,
+    views: int = 2,
+    dpi: int = 120,
+) -> None:
+    """Draw the grasp of :func:`grasp_scene` into a PNG: ``views`` 3-D axes side by side.
+
+    The mesh is decimated to at most 3000 faces (quadric decimation when available, else
+    vertex clustering) and shaded grey; capsules are line segments as wide as their
+    diameter, fingertips markers as large as their spheres, contacts red dots and cones green
+    wire frames (apex to base vertices, and the base polygon). Axes have equal scale, in m.
+    The views turn about z by 360/``views`` degrees from azimuth -60; a planar hand's first
+    view looks down the z axis.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Must end in ``.png``.
+    mesh_O, hand, q, X_PO, contact_points_O, contact_normals_O, mu, cone_height, cone_edges
+        As :func:`grasp_scene`.
+    title : str, optional
+        Drawn above the views.
+    views : int
+        Number of views, 1 to 6.
+    dpi : int
+        Resolution, >= 10 (each view is 4.5 x 4.5 inches).
+
+    Raises
+    ------
+    ValueError
+        As :func:`grasp_scene`; ``path`` without ``.png``; ``views`` or ``dpi`` out of range.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    path = _suffix(path, ".png")
+    views = _count(views, "views", 1)
+    if views > 6:
+        raise ValueError(f"views: expected an integer from 1 to 6, got {views}")
+    dpi = _count(dpi, "dpi", 10)
+    g = _grasp(
+        mesh_O, hand, q, X_PO, contact_points_O, contact_normals_O, mu, cone_height, cone_edges
+    )
+    vertices, faces = _decimated(g.mesh)
+    triangles = vertices[faces]
+    colours = _shaded(triangles)
+    lo, span = _limits(g, vertices)
+    fig = Figure(figsize=(4.5 * views, 4.5 + (0.4 if title else 0.0)), dpi=dpi)
+    FigureCanvasAgg(fig)
+    per_m = 0.45 * 4.5 * 72 / span.max()
+    for i in range(views):
+        ax = fig.add_subplot(1, views, i + 1, projection="3d")
+        _draw(ax, g, triangles, colours, per_m)
+        ax.set(xlim=(lo[0], lo[0] + span[0]), ylim=(lo[1], lo[1] + span[1]))
+        ax.set(zlim=(lo[2], lo[2] + span[2]), xlabel="x (m)", ylabel="y (m)", zlabel="z (m)")
+        ax.set_box_aspect(tuple(span))  # (it scales an array argument in place)
+        top = g.planar and i == 0
+        ax.view_init(elev=90 if top else 25, azim=-90 if top else -60 + 360 * i / views)
+        if top:  # z points at the viewer
+            ax.set(zticks=[], zlabel="")
+    if title:
+        fig.suptitle(title)
+    fig.savefig(path, dpi=dpi)

@@ -1,0 +1,718 @@
+r"""Stage 1 of the planner: candidate contact sets on the mesh, force closure with the
+curvature-adjusted friction of Appendix A, inverse kinematics with the palm free, collision
+checks, and every quality measure of Section 3 scored in batch.
+
+This is Section 3.1's procedure (1)-(3) on a real mesh (DESIGN.md section 8):
+
+1. **Candidates.** A pool of surface points is drawn once per mesh (:func:`prepare_object`):
+   area-uniform samples and, for each, the exit point of its inward normal ray (its
+   *antipode*), so that antipodal sets cost nothing later. A contact set assigns one pool
+   point to each finger. The hand's *opposing* finger (the thumb: the finger whose rest
+   fingertip lies farthest from the others', :class:`HandGeometry`) takes a point drawn with
+   probability proportional to :math:`\mu_e/\mu_0 = g(\hat c)` (a-8), so that edges and
+   corners, where Appendix A says grasps are poor, are rarely tried; the other fingers take
+   distinct pool points near its antipode (within the spread of the hand's other fingertips),
+   again weighted by g. A fraction :data:`UNIFORM_FRACTION` of the sets is drawn without the
+   antipodal bias. Each set is tried in two finger orders (the hand's chirality).
+2. **Cheap rejections.** The fingertip centres :math:`p_i + r_i n_i` must be at distances
+   that the hand's fingertips can take at all (bounds from forward kinematics of random
+   postures); the set must be in force closure with the effective friction
+   :math:`\mu_e = g(\hat c)\mu_0` (a-9) at each contact: Ferrari-Canny
+   :math:`\epsilon_{L1} > 0` for the linearised cones, batched
+   (:func:`planner.quality.epsilon_l1`).
+3. **Postures.** Inverse kinematics with the palm free
+   (:func:`planner.hands.ik.solve_ik_palm_free`), started from the rigid fit (Kabsch) of the
+   rest fingertip centres onto the targets; postures whose links or palm come closer to the
+   object than the clearance, or whose fingertip sinks into it, are dropped (exact signed
+   distances, :mod:`planner.geometry.distance`).
+4. **Scores.** G (2.2-4), J_h (2.2-10), the task measures of Definitions 3-5 and 3-6 (or the
+   min-max (3.1-4), (3.1-5), the volume measures, or the classic epsilon) and PM (3.1-6), for
+   all survivors at once (:func:`grasp_measures`).
+
+Every count of what was dropped and why is kept (:class:`StageCounts`), so that a plan that
+finds nothing says why.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+
+from planner.contacts import ContactModel, cone_edges, contact_frames, contact_model
+from planner.geometry.body import BodyFrame, body_frame, mesh_in_body_frame
+from planner.geometry.curvature import _mesh_key, outward_face_normals
+from planner.geometry.friction import (
+    Fingertip as SurfaceFingertip,
+)
+from planner.geometry.friction import (
+    conforming_coefficient,
+    friction_law,
+    normalized_conforming_coefficient,
+)
+from planner.geometry.mesh import ObjectMesh
+from planner.geometry.sampling import inward_ray_exits, sample_surface_contacts
+from planner.grasp import grasp_map
+from planner.hands.collision import _all_capsules as _capsules
+from planner.hands.collision import fingertip_clearances, link_clearances
+from planner.hands.ik import joint_limits
+from planner.hands.kinematics import forward_kinematics, hand_jacobian_from_object
+from planner.hands.model import Hand
+from planner.quality import (
+    epsilon_l1,
+    performance_measure,
+    singular_value_measures,
+    task_twist_measure,
+    task_wrench_measure,
+)
+
+__all__ = [
+    "MEASURES",
+    "UNIFORM_FRACTION",
+    "HandGeometry",
+    "ObjectModel",
+    "StageCounts",
+    "TaskEllipsoids",
+    "approach_poses",
+    "grasp_measures",
+    "hand_geometry",
+    "kabsch_poses",
+    "prepare_object",
+    "primitive_forces",
+    "sample_contact_sets",
+]
+
+MEASURES = ("task", "minmax", "volume", "epsilon")
+"""Measure families PM can be built from: the task-oriented Definitions 3-5 and 3-6 (default),
+the min-max (3.1-4), (3.1-5), the volume measures of Section 3.1, and the classic
+Ferrari-Canny epsilon (then PM is epsilon_L1 itself)."""
+UNIFORM_FRACTION = 0.25
+"""Share of contact sets drawn without the antipodal bias."""
+NEIGHBOURS = 48
+"""Pool points considered around an antipode."""
+FK_SAMPLES = 4096
+"""Random postures behind the fingertip distance bounds."""
+DISTANCE_SLACK = 0.05
+"""Relative widening of those bounds (they come from samples)."""
+_POOL_CACHE: OrderedDict = OrderedDict()
+_POOL_CACHE_SIZE = 16
+_POOL_LOCK = threading.Lock()
+
+
+# --------------------------------------------------------------------------------------------
+# the object: a pool of surface points, their antipodes and their friction
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class ObjectModel:
+    """Everything stage 1 needs of one object, computed once per mesh (:func:`prepare_object`).
+
+    Attributes
+    ----------
+    obj : ObjectMesh
+        The mesh as loaded, in its file's frame M.
+    body : BodyFrame
+        The body frame O (centre of mass, principal axes; Figure 3) and ``X_MO``.
+    mesh_O : trimesh.Trimesh
+        The mesh in O: every point, normal and pose of the planner is in O.
+    points, normals : ndarray, shape (N, 3)
+        The pool: surface points and exact outward face normals, in O.
+    faces : ndarray of int, shape (N,)
+    partner : ndarray of int, shape (N,)
+        The pool index of each point's antipode (the exit of its inward normal ray), -1 when
+        the ray found none.
+    torque_scale : float
+        The largest distance from the centre of mass to the surface (m): torques are divided
+        by it in the classic wrench-space metrics (DESIGN.md section 3).
+    """
+
+    obj: ObjectMesh
+    body: BodyFrame
+    mesh_O: trimesh.Trimesh
+    points: np.ndarray
+    normals: np.ndarray
+    faces: np.ndarray
+    partner: np.ndarray
+    torque_scale: float
+    tree: cKDTree = field(repr=False)
+    _conforming: dict = field(default_factory=dict, repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def conforming(self, shape: str, radius: float, patch_radius: float) -> np.ndarray:
+        """The conforming coefficient c (a-7) of a fingertip at every pool point (N,), m.
+
+        Cached per fingertip shape, radius and patch radius a.
+        """
+        key = (shape, float(radius), float(patch_radius))
+        with self._lock:
+            if key not in self._conforming:
+                tip = _surface_fingertip(shape, radius)
+                self._conforming[key] = conforming_coefficient(
+                    self.mesh_O, self.points, tip, patch_radius, face_index=self.faces
+                )
+            return self._conforming[key]
+
+
+def _surface_fingertip(shape: str, radius: float) -> SurfaceFingertip:
+    """The Appendix A fingertip of a hand fingertip: a sphere of its radius, or a flat pad
+    (a point fingertip, radius 0, is treated as a pad: it cannot conform to anything)."""
+    if shape == "sphere" and radius > 0:
+        return SurfaceFingertip.sphere(radius)
+    return SurfaceFingertip.pad()
+
+
+def prepare_object(
+    obj: ObjectMesh, *, pool_size: int = 1024, seed: int = 0, mass: float | None = None
+) -> ObjectModel:
+    """The :class:`ObjectModel` of a mesh (cached per mesh, pool size, seed and mass).
+
+    Parameters
+    ----------
+    obj : ObjectMesh
+    pool_size : int
+        Surface samples; each brings its antipode, so the pool holds up to twice as many.
+    seed : int
+        Randomness of the pool.
+    mass : float, optional
+        kg; default the mass of a uniform solid of water density
+        (:data:`planner.geometry.body.DEFAULT_DENSITY`).
+    """
+    if isinstance(pool_size, bool) or not isinstance(pool_size, int) or pool_size < 16:
+        raise ValueError(f"pool_size: expected an integer >= 16, got {pool_size!r}")
+    key = (_mesh_key(obj.mesh), pool_size, int(seed), mass)
+    with _POOL_LOCK:
+        model = _POOL_CACHE.get(key)
+        if model is not None:
+            _POOL_CACHE.move_to_end(key)
+            return model
+    model = _object_model(obj, pool_size, seed, mass)
+    with _POOL_LOCK:
+        _POOL_CACHE[key] = model
+        while len(_POOL_CACHE) > _POOL_CACHE_SIZE:
+            _POOL_CACHE.popitem(last=False)
+    return model
+
+
+def _object_model(obj: ObjectMesh, pool_size: int, seed: int, mass: float | None) -> ObjectModel:
+    body = body_frame(obj, mass=mass)
+    mesh_O = mesh_in_body_frame(obj, body)
+    points, normals, faces = sample_surface_contacts(mesh_O, pool_size, seed=seed)
+    hit, exit_points, exit_faces = inward_ray_exits(mesh_O, points, normals, faces)
+    n = len(points)
+    partner = np.full(n + len(exit_points), -1)
+    partner[np.flatnonzero(hit)] = n + np.arange(len(exit_points))
+    partner[n:] = np.flatnonzero(hit)
+    all_points = np.vstack([points, exit_points])
+    all_faces = np.concatenate([faces, exit_faces])
+    all_normals = outward_face_normals(mesh_O)[all_faces]
+    radius = float(np.linalg.norm(mesh_O.vertices, axis=1).max())
+    return ObjectModel(
+        obj=obj,
+        body=body,
+        mesh_O=mesh_O,
+        points=all_points,
+        normals=all_normals,
+        faces=all_faces,
+        partner=partner,
+        torque_scale=radius,
+        tree=cKDTree(all_points),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# the hand: which finger opposes, how far apart fingertips can be
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class HandGeometry:
+    """What the contact sampler needs to know of a hand.
+
+    Attributes
+    ----------
+    opposer : int
+        The finger whose rest fingertip is farthest from the mean of the others' (the thumb).
+    others : tuple of int
+        The other fingers, sorted along the principal direction of their rest fingertips.
+    radii : ndarray, shape (k,)
+        Fingertip sphere radii (m).
+    rest_tips : ndarray, shape (k, 3)
+        Fingertip centres in the palm frame at the middle of the joint ranges.
+    lower, upper : ndarray, shape (k, k)
+        Bounds of the distance between fingertip centres over the joint ranges (widened by
+        :data:`DISTANCE_SLACK`).
+    spread : float
+        Radius (m) around an antipode where the other fingers' contacts are looked for.
+    opposition, approach : ndarray, shape (3,)
+        Unit vectors in the palm frame: from the opposing finger's base to the mean of the
+        others' bases, and the direction the fingers reach out of the palm (the mean
+        direction from the palm origin to the rest fingertips, made orthogonal to
+        ``opposition``).
+    """
+
+    opposer: int
+    others: tuple[int, ...]
+    radii: np.ndarray
+    rest_tips: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    spread: float
+    opposition: np.ndarray
+    approach: np.ndarray
+
+
+def hand_geometry(hand: Hand, seed: int = 0) -> HandGeometry:
+    """The :class:`HandGeometry` of a hand (forward kinematics of random postures)."""
+    lo, hi = joint_limits(hand)
+    rng = np.random.default_rng(seed)
+    q = lo + rng.random((FK_SAMPLES, hand.dof)) * (hi - lo)
+    tips = forward_kinematics(hand, np.vstack([q, 0.5 * (lo + hi)]))[..., :3, 3]
+    rest, tips = tips[-1], tips[:-1]
+    k = len(hand.fingers)
+    dist = np.linalg.norm(tips[:, :, None] - tips[:, None, :], axis=-1)
+    lower = dist.min(axis=0) * (1 - DISTANCE_SLACK)
+    upper = dist.max(axis=0) * (1 + DISTANCE_SLACK)
+    radii = np.array([f.fingertip.radius for f in hand.fingers])
+    reach = rest.mean(axis=0)
+    if k == 1:
+        z = reach / max(np.linalg.norm(reach), 1e-12)
+        return HandGeometry(0, (), radii, rest, lower, upper, 0.0, _perpendicular(z), z)
+    away = [np.linalg.norm(rest[i] - np.delete(rest, i, axis=0).mean(axis=0)) for i in range(k)]
+    opposer = int(np.argmax(away))
+    others = [i for i in range(k) if i != opposer]
+    bases = np.array([f.joints[0].origin[:3, 3] for f in hand.fingers])
+    opposition = bases[others].mean(axis=0) - bases[opposer]
+    if np.linalg.norm(opposition) < 1e-9:
+        opposition = rest[others].mean(axis=0) - rest[opposer]
+    opposition = opposition / np.linalg.norm(opposition)
+    approach = reach - (reach @ opposition) * opposition
+    if np.linalg.norm(approach) < 1e-9:
+        approach = _perpendicular(opposition)
+    approach = approach / np.linalg.norm(approach)
+    pts = rest[others]
+    if len(others) > 1:
+        centred = pts - pts.mean(axis=0)
+        axis = np.linalg.svd(centred)[2][0]
+        others = [others[j] for j in np.argsort(centred @ axis, kind="stable")]
+        spread_max = float(np.linalg.norm(pts[:, None] - pts[None], axis=-1).max())
+        spread = max(0.75 * spread_max, 4.0 * radii.max(), 1e-3)
+    else:
+        spread = max(4.0 * radii.max(), 0.1 * float(upper.max()))
+    return HandGeometry(
+        opposer, tuple(others), radii, rest, lower, upper, spread, opposition, approach
+    )
+
+
+def _perpendicular(v: np.ndarray) -> np.ndarray:
+    """A unit vector perpendicular to v (3,)."""
+    e = np.eye(3)[np.argmin(np.abs(v))]
+    u = e - (e @ v) * v
+    return u / np.linalg.norm(u)
+
+
+def approach_poses(geometry: HandGeometry, centres_O: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Initial object poses X_PO (B, A, 4, 4) for the inverse kinematics: the palm outside.
+
+    For a set of fingertip-centre targets (B, k, 3) in O (origin at the centre of mass), the
+    palm's opposition axis is put along the line from the opposing finger's target to the
+    mean of the others', and the palm's approach axis along the direction from the targets'
+    centroid towards the centre of mass (made perpendicular to that line), turned about the
+    line by each of ``angles`` (A,) rad; the targets' centroid goes where the rest
+    fingertips' centroid is. Angle 0 reaches in from outside, over the grasped region.
+    """
+    others = list(geometry.others)
+    m = centres_O.mean(axis=1)
+    a = centres_O[:, others].mean(axis=1) - centres_O[:, geometry.opposer]
+    a /= np.maximum(np.linalg.norm(a, axis=1, keepdims=True), 1e-12)
+    inward = -m - np.sum(-m * a, axis=1, keepdims=True) * a
+    small = np.linalg.norm(inward, axis=1) < 1e-9
+    if np.any(small):
+        inward[small] = np.array([_perpendicular(v) for v in a[small]])
+    inward /= np.linalg.norm(inward, axis=1, keepdims=True)
+    side = np.cross(a, inward)
+    # frames (columns: opposition, approach, their cross product) in O, one per angle
+    c, s = np.cos(angles), np.sin(angles)
+    app = c[None, :, None] * inward[:, None] + s[None, :, None] * side[:, None]
+    F_O = np.stack([np.broadcast_to(a[:, None], app.shape), app, np.cross(a[:, None], app)], -1)
+    F_P = np.stack(
+        [geometry.opposition, geometry.approach, np.cross(geometry.opposition, geometry.approach)],
+        -1,
+    )
+    R = F_P @ np.swapaxes(F_O, -1, -2)  # R_PO
+    X = np.zeros((*R.shape[:2], 4, 4))
+    X[..., :3, :3], X[..., 3, 3] = R, 1.0
+    X[..., :3, 3] = geometry.rest_tips.mean(axis=0) - np.einsum("baij,bj->bai", R, m)
+    return X
+
+
+# --------------------------------------------------------------------------------------------
+# contact sets
+# --------------------------------------------------------------------------------------------
+
+
+def _weighted_choice(rng: np.random.Generator, weights: np.ndarray, size: int) -> np.ndarray:
+    p = weights / weights.sum()
+    return rng.choice(len(weights), size=size, p=p)
+
+
+def sample_contact_sets(
+    model: ObjectModel,
+    geometry: HandGeometry,
+    count: int,
+    weights: np.ndarray,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Contact sets as pool indices, one column per finger (module docstring, step 1).
+
+    Parameters
+    ----------
+    model : ObjectModel
+    geometry : HandGeometry
+    count : int
+        Sets to draw (fewer come back when an antipode has too few neighbours).
+    weights : ndarray, shape (N,)
+        Sampling weight of each pool point (g(c_hat) with the curvature adjustment, else 1).
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    sets : ndarray of int, shape (count', 2 or 1, k)
+        ``sets[s, a, f]``: the pool point of finger f in assignment a of set s; antipodal sets
+        come in two assignments (the second reverses the other fingers' order), uniform sets
+        repeat their single assignment.
+    """
+    k = len(geometry.radii)
+    others = list(geometry.others)
+    n_uniform = round(UNIFORM_FRACTION * count) if k > 1 else count
+    n_anti = count - n_uniform
+    out = []
+    if n_anti > 0:
+        first = _weighted_choice(rng, weights, n_anti)
+        anchor = model.partner[first]
+        has = anchor >= 0
+        first, anchor = first[has], anchor[has]
+        m = min(NEIGHBOURS, len(model))
+        dist, nbr = model.tree.query(model.points[anchor], k=m)
+        valid = dist <= geometry.spread
+        valid &= np.einsum("snj,sj->sn", model.normals[nbr], model.normals[first]) < 0.0
+        keys = np.where(valid, rng.random(nbr.shape) ** (1.0 / weights[nbr]), -1.0)
+        pick = np.argsort(-keys, axis=1)[:, : len(others)]
+        chosen = np.take_along_axis(nbr, pick, axis=1)
+        enough = np.take_along_axis(keys, pick, axis=1).min(axis=1) >= 0
+        first, chosen = first[enough], chosen[enough]
+        chosen = _sorted_along_spread(model.points, chosen)
+        sets = np.empty((len(first), 2, k), dtype=int)
+        sets[:, :, geometry.opposer] = first[:, None]
+        sets[:, 0, others] = chosen
+        sets[:, 1, others] = chosen[:, ::-1]
+        out.append(sets)
+    if n_uniform > 0:
+        idx = np.stack([_weighted_choice(rng, weights, n_uniform) for _ in range(k)], axis=1)
+        distinct = np.all(np.diff(np.sort(idx, axis=1), axis=1) > 0, axis=1) if k > 1 else None
+        if distinct is not None:
+            idx = idx[distinct]
+        out.append(np.repeat(idx[:, None, :], 2, axis=1))
+    return np.concatenate(out) if out else np.zeros((0, 2, k), dtype=int)
+
+
+def _sorted_along_spread(points: np.ndarray, chosen: np.ndarray) -> np.ndarray:
+    """Each row of pool indices sorted along the principal direction of its points."""
+    if chosen.shape[1] < 2:
+        return chosen
+    p = points[chosen]
+    centred = p - p.mean(axis=1, keepdims=True)
+    axis = np.linalg.svd(centred)[2][:, 0]
+    order = np.argsort(np.einsum("sji,si->sj", centred, axis), axis=1, kind="stable")
+    return np.take_along_axis(chosen, order, axis=1)
+
+
+def reachable_distances(
+    geometry: HandGeometry, points: np.ndarray, normals: np.ndarray
+) -> np.ndarray:
+    """Whether every pair of fingertip centres ``p + r n`` is at a distance the hand can take.
+
+    points, normals : (B, k, 3) in finger order; returns bool (B,).
+    """
+    centres = points + geometry.radii[:, None] * normals
+    dist = np.linalg.norm(centres[:, :, None] - centres[:, None, :], axis=-1)
+    k = points.shape[1]
+    off = ~np.eye(k, dtype=bool)
+    ok = (dist >= geometry.lower) & (dist <= geometry.upper)
+    return np.all(ok | ~off, axis=(1, 2))
+
+
+def kabsch_poses(tips_P: np.ndarray, targets_O: np.ndarray) -> np.ndarray:
+    """The rigid X_PO (B, 4, 4) that best maps targets (B, k, 3) in O onto tips (k, 3) in P.
+
+    Least squares (Kabsch): minimises :math:`\\sum_i |X_{PO} c_i - t_i|^2`, det R = +1.
+    """
+    a = targets_O - targets_O.mean(axis=1, keepdims=True)
+    b = tips_P - tips_P.mean(axis=0)
+    H = np.einsum("bki,kj->bij", a, b)
+    U, _, Vt = np.linalg.svd(H)
+    d = np.sign(np.linalg.det(np.swapaxes(Vt, 1, 2) @ np.swapaxes(U, 1, 2)))
+    D = np.broadcast_to(np.eye(3), H.shape).copy()
+    D[:, 2, 2] = np.where(d == 0, 1.0, d)
+    R = np.swapaxes(Vt, 1, 2) @ D @ np.swapaxes(U, 1, 2)
+    X = np.zeros((len(a), 4, 4))
+    X[:, :3, :3], X[:, 3, 3] = R, 1.0
+    X[:, :3, 3] = tips_P.mean(axis=0) - np.einsum("bij,bj->bi", R, targets_O.mean(axis=1))
+    return X
+
+
+# --------------------------------------------------------------------------------------------
+# friction, force closure and the measures, batched
+# --------------------------------------------------------------------------------------------
+
+
+def effective_mu(
+    model: ObjectModel, hand: Hand, idx: np.ndarray, mu0: float, curvature: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """mu_e and g(c_hat) (both (..., k)) at pool indices ``idx`` (..., k) in finger order."""
+    g = np.ones(idx.shape)
+    if curvature:
+        for f, finger in enumerate(hand.fingers):
+            tip = finger.fingertip
+            c = model.conforming(tip.shape, tip.radius, tip.patch_radius)
+            g[..., f] = friction_law(normalized_conforming_coefficient(c, tip.patch_radius))[
+                idx[..., f]
+            ]
+    return g * mu0, g
+
+
+def primitive_forces(
+    model: str | ContactModel,
+    mu: np.ndarray,
+    mu_torsion: np.ndarray,
+    edges: int,
+    planar: bool = False,
+) -> np.ndarray:
+    """Block-diagonal primitive contact forces F (B, n, P) with per-grasp, per-contact
+    coefficients ``mu``, ``mu_torsion`` (B, k): the batched form of
+    :func:`planner.grasp.primitive_contact_forces`.
+
+    Uses that each cone's edges (:func:`planner.contacts.cone_edges`) are affine in mu and
+    mu_torsion.
+    """
+    E0 = cone_edges(model, 0.0, 0.0, edges, planar=planar)
+    E1 = cone_edges(model, 1.0, 0.0, edges, planar=planar) - E0
+    Et = cone_edges(model, 0.0, 1.0, edges, planar=planar) - E0
+    n_i, P_i = E0.shape
+    B, k = mu.shape
+    F = np.zeros((B, k * n_i, k * P_i))
+    for i in range(k):
+        block = E0 + mu[:, i, None, None] * E1 + mu_torsion[:, i, None, None] * Et
+        F[:, i * n_i : (i + 1) * n_i, i * P_i : (i + 1) * P_i] = block
+    return F
+
+
+@dataclass(frozen=True)
+class TaskEllipsoids:
+    """A task's ellipsoids in the object frame O: ``D_A`` (d, d), centre ``c`` (d,) and
+    ``D_B`` (d, d) (Section 3); unit balls when no task is given."""
+
+    D_A: np.ndarray
+    c: np.ndarray
+    D_B: np.ndarray
+
+
+def torque_scaling(d: int, torque_scale: float) -> np.ndarray:
+    """Row scaling (d,) dividing the torque rows of a wrench by the torque scale."""
+    scale = np.ones(d)
+    scale[2 if d == 3 else 3 :] = 1.0 / torque_scale
+    return scale
+
+
+def grasp_measures(
+    G: np.ndarray,
+    J_h: np.ndarray,
+    W: np.ndarray,
+    task: TaskEllipsoids,
+    measure: str,
+    gamma: float,
+    epsilon: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """Every measure of a batch of grasps, and the PM that ranks them.
+
+    Parameters
+    ----------
+    G : ndarray, shape (B, d, n)
+    J_h : ndarray, shape (B, n, m)
+    W : ndarray, shape (B, d, P)
+        Primitive wrenches with torques divided by the torque scale.
+    task : TaskEllipsoids
+    measure : one of :data:`MEASURES`
+    gamma : float in [0, 1]
+    epsilon : ndarray, shape (B,), optional
+        epsilon_L1 of W when already known (it depends on the contacts only).
+
+    Returns
+    -------
+    dict of ndarray (B,)
+        ``mu_t_task``, ``mu_w_task`` (Definitions 3-5, 3-6), ``mu_t_minmax``, ``mu_w_minmax``
+        (3.1-4), (3.1-5), ``mu_t_volume``, ``mu_w_volume``, ``sigma_min_G``, ``isotropy``,
+        ``epsilon_l1``, ``pm_task``, ``pm_minmax``, ``pm_volume`` and ``pm``, the one
+        ``measure`` selects (``epsilon``: PM is epsilon_l1).
+    """
+    if measure not in MEASURES:
+        raise ValueError(f"measure: unknown {measure!r}; allowed: {', '.join(MEASURES)}")
+    spectral = singular_value_measures(G, J_h)
+    out = {
+        key: np.asarray(spectral[key], dtype=float)
+        for key in (
+            "mu_t_minmax",
+            "mu_w_minmax",
+            "mu_t_volume",
+            "mu_w_volume",
+            "sigma_min_G",
+            "isotropy",
+        )
+    }
+    out["mu_t_task"] = task_twist_measure(G, J_h, task.D_B)
+    out["mu_w_task"] = task_wrench_measure(G, J_h, task.D_A, task.c)
+    out["epsilon_l1"] = epsilon_l1(W) if epsilon is None else np.asarray(epsilon, dtype=float)
+    for family in ("task", "minmax", "volume"):
+        out[f"pm_{family}"] = performance_measure(
+            out[f"mu_t_{family}"], out[f"mu_w_{family}"], gamma
+        )
+    out["pm"] = out["epsilon_l1"] if measure == "epsilon" else out[f"pm_{measure}"]
+    return out
+
+
+def grasp_matrices(
+    hand: Hand,
+    q: np.ndarray,
+    X_PO: np.ndarray,
+    points_O: np.ndarray,
+    normals_O: np.ndarray,
+    model: str,
+    mu: np.ndarray,
+    mu_torsion: np.ndarray,
+    edges: int,
+    torque_scale: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """G (B, d, n), J_h (B, n, m), scaled primitive wrenches W (B, d, P) and the contact
+    frames R_OC (B, k, 3, 3) of grasps with contacts ``points_O``, outward ``normals_O``
+    (B, k, 3) at postures (q, X_PO). Planar hands use the x-y components."""
+    R_OC = contact_frames(normals_O, inward=False)
+    if hand.planar:
+        p, R = points_O[..., :2], contact_frames(normals_O[..., :2], inward=False)
+    else:
+        p, R = points_O, R_OC
+    G = grasp_map(p, R, model)
+    J_h = hand_jacobian_from_object(hand, q, X_PO, p, R, model)
+    F = primitive_forces(model, mu, mu_torsion, edges, planar=hand.planar)
+    d = G.shape[-2]
+    W = torque_scaling(d, torque_scale)[:, None] * (G @ F)
+    return G, J_h, W, (R if hand.planar else R_OC)
+
+
+def closure_epsilon(
+    points_O: np.ndarray,
+    normals_O: np.ndarray,
+    model: str,
+    mu: np.ndarray,
+    mu_torsion: np.ndarray,
+    edges: int,
+    torque_scale: float,
+    planar: bool = False,
+) -> np.ndarray:
+    """Ferrari-Canny epsilon_L1 (B,) of contact sets (B, k, 3) with outward normals and
+    per-contact friction (B, k): positive exactly for force closure (Cor. 2-5)."""
+    if planar:
+        points_O, normals_O = points_O[..., :2], normals_O[..., :2]
+    G = grasp_map(points_O, contact_frames(normals_O, inward=False), model)
+    F = primitive_forces(model, mu, mu_torsion, edges, planar=planar)
+    W = torque_scaling(G.shape[-2], torque_scale)[:, None] * (G @ F)
+    return epsilon_l1(W)
+
+
+# --------------------------------------------------------------------------------------------
+# collisions
+# --------------------------------------------------------------------------------------------
+
+
+def posture_clearances(
+    hand: Hand, q: np.ndarray, X_PO: np.ndarray, mesh_O: Any, *, fine: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """The smallest link/palm clearance (B,) and the deepest fingertip clearance (B,), m.
+
+    Exact signed distances (:mod:`planner.hands.collision`) at axis samples no farther apart
+    than the thinnest capsule's radius (``fine``: the default of
+    :func:`planner.hands.collision.link_clearances`, half of each radius); ``+inf`` for a
+    hand without collision capsules.
+    """
+    spacing = None if fine else min((c.radius for _, c in _capsules(hand)), default=None)
+    links = link_clearances(hand, q, mesh_O, X_PO, spacing=spacing)
+    tips = fingertip_clearances(hand, q, mesh_O, X_PO)
+    link_min = links.min(axis=-1) if links.shape[-1] else np.full(len(q), np.inf)
+    return link_min, tips.min(axis=-1)
+
+
+# --------------------------------------------------------------------------------------------
+# bookkeeping
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class StageCounts:
+    """How many candidates each step of stage 1 saw, and dropped.
+
+    ``sampled`` contact sets (with their assignments ``tried``), ``unreachable`` (fingertip
+    distances the hand cannot take), ``not_closure`` (not in force closure with mu_e),
+    ``ik_failed``, ``collision`` (link or palm too close, or a fingertip inside the object),
+    ``scored`` (the survivors).
+    """
+
+    sampled: int = 0
+    tried: int = 0
+    unreachable: int = 0
+    not_closure: int = 0
+    ik_failed: int = 0
+    collision: int = 0
+    scored: int = 0
+
+    def add(self, other: StageCounts) -> None:
+        for name in self.__dataclass_fields__:
+            setattr(self, name, getattr(self, name) + getattr(other, name))
+
+    def to_dict(self) -> dict[str, int]:
+        return {name: int(getattr(self, name)) for name in self.__dataclass_fields__}
+
+    def reason(self) -> str:
+        """Why nothing survived, from the counts (for a plan that found no grasp)."""
+        if self.sampled == 0:
+            return "no contact set could be sampled on the surface"
+        if self.tried == self.unreachable:
+            return (
+                "the hand cannot reach: no sampled contact set had fingertip distances the "
+                "hand's fingers can take (object too large or too small for this hand)"
+            )
+        if self.not_closure == self.tried - self.unreachable:
+            return (
+                "no reachable contact set was in force closure with the effective friction "
+                "mu_e (too little friction for this contact model, or too few contacts)"
+            )
+        if self.ik_failed + self.not_closure + self.unreachable == self.tried:
+            return "inverse kinematics reached no force-closure contact set"
+        return "every posture that reached a force-closure contact set collided with the object"
+
+
+def contact_model_name(hand: Hand, override: str | None) -> str:
+    """The contact model's name: the override, else the hand's; checked."""
+    return contact_model(hand.contact_model if override is None else override).value
+
+
+def finite(value: float) -> float | None:
+    """``value`` as a float, or None when it is not finite (for JSON)."""
+    return float(value) if math.isfinite(value) else None

@@ -1,0 +1,244 @@
+"""Drawings of a grasp: the trimesh scene, its GLB file and the PNG picture."""
+
+from __future__ import annotations
+
+import matplotlib.image
+import numpy as np
+import pytest
+import trimesh
+
+from planner.contacts import cone_edges, contact_frames
+from planner.geometry.samples import sample_mesh
+from planner.hands.collision import capsule_names
+from planner.hands.description import load_hand
+from planner.hands.kinematics import forward_kinematics, joint_frames
+from planner.render import COLOURS, _decimated, grasp_scene, render_png, write_scene
+from planner.transforms import rotation_about, se3, se3_inverse
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def three():
+    """The three-finger hand around the sphere sample, with a turned and shifted X_PO."""
+    hand = load_hand("three-finger")
+    q = np.array([0.2, 0.7, 0.5, -0.1, 0.6, 0.4, 0.3, 0.8, 0.6])
+    X_PO = se3(rotation_about(np.array([1.0, 2.0, 0.5]), 0.7), np.array([0.01, -0.02, 0.09]))
+    points = np.array([[0.04, 0.0, 0.0], [0.0, 0.04, 0.0], [0.0, -0.028, -0.028]])
+    normals = points / np.linalg.norm(points, axis=1, keepdims=True)
+    mu = np.array([0.5, 0.3, 1.2])
+    return hand, q, X_PO, sample_mesh("sphere"), points, normals, mu
+
+
+@pytest.fixture(scope="module")
+def planar():
+    """Example 3-8's planar grasp (theta11 = 60 deg) of a unit-radius cylinder."""
+    hand = load_hand("planar-two-finger")
+    t = np.pi / 3
+    q = np.array([t, np.pi - 2 * t, np.pi - t, np.pi - 2 * t])
+    X_PO = se3(np.eye(3), np.array([0.0, 2 * np.sin(t), 0.0]))
+    mesh = sample_mesh("cylinder").apply_scale(1 / 0.03)
+    points = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+    return hand, q, X_PO, mesh, points, points.copy(), 0.5
+
+
+def placed(scene: trimesh.Scene, node: str) -> np.ndarray:
+    """The vertices of ``node`` in the scene's world frame (O)."""
+    X, geometry = scene.graph[node]
+    return trimesh.transform_points(scene.geometry[geometry].vertices, X)
+
+
+def segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    t = np.clip((x - a) @ (b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+    return np.linalg.norm(x - (a + t[:, None] * (b - a)), axis=1)
+
+
+def test_nodes_are_named_and_coloured(three):
+    hand, q, X_PO, mesh, p, n, mu = three
+    scene = grasp_scene(mesh, hand, q, X_PO, p, n, mu)
+    links = [c for c in capsule_names(hand) if not c.startswith("palm")]
+    tips = [f"{f.name}.tip" for f in hand.fingers]
+    contacts = [f"{kind}[{i}]" for i in range(3) for kind in ("contact", "cone")]
+    assert set(scene.graph.nodes_geometry) == {"object", "palm", *links, *tips, *contacts}
+    colour = {"object": "object", "palm": "link", "finger1.tip": "fingertip", "cone[2]": "cone"}
+    colour.update({"contact[1]": "contact", links[0]: "link"})
+    for node, kind in colour.items():
+        material = scene.geometry[node].visual.material
+        assert tuple(material.baseColorFactor) == COLOURS[kind]
+        assert material.alphaMode == ("BLEND" if COLOURS[kind][3] < 255 else "OPAQUE")
+    assert np.allclose(placed(scene, "object"), mesh.vertices, atol=1e-12)
+
+
+def test_fingertip_spheres_sit_on_forward_kinematics(three):
+    hand, q, X_PO, mesh, p, n, mu = three
+    scene = grasp_scene(mesh, hand, q, X_PO, p, n, mu)
+    X_OT = se3_inverse(X_PO) @ forward_kinematics(hand, q)
+    for finger, X in zip(hand.fingers, X_OT, strict=True):
+        v = placed(scene, f"{finger.name}.tip")
+        assert np.allclose(v.mean(axis=0), X[:3, 3], atol=1e-9)
+        radius = np.linalg.norm(v - X[:3, 3], axis=1)
+        assert np.allclose(radius, finger.fingertip.radius, atol=1e-9)
+
+
+def test_capsules_surround_their_segments(three):
+    hand, q, X_PO, mesh, p, n, mu = three
+    scene = grasp_scene(mesh, hand, q, X_PO, p, n, mu)
+    X_OP, frames = se3_inverse(X_PO), joint_frames(hand, q)
+    palm = placed(scene, "palm")
+    near_palm = np.full(len(palm), np.inf)
+    for c in hand.palm_capsules:
+        a, b = trimesh.transform_points([c.a, c.b], X_OP)
+        near_palm = np.minimum(near_palm, segment_distance(palm, a, b) - c.radius)
+        assert trimesh.convex.convex_hull(palm).contains([a, b]).all()
+    assert near_palm.max() < 1e-9
+    names = iter(capsule_names(hand)[len(hand.palm_capsules) :])
+    for i, finger in enumerate(hand.fingers):
+        for c in finger.capsules:
+            node = next(names)
+            a, b = trimesh.transform_points([c.a, c.b], X_OP @ frames[i][c.joint])
+            v = placed(scene, node)
+            assert np.allclose(segment_distance(v, a, b), c.radius, atol=1e-9), node
+            assert trimesh.Trimesh(v, scene.geometry[node].faces).contains([a, b]).all(), node
+
+
+@pytest.mark.parametrize("height", [None, 0.02])
+def test_cones_open_outwards_with_half_angle_atan_mu(three, height):
+    hand, q, X_PO, mesh, p, n, mu = three
+    scene = grasp_scene(mesh, hand, q, X_PO, p, n, mu, cone_height=height, cone_edges=6)
+    h = 0.25 * np.linalg.norm(mesh.extents) if height is None else height
+    for i in range(len(p)):
+        v = placed(scene, f"cone[{i}]")
+        assert v.shape == (8, 3)  # apex, 6 base vertices, base centre
+        assert np.allclose(v[0], p[i], atol=1e-12)
+        ring = v[1:7] - p[i]
+        axial = ring @ n[i]
+        radial = np.linalg.norm(ring - axial[:, None] * n[i], axis=1)
+        assert np.allclose(axial, h, atol=1e-12)
+        assert np.allclose(radial / axial, mu[i], atol=1e-9)
+        assert np.allclose(ring.mean(axis=0), h * n[i], atol=1e-12)
+        assert np.allclose(v[7], p[i] + h * n[i], atol=1e-12)
+        # each edge is the line of action of a primitive force, pushing along -n
+        # (force coordinates: normal, tangent x, tangent y; frame columns x, y, z = -n)
+        frame = contact_frames(n[i], inward=False)[:, [2, 0, 1]]
+        forces = frame @ cone_edges("pcwf", mu[i], edges=6)
+        assert np.allclose(-ring, h * forces.T, atol=1e-12)
+        assert np.allclose(placed(scene, f"contact[{i}]").mean(axis=0), p[i], atol=1e-12)
+
+
+def test_planar_hand_lies_in_the_plane_with_flat_cones(planar):
+    hand, q, X_PO, mesh, p, n, mu = planar
+    scene = grasp_scene(mesh, hand, q, X_PO, p, n, mu, cone_height=0.5)
+    X_OT = se3_inverse(X_PO) @ forward_kinematics(hand, q)
+    for finger, X in zip(hand.fingers, X_OT, strict=True):
+        tip = placed(scene, f"{finger.name}.tip")
+        assert np.allclose(tip.mean(axis=0), X[:3, 3], atol=1e-9)
+        assert np.allclose(X[:3, 3], p[0 if finger.name == "finger1" else 1], atol=1e-9)
+        assert 0 < np.linalg.norm(tip - X[:3, 3], axis=1).max() < 0.1  # a point-tip marker
+    palm = placed(scene, "palm")  # no palm capsules: a marker at the palm origin
+    assert np.allclose(palm.mean(axis=0), se3_inverse(X_PO)[:3, 3], atol=1e-12)
+    for i in range(2):
+        v = placed(scene, f"cone[{i}]")
+        assert v.shape == (3, 3) and np.allclose(v[:, 2], 0.0)
+        edge = v[1:] - p[i]
+        axial = edge @ n[i]
+        assert np.allclose(axial, 0.5) and np.allclose(np.abs(edge[:, 1]) / axial, mu)
+
+
+def test_glb_round_trip(three, tmp_path):
+    hand, q, X_PO, mesh, p, n, mu = three
+    scene = grasp_scene(mesh, hand, q, X_PO, p, n, mu)
+    write_scene(tmp_path / "g.glb", scene)
+    loaded = trimesh.load(tmp_path / "g.glb")
+    assert isinstance(loaded, trimesh.Scene)
+    assert len(loaded.geometry) == len(scene.geometry)
+    assert set(loaded.graph.nodes_geometry) == set(scene.graph.nodes_geometry)
+    count = sum(len(g.vertices) for g in loaded.geometry.values())
+    assert count == sum(len(g.vertices) for g in scene.geometry.values())
+    assert np.allclose(loaded.bounds, scene.bounds, atol=1e-6)
+    assert np.allclose(placed(loaded, "cone[1]"), placed(scene, "cone[1]"), atol=1e-6)
+    assert tuple(loaded.geometry["cone[1]"].visual.material.baseColorFactor) == COLOURS["cone"]
+
+
+def _image_check(path, width: int) -> None:
+    data = path.read_bytes()
+    assert data.startswith(PNG_SIGNATURE)
+    image = matplotlib.image.imread(path)
+    assert image.shape[1] == width
+    assert np.ptp(image[..., :3].reshape(-1, 3), axis=0).max() > 0.5
+
+
+def test_render_png_three_finger_on_a_fine_mesh(three, tmp_path):
+    hand, q, X_PO, _, p, n, mu = three
+    fine = trimesh.creation.icosphere(subdivisions=5, radius=0.04)  # 20480 faces
+    render_png(tmp_path / "a.png", fine, hand, q, X_PO, p, n, mu, title="three", dpi=40)
+    _image_check(tmp_path / "a.png", width=2 * 180)
+
+
+def test_render_png_planar(planar, tmp_path):
+    hand, q, X_PO, mesh, p, n, mu = planar
+    render_png(tmp_path / "p.png", mesh, hand, q, X_PO, p, n, mu, views=3, dpi=30)
+    _image_check(tmp_path / "p.png", width=3 * 135)
+
+
+def test_decimation_keeps_the_shape():
+    fine = trimesh.creation.icosphere(subdivisions=5, radius=0.04)
+    vertices, faces = _decimated(fine)
+    assert 500 < len(faces) <= 3000
+    assert np.allclose(np.linalg.norm(vertices, axis=1), 0.04, rtol=0.05)
+    small = sample_mesh("box")
+    assert np.array_equal(_decimated(small)[1], small.faces)
+
+
+def _bad(three, **change):
+    hand, q, X_PO, mesh, p, n, mu = three
+    args = {"q": q, "X_PO": X_PO, "contact_points_O": p, "contact_normals_O": n, "mu": mu}
+    args.update(change)
+    return mesh, hand, args
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"q": np.zeros(8)}, r"^q: expected shape \(9,\)"),
+        ({"q": np.full(9, np.nan)}, r"^q: .*finite"),
+        ({"X_PO": np.diag([2.0, 1.0, 1.0, 1.0])}, r"^X_PO: .*rotation"),
+        ({"X_PO": np.diag([1.0, 1.0, -1.0, 1.0])}, r"^X_PO: .*det"),
+        ({"X_PO": np.eye(3)}, r"^X_PO: expected shape \(4, 4\)"),
+        ({"X_PO": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [1, 0, 0, 1]]}, r"^X_PO: .*last row"),
+        ({"mu": -0.1}, r"^mu: .*>= 0"),
+        ({"mu": [0.5, 0.5]}, r"^mu: expected shape \(3,\)"),
+        ({"contact_normals_O": np.ones((2, 3))}, r"^contact_normals_O: .*one normal per"),
+        ({"contact_normals_O": np.zeros((3, 3))}, r"^contact_normals_O: zero vector"),
+        ({"contact_points_O": np.ones((3, 2))}, r"^contact_points_O: expected shape \(k, 3\)"),
+    ],
+)
+def test_bad_inputs_name_the_argument(three, change, match, tmp_path):
+    mesh, hand, args = _bad(three, **change)
+    with pytest.raises(ValueError, match=match):
+        grasp_scene(mesh, hand, **args)
+    with pytest.raises(ValueError, match=match):
+        render_png(tmp_path / "x.png", mesh, hand, **args)
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_bad_options_and_suffixes(three, planar, tmp_path):
+    mesh, hand, args = _bad(three)
+    with pytest.raises(ValueError, match=r"^cone_height: .*positive"):
+        grasp_scene(mesh, hand, **args, cone_height=-1.0)
+    with pytest.raises(ValueError, match=r"^cone_edges: .*>= 3"):
+        grasp_scene(mesh, hand, **args, cone_edges=2)
+    with pytest.raises(ValueError, match=r"^views: "):
+        render_png(tmp_path / "x.png", mesh, hand, **args, views=0)
+    with pytest.raises(ValueError, match=r"^path: .*\.png"):
+        render_png(tmp_path / "x.jpg", mesh, hand, **args)
+    scene = grasp_scene(mesh, hand, **args)
+    with pytest.raises(ValueError, match=r"^path: .*\.glb"):
+        write_scene(tmp_path / "g.gltf", scene)
+    with pytest.raises(TypeError, match=r"^scene: "):
+        write_scene(tmp_path / "g.glb", mesh)
+    with pytest.raises(TypeError, match=r"^mesh_O: "):
+        grasp_scene("sphere", hand, **args)
+    hand2, q2, X2, mesh2, p2, n2, _ = planar
+    tilted = n2 + np.array([0.0, 0.0, 0.1])
+    with pytest.raises(ValueError, match=r"^contact_normals_O: .*x-y plane"):
+        grasp_scene(mesh2, hand2, q2, X2, p2, tilted, 0.5)

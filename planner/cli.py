@@ -227,6 +227,83 @@ def _import_hand(args: argparse.Namespace) -> None:
     )
 
 
+def _plan(args: argparse.Namespace) -> int:
+    from planner.plan import PlanOptions, plan
+
+    options = PlanOptions(
+        measure=args.measure,
+        gamma=args.gamma,
+        contact_model=args.contact_model,
+        mu=args.mu,
+        curvature=not args.no_curvature,
+        candidates=args.candidates,
+        refine=args.refine,
+        time_budget=args.time_budget,
+        seed=args.seed,
+        top_k=args.top,
+        mass=args.mass,
+    )
+    task = None if args.task in (None, "none") else args.task
+    result = plan(args.mesh, args.hand, task, options)
+    data = result.to_dict()
+    if args.out:
+        Path(args.out).write_text(json.dumps(data, indent=2, allow_nan=False))
+    if args.json:
+        _print_json(data)
+    else:
+        _print_plan_summary(result)
+    if result.found:
+        if args.render:
+            result.render_png(args.render)
+        if args.scene:
+            result.write_scene(args.scene)
+    elif args.render or args.scene:
+        print("nothing drawn: no grasp was found", file=sys.stderr)
+    return 0 if result.found else 1
+
+
+def _print_plan_summary(result) -> None:
+    counts = result.counts
+    print(
+        f"{result.hand} on {result.mesh}, task {result.task}, measure {result.measure}, "
+        f"gamma {result.gamma:g}, seed {result.seed}"
+    )
+    print(
+        f"stage 1: {counts.sampled} contact sets, {counts.unreachable} unreachable, "
+        f"{counts.not_closure} not in force closure, {counts.ik_failed} without IK, "
+        f"{counts.collision} colliding postures, {counts.scored} scored"
+    )
+    for r in result.refinements:
+        after = r.get("pm_after")
+        print(
+            f"refinement {r['index']}: {r['status']}, PM {r.get('pm_before', 0):.4g} -> "
+            f"{'n/a' if after is None else f'{after:.4g}'}: {r.get('reason', '')}"
+        )
+    if not result.found:
+        print(f"no grasp found: {result.reason}")
+        return
+    g = result.grasp
+    m = g.measures
+    print(
+        f"best grasp ({g.stage}): PM {g.pm:.6g}  mu_t {m['mu_t_' + _family(result)]:.4g}  "
+        f"mu_w {m['mu_w_' + _family(result)]:.4g}  epsilon_L1 {m['epsilon_l1']:.4g}  "
+        f"closure margin {m['force_closure_margin']:.3g}"
+    )
+    for i, finger in enumerate(g.fingers):
+        p = g.points_M[i] if g.points_M is not None else g.points_O[i]
+        frame = "M" if g.points_M is not None else "O"
+        print(
+            f"  {finger:>10}: p_{frame} = ({p[0]: .4f}, {p[1]: .4f}, {p[2]: .4f}) m, "
+            f"mu_e {g.mu_e[i]:.3f}"
+        )
+    t = result.timings
+    print(f"time {t['total']:.2f} s (prepare {t.get('prepare', 0):.2f} s)")
+
+
+def _family(result) -> str:
+    return "task" if result.measure in ("task", "epsilon") else result.measure
+
+
 def _serve(args: argparse.Namespace) -> None:
     try:  # the web layer is imported here only: planner/ never imports it at module level
         from api.app import serve
@@ -244,6 +321,27 @@ def build_parser() -> argparse.ArgumentParser:
         description="Task-oriented grasp analysis after Li, Hsu & Sastry (1987).",
     )
     sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("plan", help="plan the grasp that maximises a task's PM (3.1-6)")
+    p.add_argument("--mesh", required=True, help="a mesh file, sample:<name> or ycb:<id>")
+    p.add_argument("--hand", default="three-finger", help="a built-in hand or a hand file")
+    p.add_argument("--task", help="a library task id (grasp-planner tasks list), or none")
+    p.add_argument("--measure", default="task", choices=["task", "minmax", "volume", "epsilon"])
+    p.add_argument("--gamma", type=float, help="PM weight in [0, 1] (default: the task's)")
+    p.add_argument("--mu", type=float, help="nominal friction mu_0 (default: the hand's)")
+    p.add_argument("--contact-model", choices=["frictionless", "pcwf", "soft"])
+    p.add_argument("--no-curvature", action="store_true", help="do not narrow the cones (App. A)")
+    p.add_argument("--candidates", type=int, default=512, help="contact sets sampled")
+    p.add_argument("--refine", type=int, default=1, help="grasps refined by the CasADi NLP")
+    p.add_argument("--time-budget", type=float, default=5.0, metavar="SECONDS")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--top", type=int, default=5, help="grasps listed in the result")
+    p.add_argument("--mass", type=float, help="object mass in kg (default: water density)")
+    p.add_argument("--out", metavar="grasp.json", help="write the whole result as JSON")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--render", metavar="grasp.png", help="draw the best grasp")
+    p.add_argument("--scene", metavar="grasp.glb", help="write the best grasp as a glTF scene")
+    p.set_defaults(run=_plan)
 
     evaluate = sub.add_parser("evaluate", help="measures of one grasp given as JSON")
     evaluate.add_argument("file", help="a JSON file, or - for standard input")
@@ -358,11 +456,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``grasp-planner`` console script; returns the exit status."""
     args = build_parser().parse_args(argv)
     try:
-        args.run(args)
+        status = args.run(args)
     except (UsageError, ValueError) as error:
         print(f"grasp-planner: error: {error}", file=sys.stderr)
         return EXIT_USAGE
-    return 0
+    return status if isinstance(status, int) else 0
 
 
 if __name__ == "__main__":

@@ -76,7 +76,7 @@ IK_TOL = 1e-6
 """Fingertip-to-contact residual (m) a posture must reach."""
 TIP_TOLERANCE = 5e-4
 """A fingertip sphere deeper than this (m) in the object is a collision."""
-BATCH = 256
+BATCH = 128
 """Contact sets per stage-1 batch (the time budget is checked between batches)."""
 APPROACH_ANGLES = np.radians([0.0, 60.0, -60.0])
 """Turns of the palm about the opposition axis tried as initial poses (search.approach_poses)."""
@@ -353,6 +353,36 @@ class PlanResult:
     budget_exhausted: bool
     best_sampled_pm: float
     joint_names: list[str] = field(default_factory=list)
+    hand_model: Hand | None = field(default=None, repr=False)
+    object_model: ObjectModel | None = field(default=None, repr=False)
+
+    def _drawing_args(self) -> tuple:
+        if self.grasp is None or self.object_model is None or self.hand_model is None:
+            raise ValueError("nothing to draw: no grasp was found, or the plan had no mesh")
+        g = self.grasp
+        return (
+            self.object_model.mesh_O,
+            self.hand_model,
+            g.q,
+            g.X_PO,
+            g.points_O,
+            g.normals_O,
+            g.mu_e,
+        )
+
+    def render_png(self, path: str, title: str | None = None) -> None:
+        """Draw the best grasp (mesh, fingers, contacts, friction cones) to a PNG, frame O."""
+        from planner.render import render_png
+
+        if title is None:
+            title = f"{self.hand} on {self.mesh}, task {self.task}: PM = {self.grasp.pm:.4g}"
+        render_png(path, *self._drawing_args(), title=title)
+
+    def write_scene(self, path: str) -> None:
+        """Write the best grasp as a GLB scene (any glTF viewer opens it), frame O."""
+        from planner.render import grasp_scene, write_scene
+
+        write_scene(path, grasp_scene(*self._drawing_args()))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON types (the schema of ``grasp-planner plan --out``)."""
@@ -1034,6 +1064,8 @@ def plan(
         budget_exhausted=exhausted,
         best_sampled_pm=best_sampled,
         joint_names=problem.hand.joint_names,
+        hand_model=problem.hand,
+        object_model=problem.model,
     )
 
 

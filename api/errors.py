@@ -16,16 +16,19 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from planner.geometry.mesh import MeshError
 from planner.hands.description import HandError
+from planner.hands.urdf import HandImportError
 from planner.tasks import TaskError
 
 __all__ = [
     "PROBLEM_JSON",
     "ApiError",
     "Conflict",
+    "InvalidArchive",
     "NotFound",
     "PayloadTooLarge",
     "PoolFull",
     "Unauthorized",
+    "UnsupportedMediaType",
     "install_error_handlers",
     "problem_response",
     "require_api_key",
@@ -40,6 +43,8 @@ class ApiError(Exception):
     """An error of the web layer itself, with its HTTP status."""
 
     status = 400
+    title: str | None = None
+    """None: the status phrase (and the problem type ``about:blank``)."""
 
     def __init__(self, detail: str, headers: dict[str, str] | None = None):
         super().__init__(detail)
@@ -63,6 +68,18 @@ class Unauthorized(ApiError):
     status = 401
 
 
+class UnsupportedMediaType(ApiError):
+    status = 415
+
+
+class InvalidArchive(ApiError):
+    """An upload archive that is well formed enough to read but not acceptable (unsafe or
+    unreadable members)."""
+
+    status = 422
+    title = "Invalid archive"
+
+
 class PoolFull(ApiError):
     """The worker pool and its queue are full; retry after ``retry_after`` seconds."""
 
@@ -82,6 +99,7 @@ STATUS_OF: dict[type[BaseException], tuple[int, str]] = {
     MeshError: (422, "Invalid mesh"),
     TaskError: (422, "Invalid task"),
     HandError: (422, "Invalid hand"),
+    HandImportError: (422, "Invalid hand model"),
     ValueError: (422, "Invalid input"),
 }
 
@@ -162,7 +180,16 @@ async def _http(request: Request, error: StarletteHTTPException) -> JSONResponse
 
 
 async def _api(request: Request, error: ApiError) -> JSONResponse:
-    return problem_response(request, error.status, error.detail, headers=error.headers)
+    if error.title is None:
+        return problem_response(request, error.status, error.detail, headers=error.headers)
+    return problem_response(
+        request,
+        error.status,
+        error.detail,
+        title=error.title,
+        problem_type=PROBLEM_TYPE.format(_slug(error.title)),
+        headers=error.headers,
+    )
 
 
 async def _domain(request: Request, error: ValueError) -> JSONResponse:

@@ -11,7 +11,9 @@ __all__ = [
     "Contact",
     "EvaluationRequest",
     "EvaluationResult",
+    "HandInfo",
     "HandList",
+    "HandRecord",
     "HandSummary",
     "MeshRecord",
     "Problem",
@@ -85,9 +87,10 @@ class EvaluationRequest(BaseModel):
 
 
 class EvaluationResult(BaseModel):
-    """The output of ``evaluate_grasp``; non-finite numbers are given as null."""
+    """The output of ``evaluate_grasp`` (its ``d`` named ``dimension``); non-finite numbers
+    are given as null."""
 
-    d: int
+    dimension: int = Field(description="d, the dimension of the wrench space: 3 planar, 6 spatial")
     n: int
     rank_G: int
     stable: bool
@@ -154,8 +157,38 @@ class HandSummary(BaseModel):
     contact_model: str
     mu: float
     mu_torsion: float
+    source: str | None = Field(
+        None, description="the model file inside the uploaded archive, if imported"
+    )
+    palm_capsules: int = 0
     fingers: list[dict[str, Any]]
 
 
+class HandInfo(BaseModel):
+    """One entry of ``GET /v1/hands``."""
+
+    id: str = Field(description="a built-in name, or the sha256 hex id of an uploaded hand")
+    origin: Literal["builtin", "uploaded"]
+    format: Literal["description", "urdf", "mjcf"] = Field(
+        description="what it was read from: a hand description, or a URDF or MJCF model"
+    )
+    name: str
+    dof: int
+
+
 class HandList(BaseModel):
-    hands: list[str]
+    hands: list[HandInfo] = Field(description="the built-in hands, then the uploaded ones")
+
+
+class HandRecord(BaseModel):
+    """An uploaded hand: its id, what it was read from and its summary."""
+
+    id: str = Field(description="sha256 hex of what was uploaded and the import parameters")
+    origin: Literal["uploaded"] = "uploaded"
+    format: Literal["description", "urdf", "mjcf"]
+    filename: str | None = Field(None, description="the uploaded file's name")
+    size: int = Field(description="bytes uploaded (the description or the archive)")
+    parameters: dict[str, Any] = Field(
+        description="the import parameters (model file, palm, tips, ...); empty for descriptions"
+    )
+    summary: HandSummary

@@ -24,6 +24,15 @@ class Settings(BaseSettings):
     max_upload_bytes: int = Field(50_000_000, gt=0, description="largest request body, bytes")
     max_faces: int = Field(500_000, gt=0, description="largest mesh accepted, triangles")
     max_contacts: int = Field(64, gt=0, description="most contacts in one evaluation")
+    max_hand_file_bytes: int = Field(
+        1_000_000, gt=0, description="largest uploaded hand description file, bytes"
+    )
+    max_archive_members: int = Field(
+        2_000, gt=0, description="most entries (files and folders) in a hand model archive"
+    )
+    max_archive_bytes: int = Field(
+        250_000_000, gt=0, description="largest total uncompressed size of a hand archive, bytes"
+    )
     workers: int = Field(
         max(1, min(4, os.cpu_count() or 1)), gt=0, description="threads for CPU-bound work"
     )

@@ -1,7 +1,9 @@
 """The embedded store: SQLite in WAL mode in the storage directory.
 
-Uploaded meshes (by content hash: the bytes and their summary) and custom tasks survive a
-restart. One connection guarded by a lock, usable from any thread.
+Uploaded meshes (by content hash: the bytes and their summary), custom tasks and uploaded
+hands (the full description, its summary and the import parameters; the model files of an
+archive upload are kept in ``hands/<id>/`` of the storage directory) survive a restart.
+One connection guarded by a lock, usable from any thread.
 """
 
 from __future__ import annotations
@@ -31,6 +33,16 @@ CREATE TABLE IF NOT EXISTS meshes (
 CREATE TABLE IF NOT EXISTS tasks (
     id TEXT PRIMARY KEY,
     entry TEXT NOT NULL,
+    created REAL NOT NULL
+);
+CREATE TABLE IF NOT EXISTS hands (
+    id TEXT PRIMARY KEY,
+    format TEXT NOT NULL,
+    filename TEXT,
+    size INTEGER NOT NULL,
+    parameters TEXT NOT NULL,
+    description TEXT NOT NULL,
+    summary TEXT NOT NULL,
     created REAL NOT NULL
 );
 """
@@ -132,6 +144,66 @@ class Store:
         with self._lock:
             rows = self._db.execute("SELECT entry FROM tasks ORDER BY id").fetchall()
         return [json.loads(row["entry"]) for row in rows]
+
+    # hands ----------------------------------------------------------------------------------
+
+    def put_hand(
+        self,
+        hand_id: str,
+        *,
+        file_format: str,
+        filename: str | None,
+        size: int,
+        parameters: dict[str, Any],
+        description: dict[str, Any],
+        summary: dict[str, Any],
+    ) -> bool:
+        """Store an uploaded hand; False when it was already there (same id)."""
+        with self._lock, self._db:
+            cursor = self._db.execute(
+                "INSERT OR IGNORE INTO hands VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    hand_id,
+                    file_format,
+                    filename,
+                    size,
+                    json.dumps(parameters, allow_nan=False),
+                    json.dumps(description, allow_nan=False),
+                    json.dumps(summary, allow_nan=False),
+                    time.time(),
+                ),
+            )
+            return cursor.rowcount == 1
+
+    def get_hand(self, hand_id: str) -> dict[str, Any] | None:
+        """``{id, format, filename, size, parameters, summary}`` or None."""
+        with self._lock:
+            row = self._db.execute(
+                "SELECT id, format, filename, size, parameters, summary FROM hands WHERE id = ?",
+                (hand_id,),
+            ).fetchone()
+        if row is None:
+            return None
+        out = dict(row)
+        out["parameters"] = json.loads(out["parameters"])
+        out["summary"] = json.loads(out["summary"])
+        return out
+
+    def get_hand_description(self, hand_id: str) -> dict[str, Any] | None:
+        """The full description (``hand_to_dict``): ``hand_from_dict`` of it rebuilds the hand."""
+        with self._lock:
+            row = self._db.execute(
+                "SELECT description FROM hands WHERE id = ?", (hand_id,)
+            ).fetchone()
+        return None if row is None else json.loads(row["description"])
+
+    def list_hands(self) -> list[dict[str, Any]]:
+        """``{id, format, summary}`` of every uploaded hand, oldest first."""
+        with self._lock:
+            rows = self._db.execute(
+                "SELECT id, format, summary FROM hands ORDER BY created, id"
+            ).fetchall()
+        return [{**dict(row), "summary": json.loads(row["summary"])} for row in rows]
 
 
 def get_store(request: Request) -> Store:

@@ -65,6 +65,12 @@ def assert_problem(response, status: int, detail_part: str = "") -> dict:
     return body
 
 
+def as_served(result: dict) -> dict:
+    """``evaluate_grasp``'s output as the service answers it (``d`` is ``dimension``)."""
+    result = dict(result)
+    return {"dimension": result.pop("d"), **result}
+
+
 def close(a, b) -> bool:
     if isinstance(a, dict):
         return set(a) == set(b) and all(close(a[k], b[k]) for k in a)
@@ -97,6 +103,9 @@ def test_openapi_has_the_stable_operation_ids(client):
         "create_task",
         "list_hands",
         "get_hand",
+        "create_hand",
+        "upload_hand_description",
+        "upload_hand_archive",
     } <= ids
 
 
@@ -108,7 +117,7 @@ def test_evaluation_equals_the_library(client, example):
     response = client.post("/v1/evaluations", json=example)
     assert response.status_code == 200, response.text
     expected = json.loads(json.dumps(evaluate_grasp(example)))
-    assert close(response.json(), expected)
+    assert close(response.json(), as_served(expected))
 
 
 def test_evaluation_with_a_custom_task_by_id(client):
@@ -186,7 +195,7 @@ def test_degenerate_grasps_are_answered_not_500(client, body):
     response = client.post("/v1/evaluations", json=body)
     assert response.status_code == 200, response.text
     expected = json.loads(json.dumps(jsonable(evaluate_grasp(body))))
-    assert close(response.json(), expected)
+    assert close(response.json(), as_served(expected))
 
 
 def test_bad_json_is_422(client):
@@ -368,7 +377,8 @@ def test_unknown_and_malformed_task_ids(client):
 def test_hands(client):
     from planner.hands.description import builtin_hands, hand_summary, load_hand
 
-    assert client.get("/v1/hands").json() == {"hands": builtin_hands()}
+    listed = client.get("/v1/hands").json()["hands"]
+    assert [(h["id"], h["origin"]) for h in listed] == [(n, "builtin") for n in builtin_hands()]
     for name in builtin_hands():
         response = client.get(f"/v1/hands/{name}")
         assert response.status_code == 200

@@ -39,4 +39,7 @@ async def evaluate(
         custom = store.get_task(body.task)
         if custom is not None:
             data["task"] = custom
-    return jsonable(await pool.run(evaluate_grasp, data))
+    result = jsonable(await pool.run(evaluate_grasp, data))
+    # evaluate_grasp's ``d`` is ``dimension`` here: a property named ``d`` breaks the clients
+    # openapi-python-client generates (it shadows the ``d`` of their ``from_dict``)
+    return {"dimension": result.pop("d"), **result}

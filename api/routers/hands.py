@@ -1,31 +1,418 @@
-"""The built-in hands."""
+"""Hands: the built-in ones and uploaded ones, stored in SQLite and read back by id.
+
+An upload is a hand description (``planner.hands.description``: a JSON body, or a YAML/JSON
+file) or a URDF/MJCF model in a ``.zip``/``.tar.gz`` archive with the names the importer needs
+(``planner.hands.urdf.hand_from_urdf``, ``planner.hands.mjcf.hand_from_mjcf``). The planner
+parses and checks; this module reads the upload, extracts archives safely into
+``<storage>/hands/<id>/`` (:mod:`api.archives`), stores the result and maps errors to HTTP.
+An id is the sha256 hex of what was uploaded and the import parameters, so the same upload
+again is answered 200 with the stored record.
+"""
 
 from __future__ import annotations
 
-from typing import Annotated
+import hashlib
+import json
+import uuid
+from dataclasses import replace
+from functools import cache
+from pathlib import Path, PurePosixPath
+from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Path
+from fastapi import APIRouter, Body, File, Form, UploadFile
+from fastapi import Path as PathParam
+from fastapi.responses import JSONResponse
 
-from api.errors import NotFound
-from api.models import HandList, HandSummary, Problem
-from planner.hands.description import builtin_hands, hand_summary, load_hand
+from api.archives import extract_archive, member_path, remove_tree
+from api.errors import InvalidArchive, NotFound, PayloadTooLarge, UnsupportedMediaType
+from api.models import HandInfo, HandList, HandRecord, HandSummary, Problem
+from api.pool import PoolDep
+from api.settings import Settings, SettingsDep
+from api.store import Store, StoreDep
+from planner.hands.description import (
+    HandError,
+    builtin_hands,
+    hand_from_dict,
+    hand_summary,
+    hand_to_dict,
+    load_hand,
+)
+from planner.hands.description import _parse_text as parse_description_text
+from planner.hands.mjcf import hand_from_mjcf
+from planner.hands.model import Hand
+from planner.hands.urdf import HandImportError, hand_from_urdf
+from planner.serialize import jsonable
 
 router = APIRouter(prefix="/hands", tags=["hands"])
 
+DESCRIPTION_SUFFIXES = (".yaml", ".yml", ".json")
+MODEL_SUFFIXES = {".urdf": "urdf", ".xml": "mjcf", ".mjcf": "mjcf"}
+MAX_DESCRIPTION_NODES = 200_000
+"""Values (mappings, lists, scalars) in a description, counted with YAML aliases expanded."""
 
-@router.get("", operation_id="list_hands", summary="names of the built-in hands")
-def list_hands() -> HandList:
-    return HandList(hands=builtin_hands())
+HAND_EXAMPLE = {
+    "name": "pinch",
+    "description": "Two one-joint planar fingers.",
+    "planar": True,
+    "fingers": [
+        {
+            "name": side,
+            "joints": [
+                {
+                    "name": f"{side}_0",
+                    "type": "revolute",
+                    "axis": [0, 0, 1],
+                    "origin": {"xyz": [x, 0, 0]},
+                    "limits": {"lower": -1.5, "upper": 1.5},
+                }
+            ],
+            "tip": {
+                "origin": {"xyz": [0, 1, 0]},
+                "shape": "sphere",
+                "radius": 0.0,
+                "patch_radius": 0.01,
+            },
+        }
+        for side, x in (("left", -0.5), ("right", 0.5))
+    ],
+}
+
+
+def hand_id(kind: str, content: bytes, parameters: dict[str, Any]) -> str:
+    """sha256 hex of the kind, the content and the parameters (each part length-delimited)."""
+    digest = hashlib.sha256()
+    canonical = json.dumps(parameters, sort_keys=True, separators=(",", ":")).encode()
+    for part in (kind.encode(), content, canonical):
+        digest.update(len(part).to_bytes(8, "big"))
+        digest.update(part)
+    return digest.hexdigest()
+
+
+@cache
+def _builtin_summary(name: str) -> dict[str, Any]:
+    return jsonable(hand_summary(load_hand(name)))
+
+
+def _record(row: dict[str, Any]) -> HandRecord:
+    return HandRecord(
+        id=row["id"],
+        format=row["format"],
+        filename=row["filename"],
+        size=row["size"],
+        parameters=row["parameters"],
+        summary=HandSummary(**row["summary"]),
+    )
+
+
+def _answer(store: Store, identifier: str, *, created: bool) -> Any:
+    record = _record(store.get_hand(identifier))
+    if created:
+        return record
+    return JSONResponse(record.model_dump(), status_code=200)
+
+
+def _count_nodes(value: Any, limit: int) -> int:
+    """How many values ``value`` holds with shared (aliased) parts counted each time, stopping
+    just past ``limit``."""
+    count, stack = 0, [value]
+    while stack:
+        item = stack.pop()
+        count += 1
+        if count > limit:
+            break
+        if isinstance(item, dict):
+            stack.extend(item.values())
+        elif isinstance(item, list):
+            stack.extend(item)
+    return count
+
+
+def _description_hand(data: Any, label: str) -> tuple[Hand, dict[str, Any]]:
+    """The hand of an uploaded description, and its full description as JSON data."""
+    if _count_nodes(data, MAX_DESCRIPTION_NODES) > MAX_DESCRIPTION_NODES:
+        raise HandError(
+            f"{label}: more than {MAX_DESCRIPTION_NODES} values (YAML aliases expanded); "
+            "a hand description is far smaller"
+        )
+    if isinstance(data, dict) and "source" in data:
+        raise HandError(
+            f"{label}: source: a description that imports a URDF or MJCF file cannot be "
+            "uploaded alone (its files are not on the server); upload the model files as an "
+            "archive with POST /v1/hands/archives"
+        )
+    hand = hand_from_dict(data, label)
+    try:  # ``extra`` is free-form: YAML dates become strings
+        description = json.loads(json.dumps(jsonable(hand_to_dict(hand)), default=str))
+    except (TypeError, ValueError) as exc:
+        raise HandError(f"{label}: extra: must hold JSON data only ({exc})") from None
+    return hand, description
+
+
+def _store_description(
+    store: Store, data: Any, label: str, filename: str | None, size: int
+) -> tuple[str, bool]:
+    hand, description = _description_hand(data, label)
+    canonical = json.dumps(description, sort_keys=True, separators=(",", ":")).encode()
+    identifier = hand_id("description", canonical, {})
+    created = store.put_hand(
+        identifier,
+        file_format="description",
+        filename=filename,
+        size=size,
+        parameters={},
+        description=description,
+        summary=jsonable(hand_summary(hand)),
+    )
+    return identifier, created
+
+
+# --------------------------------------------------------------------------------------------
+# routes
+# --------------------------------------------------------------------------------------------
+
+
+@router.get("", operation_id="list_hands", summary="the built-in and the uploaded hands")
+def list_hands(store: StoreDep) -> HandList:
+    hands = []
+    for name in builtin_hands():
+        summary = _builtin_summary(name)
+        hands.append(
+            HandInfo(id=name, origin="builtin", format="description", name=name, dof=summary["dof"])
+        )
+    for row in store.list_hands():
+        summary = row["summary"]
+        hands.append(
+            HandInfo(
+                id=row["id"],
+                origin="uploaded",
+                format=row["format"],
+                name=summary["name"],
+                dof=summary["dof"],
+            )
+        )
+    return HandList(hands=hands)
 
 
 @router.get(
     "/{hand_id}",
     operation_id="get_hand",
-    summary="one built-in hand",
+    summary="one hand's summary: a built-in name or an uploaded hand's id",
     responses={404: {"model": Problem}},
 )
-def get_hand(hand_id: Annotated[str, Path(max_length=100)]) -> HandSummary:
+def get_hand(hand_id: Annotated[str, PathParam(max_length=100)], store: StoreDep) -> HandSummary:
     # only built-in names reach load_hand: it would otherwise read a file path
-    if hand_id not in builtin_hands():
-        raise NotFound(f"unknown hand {hand_id!r}; built-in: {', '.join(builtin_hands())}")
-    return HandSummary(**hand_summary(load_hand(hand_id)))
+    if hand_id in builtin_hands():
+        return HandSummary(**_builtin_summary(hand_id))
+    row = store.get_hand(hand_id)
+    if row is None:
+        raise NotFound(
+            f"unknown hand {hand_id!r}; built-in: {', '.join(builtin_hands())}; "
+            "GET /v1/hands lists the uploaded ones"
+        )
+    return HandSummary(**row["summary"])
+
+
+UPLOAD_RESPONSES: dict[int | str, dict[str, Any]] = {
+    200: {"model": HandRecord, "description": "already stored"},
+    413: {"model": Problem},
+    415: {"model": Problem},
+    422: {"model": Problem},
+    429: {"model": Problem},
+}
+
+
+@router.post(
+    "",
+    operation_id="create_hand",
+    summary="store a hand description (JSON)",
+    status_code=201,
+    response_model=HandRecord,
+    responses={200: UPLOAD_RESPONSES[200], 422: UPLOAD_RESPONSES[422]},
+)
+def create_hand(
+    description: Annotated[
+        dict[str, Any],
+        Body(examples=[HAND_EXAMPLE], description="planner.hands.description schema"),
+    ],
+    store: StoreDep,
+) -> Any:
+    size = len(json.dumps(description, default=str))
+    identifier, created = _store_description(store, description, "body", None, size)
+    return _answer(store, identifier, created=created)
+
+
+@router.post(
+    "/descriptions",
+    operation_id="upload_hand_description",
+    summary="upload a hand description file (.yaml, .yml or .json)",
+    status_code=201,
+    response_model=HandRecord,
+    responses=UPLOAD_RESPONSES,
+)
+async def upload_hand_description(
+    file: Annotated[UploadFile, File(description="the description, .yaml, .yml or .json")],
+    store: StoreDep,
+    settings: SettingsDep,
+) -> Any:
+    filename = file.filename or ""
+    suffix = PurePosixPath(filename).suffix.lower()
+    if suffix not in DESCRIPTION_SUFFIXES:
+        raise UnsupportedMediaType(
+            f"hand description file {filename!r}: the name must end in "
+            f"{', '.join(DESCRIPTION_SUFFIXES)} (YAML or JSON); a URDF or MJCF model goes "
+            "in an archive to POST /v1/hands/archives"
+        )
+    content = await file.read(settings.max_hand_file_bytes + 1)
+    if len(content) > settings.max_hand_file_bytes:
+        raise PayloadTooLarge(
+            f"the hand description exceeds {settings.max_hand_file_bytes} bytes "
+            "(GRASP_PLANNER_MAX_HAND_FILE_BYTES)"
+        )
+    label = PurePosixPath(filename).name
+    try:
+        text = content.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise HandError(f"{label}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    data = parse_description_text(text, label, suffix)
+    identifier, created = _store_description(store, data, label, label, len(content))
+    return _answer(store, identifier, created=created)
+
+
+def _split_names(values: list[str]) -> list[str]:
+    return [name.strip() for value in values for name in value.split(",") if name.strip()]
+
+
+def _model_format(declared: str | None, model: PurePosixPath) -> str:
+    if declared:
+        return declared
+    fmt = MODEL_SUFFIXES.get(model.suffix.lower())
+    if fmt is None:
+        raise InvalidArchive(
+            f"format: not given and not known from the model file name {str(model)!r}; give "
+            "format=urdf or format=mjcf (known suffixes: .urdf, .xml, .mjcf)"
+        )
+    return fmt
+
+
+def _public_message(exc: ValueError, folder: Path) -> ValueError:
+    """The importer's error without the server's folder in it."""
+    message = str(exc).replace(f"{folder}/", "").replace(str(folder), "<archive>")
+    cls = type(exc) if type(exc) in (HandError, HandImportError) else HandImportError
+    return cls(message)
+
+
+def _import_archive(
+    store: Store,
+    settings: Settings,
+    content: bytes,
+    filename: str | None,
+    identifier: str,
+    parameters: dict[str, Any],
+) -> None:
+    """Extract, import, keep the files in ``hands/<id>`` and store the hand (in the pool)."""
+    hands_dir = store.directory / "hands"
+    staging = hands_dir / f".upload-{uuid.uuid4().hex}"
+    staging.mkdir(parents=True)
+    try:
+        files = extract_archive(
+            content,
+            filename,
+            staging,
+            max_members=settings.max_archive_members,
+            max_bytes=settings.max_archive_bytes,
+        )
+        model = parameters["model"]
+        if model not in files:
+            models = [f for f in files if PurePosixPath(f).suffix.lower() in MODEL_SUFFIXES]
+            listed = ", ".join(models[:20]) + (", ..." if len(models) > 20 else "")
+            raise InvalidArchive(
+                f"model: no file {model!r} in the archive; its model files (.urdf, .xml, "
+                f".mjcf): {listed or 'none'}"
+            )
+        importer = hand_from_urdf if parameters["format"] == "urdf" else hand_from_mjcf
+        options = {
+            k: parameters[k] for k in ("tip_radius", "patch_radius", "name") if k in parameters
+        }
+        path = staging.joinpath(*PurePosixPath(model).parts)
+        try:
+            hand = importer(
+                path, palm=parameters["palm"], tips=parameters["tips"], root=staging, **options
+            )
+        except ValueError as exc:
+            raise _public_message(exc, staging) from None
+        hand = replace(hand, source=model)
+        description = json.loads(json.dumps(jsonable(hand_to_dict(hand)), default=str))
+        final = hands_dir / identifier
+        if not final.exists():
+            try:
+                staging.rename(final)
+            except OSError:  # the same upload, finished meanwhile
+                if not final.exists():
+                    raise
+        store.put_hand(
+            identifier,
+            file_format=parameters["format"],
+            filename=filename,
+            size=len(content),
+            parameters=parameters,
+            description=description,
+            summary=jsonable(hand_summary(hand)),
+        )
+    finally:
+        remove_tree(staging)
+
+
+@router.post(
+    "/archives",
+    operation_id="upload_hand_archive",
+    summary="upload a URDF or MJCF hand model in a .zip or .tar.gz archive",
+    status_code=201,
+    response_model=HandRecord,
+    responses=UPLOAD_RESPONSES,
+)
+async def upload_hand_archive(
+    archive: Annotated[
+        UploadFile, File(description="a .zip or .tar.gz of the model file and its meshes")
+    ],
+    model: Annotated[
+        str, Form(description="the URDF or MJCF file's path inside the archive", max_length=1000)
+    ],
+    palm: Annotated[str, Form(description="the palm link (URDF) or body (MJCF)")],
+    tips: Annotated[
+        list[str],
+        Form(description="fingertip links (URDF) or bodies/sites (MJCF): repeated or a,b,c"),
+    ],
+    pool: PoolDep,
+    store: StoreDep,
+    settings: SettingsDep,
+    format: Annotated[
+        Literal["urdf", "mjcf"] | None,
+        Form(description="default: from the model file's suffix (.urdf; .xml, .mjcf)"),
+    ] = None,
+    tip_radius: Annotated[
+        float | None, Form(description="fingertip radius (m) for tips without a sphere")
+    ] = None,
+    patch_radius: Annotated[float | None, Form(description="contact patch radius (m)")] = None,
+    name: Annotated[str | None, Form(description="the hand's name", max_length=200)] = None,
+) -> Any:
+    content = await archive.read(settings.max_upload_bytes + 1)
+    if len(content) > settings.max_upload_bytes:
+        raise PayloadTooLarge(f"the archive exceeds {settings.max_upload_bytes} bytes")
+    model_path = member_path(model, "model")
+    parameters: dict[str, Any] = {
+        "format": _model_format(format, model_path),
+        "model": str(model_path),
+        "palm": palm,
+        "tips": _split_names(tips),
+    }
+    for key, value in (("tip_radius", tip_radius), ("patch_radius", patch_radius)):
+        if value is not None:
+            parameters[key] = value
+    if name:
+        parameters["name"] = name
+    filename = PurePosixPath(archive.filename).name if archive.filename else None
+    identifier = hand_id("archive", content, parameters)
+    if store.get_hand(identifier) is not None:
+        return _answer(store, identifier, created=False)
+    await pool.run(_import_archive, store, settings, content, filename, identifier, parameters)
+    return _answer(store, identifier, created=True)

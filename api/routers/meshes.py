@@ -55,6 +55,7 @@ def _format(declared: str | None, filename: str | None) -> str:
     operation_id="upload_mesh",
     summary="upload a mesh file (STL, OBJ, PLY, OFF, GLB)",
     status_code=201,
+    response_model=MeshRecord,
     responses={
         200: {"model": MeshRecord, "description": "already stored"},
         413: {"model": Problem},

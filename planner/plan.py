@@ -489,6 +489,8 @@ def _problem(mesh, hand, task, options: PlanOptions) -> Problem:
     mu0 = hand.mu if options.mu is None else float(options.mu)
     mu_t0 = hand.mu_torsion if options.mu_torsion is None else float(options.mu_torsion)
     d = 3 if hand.planar else 6
+    if task is not None and task.dimension != d:
+        _task_ellipsoids(task, d, np.eye(3), None)  # raises: the dimensions differ
     if model is not None:
         R_OM = model.body.R_MO.T
         R_OT = R_OM if (task is None or task.frame == "mesh_at_com") else np.eye(3)

@@ -1,0 +1,346 @@
+"""The planner (issue 5): Example 3-8 as a planning problem, independent re-checks of planned
+grasps, determinism, the time budget, Appendix A's edge avoidance, and every bad input."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+import trimesh
+
+from planner.cli import main
+from planner.evaluate import evaluate_grasp
+from planner.geometry.mesh import load_mesh
+from planner.hands.description import hand_from_dict, hand_to_dict, load_hand
+from planner.hands.kinematics import forward_kinematics
+from planner.plan import FixedContacts, ObjectMotion, PlanOptions, plan
+from planner.reproduce.figure11 import figure_11, measures
+from planner.tasks import get_task, task_from_dict
+
+# --------------------------------------------------------------------------------------------
+# Example 3-8 as a planning problem
+# --------------------------------------------------------------------------------------------
+
+
+def example_3_8_hand():
+    """The planar hand of Figure 12 with joint ranges on the branch of Figure 11
+    (theta11 in [0, 90] deg, elbows bent towards the object)."""
+    data = hand_to_dict(load_hand("planar-two-finger"))
+    limits = iter([(0.0, np.pi / 2), (0.0, np.pi), (np.pi / 2, np.pi), (0.0, np.pi)])
+    for finger in data["fingers"]:
+        for joint in finger["joints"]:
+            lower, upper = next(limits)
+            joint["limits"] = {"lower": lower, "upper": upper}
+    return hand_from_dict(data)
+
+
+def example_3_8_options(gamma: float, **changes) -> PlanOptions:
+    """Box of (3.1-7): contacts fixed at (+-1, 0); the object moves only vertically, alpha = 0;
+    min-max measures with unit balls."""
+    return PlanOptions(
+        measure="minmax",
+        gamma=gamma,
+        contacts=FixedContacts([[1.0, 0.0], [-1.0, 0.0]], [[1.0, 0.0], [-1.0, 0.0]]),
+        motion=ObjectMotion([[0, 1, 0, 0, 0, 0]], [0.0], [2.0]),
+        candidates=16,
+        **changes,
+    )
+
+
+@pytest.mark.parametrize("gamma", [1.0, 0.5, 0.75])
+def test_example_3_8_optimum_of_pm(gamma):
+    fig = figure_11()
+    expected = {1.0: 30.0, 0.5: fig.continuous_argmax_deg["pm_0.5"]}
+    expected[0.75] = fig.continuous_argmax_deg["pm_0.75"]
+    result = plan(None, example_3_8_hand(), None, example_3_8_options(gamma, refine=1))
+    assert result.found
+    theta11 = np.degrees(result.grasp.q[0])
+    assert theta11 == pytest.approx(expected[gamma], abs=0.5)
+    # the posture is the symmetric one of Example 3-8 and the object sits at 2 sin(theta11)
+    t11, t12, t21, t22 = result.grasp.q
+    assert t12 == pytest.approx(np.pi - 2 * t11, abs=1e-5)
+    assert t21 == pytest.approx(np.pi - t11, abs=1e-5)
+    assert t22 == pytest.approx(t12, abs=1e-5)
+    assert result.grasp.X_PO[1, 3] == pytest.approx(2 * np.sin(t11), abs=1e-5)
+    # stage 2 (CasADi) found the continuous optimum the 16-point grid only approached
+    assert result.grasp.stage == "refined"
+    assert result.grasp.pm >= result.best_sampled_pm
+    if gamma == 1.0:
+        assert result.grasp.pm == pytest.approx(0.5, abs=1e-6)  # max mu_t of Figure 11
+
+
+def test_example_3_8_stage_one_alone_is_the_grid_maximum():
+    result = plan(None, example_3_8_hand(), None, example_3_8_options(1.0, refine=0))
+    y = np.linspace(0.0, 2.0, 16)
+    theta = np.arcsin(np.clip(y / 2, 0, 1))
+    best = theta[np.argmax(measures(theta)["mu_t"])]  # gamma = 1: PM = mu_t (3.1-4)
+    assert result.grasp.q[0] == pytest.approx(best, abs=1e-6)
+    assert result.grasp.stage == "sampled"
+
+
+# --------------------------------------------------------------------------------------------
+# planned grasps, re-checked independently
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def mug_plan():
+    obj = load_mesh("sample:mug")
+    return obj, plan(obj, "three-finger", "pour", PlanOptions(candidates=256, seed=3))
+
+
+def _capsule_samples_outside(hand, q, X_PO, mesh_O):
+    """Trimesh signed distances (not the planner's libigl) of every capsule's axis samples,
+    minus the radius, skipping each finger's fingertip region (collision module docstring)."""
+    from planner.hands.collision import _excluded, _sample_points, _samples
+
+    samples = _samples(hand, None)
+    points_P = _sample_points(hand, q[None], samples)[0]
+    skip = _excluded(hand, q[None], points_P[None], samples, None)[0]
+    X_OP = np.linalg.inv(X_PO)
+    points_O = points_P @ X_OP[:3, :3].T + X_OP[:3, 3]
+    outside = -trimesh.proximity.signed_distance(mesh_O, points_O)
+    radius = np.array([c.radius for _, c in samples.capsules])[samples.owner]
+    return (outside - radius)[~skip]
+
+
+def test_planned_grasp_rechecked_independently(mug_plan):
+    obj, result = mug_plan
+    assert result.found, result.reason
+    g, hand = result.grasp, load_hand("three-finger")
+    # contacts on the file's mesh (frame M) and the same points in the body frame O
+    _, distance, _ = trimesh.proximity.closest_point(obj.mesh, g.points_M)
+    assert distance.max() < 1e-4
+    X_MO = np.asarray(result.X_MO)
+    np.testing.assert_allclose(g.points_M, g.points_O @ X_MO[:3, :3].T + X_MO[:3, 3], atol=1e-12)
+    # fingertip sphere centres at point + r n
+    tips_P = forward_kinematics(hand, g.q)[:, :3, 3]
+    X_OP = np.linalg.inv(g.X_PO)
+    tips_O = tips_P @ X_OP[:3, :3].T + X_OP[:3, 3]
+    radii = np.array([f.fingertip.radius for f in hand.fingers])
+    np.testing.assert_allclose(tips_O, g.points_O + radii[:, None] * g.normals_O, atol=1e-4)
+    # no link inside the object
+    mesh_O = result.object_model.mesh_O
+    assert _capsule_samples_outside(hand, g.q, g.X_PO, mesh_O).min() > -1e-6
+    # PM recomputed by the independent JSON evaluator
+    task = get_task("pour")
+    R_OT = X_MO[:3, :3].T if task.frame == "mesh_at_com" else np.eye(3)
+    data = {
+        "contacts": [
+            {"point": p.tolist(), "normal": n.tolist()}
+            for p, n in zip(g.points_O, g.normals_O, strict=True)
+        ],
+        "normals": "outward",
+        "task": "pour",
+        "gamma": result.gamma,
+        "mass": result.mass,
+        "task_frame_rotation": R_OT.tolist(),
+        "J_h": g.J_h.tolist(),
+    }
+    assert evaluate_grasp(data)["pm_task"] == pytest.approx(g.pm, rel=1e-9)
+    # and the reported measures are those of the evaluator too
+    assert g.measures["force_closure"] and g.measures["force_closure_margin"] > 0
+
+
+def test_result_is_never_worse_than_the_best_sample_and_ranked(mug_plan):
+    _, result = mug_plan
+    assert result.grasp.pm >= result.best_sampled_pm
+    pms = [g.pm for g in result.top]
+    assert pms == sorted(pms, reverse=True)
+    assert result.top[0] is result.grasp
+    for report in result.refinements:
+        assert report["status"]  # IPOPT's return status is reported
+        assert report["accepted"] == (report["reason"] == "valid and better")
+
+
+def test_same_seed_same_grasp():
+    obj = load_mesh("sample:box")
+    options = PlanOptions(candidates=128, refine=0, seed=7)
+    a, b = (plan(obj, "three-finger", "lift_and_place", options) for _ in range(2))
+    np.testing.assert_array_equal(a.grasp.points_O, b.grasp.points_O)
+    np.testing.assert_array_equal(a.grasp.q, b.grasp.q)
+    c = plan(obj, "three-finger", "lift_and_place", PlanOptions(candidates=128, refine=0, seed=8))
+    assert not np.array_equal(a.grasp.points_O, c.grasp.points_O)
+
+
+def test_time_budget_is_respected_within_ten_percent():
+    obj = load_mesh("sample:cylinder")
+    plan(obj, "three-finger", "lift_and_place", PlanOptions(candidates=16, refine=0))  # warm
+    budget = 2.0
+    start = time.perf_counter()
+    result = plan(
+        obj, "three-finger", "lift_and_place", PlanOptions(candidates=100000, time_budget=budget)
+    )
+    elapsed = time.perf_counter() - start - result.timings["prepare"]
+    assert result.budget_exhausted
+    assert elapsed <= 1.1 * budget
+
+
+def test_result_json_names_frames_and_round_trips(mug_plan):
+    _, result = mug_plan
+    data = json.loads(json.dumps(result.to_dict(), allow_nan=False))
+    contact = data["grasp"]["contacts"][0]
+    assert {"point_O", "point_M", "normal_O", "normal_M", "frame_O", "mu_e", "c"} <= set(contact)
+    np.testing.assert_allclose(
+        np.array(data["grasp"]["X_PM"]), result.grasp.X_PO @ np.linalg.inv(result.X_MO)
+    )
+    assert data["counts"]["scored"] > 0 and data["seed"] == 3
+
+
+# --------------------------------------------------------------------------------------------
+# Appendix A: the narrowed cones keep contacts off edges
+# --------------------------------------------------------------------------------------------
+
+
+def _edge_distance_box(p, extents):
+    a = np.abs(p)
+    face = np.argmax(a - np.asarray(extents) / 2, axis=1)
+    return np.array(
+        [
+            min(extents[j] / 2 - x[j] for j in range(3) if j != f)
+            for x, f in zip(a, face, strict=True)
+        ]
+    )
+
+
+def _edge_distance_cylinder(p, radius=0.03, height=0.1):
+    r, z = np.linalg.norm(p[:, :2], axis=1), np.abs(p[:, 2])
+    side = np.abs(r - radius) < np.abs(z - height / 2)
+    return np.where(side, height / 2 - z, radius - r)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["box", "cylinder"])
+def test_curvature_adjustment_keeps_contacts_off_edges(name):
+    """With the Ferrari-Canny measure (which sees friction), mu_e = g(c) mu_0 makes edge
+    contacts poor, so the planner avoids them; without the adjustment it does not."""
+    obj = load_mesh(f"sample:{name}")
+    a = load_hand("three-finger").fingers[0].fingertip.patch_radius
+    away = {}
+    for curvature in (True, False):
+        ok = []
+        for seed in range(10):
+            options = PlanOptions(
+                measure="epsilon", curvature=curvature, seed=seed, refine=0, candidates=256
+            )
+            result = plan(obj, "three-finger", "lift_and_place", options)
+            assert result.found, result.reason
+            p = result.grasp.points_M
+            d = (
+                _edge_distance_box(p, obj.mesh.extents)
+                if name == "box"
+                else _edge_distance_cylinder(p)
+            )
+            ok.append(d.min() >= a)
+        away[curvature] = np.mean(ok)
+    assert away[True] >= 0.95
+    assert away[False] < 0.95
+
+
+# --------------------------------------------------------------------------------------------
+# bad input: a clear error, or a result that says why nothing was found
+# --------------------------------------------------------------------------------------------
+
+
+def test_zero_friction_point_contacts_find_nothing_and_say_why():
+    result = plan(
+        "sample:box", "three-finger", "lift_and_place", PlanOptions(mu=0.0, candidates=64, refine=0)
+    )
+    assert not result.found and result.grasp is None
+    assert "force closure" in result.reason
+
+
+def test_object_the_hand_cannot_reach():
+    big = trimesh.creation.box((1.0, 0.8, 0.6))
+    from planner.geometry.mesh import mesh_from_bytes
+
+    obj = mesh_from_bytes(big.export(file_type="stl"), "stl", "big box")
+    result = plan(obj, "three-finger", None, PlanOptions(candidates=64, refine=0))
+    assert not result.found
+    assert "cannot reach" in result.reason
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"time_budget": 0.0}, "time_budget"),
+        ({"time_budget": float("nan")}, "time_budget"),
+        ({"measure": "best"}, "measure: unknown"),
+        ({"gamma": 1.5}, "gamma"),
+        ({"candidates": 0}, "candidates"),
+        ({"mu": -0.1}, "mu"),
+        ({"motion": ObjectMotion([[0, 1, 0, 0, 0, 0]], [0], [1])}, "needs fixed contacts"),
+    ],
+)
+def test_bad_options_are_clear_errors(changes, match):
+    with pytest.raises(ValueError, match=match):
+        plan("sample:box", "three-finger", None, PlanOptions(**changes))
+
+
+def test_degenerate_task_ellipsoid_is_refused_when_loaded():
+    data = get_task("lift_and_place").to_dict()
+    data["twist"]["radii"] = [0.0] * 6
+    with pytest.raises(ValueError, match="radii"):
+        task_from_dict(data)
+
+
+def test_planar_hand_needs_fixed_contacts_and_tasks_must_match_the_hand():
+    with pytest.raises(ValueError, match="planar"):
+        plan("sample:box", "planar-two-finger", None)
+    with pytest.raises(ValueError, match="planar"):
+        plan(None, example_3_8_hand(), "lift_and_place", example_3_8_options(0.5))
+    with pytest.raises(ValueError, match="mesh"):
+        plan(None, "three-finger", None)
+    with pytest.raises(ValueError, match=r"contacts\.points"):
+        options = PlanOptions(contacts=FixedContacts([[1.0, 0.0]], [[1.0, 0.0]]))
+        plan(None, example_3_8_hand(), None, options)
+
+
+# --------------------------------------------------------------------------------------------
+# the command line
+# --------------------------------------------------------------------------------------------
+
+
+def test_cli_plan_writes_json_picture_and_scene(tmp_path, capsys):
+    out, png, glb = tmp_path / "g.json", tmp_path / "g.png", tmp_path / "g.glb"
+    status = main(
+        [
+            "plan",
+            "--mesh",
+            "sample:box",
+            "--task",
+            "lift_and_place",
+            "--candidates",
+            "128",
+            "--refine",
+            "0",
+            "--out",
+            str(out),
+            "--render",
+            str(png),
+            "--scene",
+            str(glb),
+        ]
+    )
+    assert status == 0
+    data = json.loads(out.read_text())
+    assert data["found"] and data["task"] == "lift_and_place"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    scene = trimesh.load(glb)
+    assert "object" in scene.geometry
+    assert "best grasp" in capsys.readouterr().out
+
+
+def test_cli_plan_without_a_grasp_exits_one(capsys):
+    status = main(
+        ["plan", "--mesh", "sample:box", "--mu", "0", "--candidates", "32", "--refine", "0"]
+    )
+    assert status == 1
+    assert "no grasp found" in capsys.readouterr().out
+
+
+def test_cli_plan_bad_budget_is_a_usage_error(capsys):
+    assert main(["plan", "--mesh", "sample:box", "--time-budget", "0"]) == 2
+    assert "time_budget" in capsys.readouterr().err

@@ -61,7 +61,7 @@ ACTIVE_DISTANCE = 0.02
 SAFETY = 1e-3
 """Extra clearance (m) in the linearised no-penetration constraints (the tangent planes
 under-estimate how fast a curved surface comes closer)."""
-MAX_ITER = 40
+MAX_ITER = 20
 """IPOPT iterations per refinement."""
 POSE_STEP = (0.02, 0.2)
 """Largest translation (m) and rotation (rad) of the object pose from the stage-1 pose."""

@@ -72,14 +72,20 @@ from planner.tasks import Task, get_task
 
 __all__ = ["FixedContacts", "Grasp", "ObjectMotion", "PlanOptions", "PlanResult", "plan"]
 
+IK_ITERATIONS = 60
+"""Levenberg-Marquardt iterations per stage-1 inverse kinematics problem."""
 IK_TOL = 1e-6
 """Fingertip-to-contact residual (m) a posture must reach."""
 TIP_TOLERANCE = 5e-4
 """A fingertip sphere deeper than this (m) in the object is a collision."""
 BATCH = 128
 """Contact sets per stage-1 batch (the time budget is checked between batches)."""
-APPROACH_ANGLES = np.radians([0.0, 60.0, -60.0])
+APPROACH_ANGLES = np.radians([0.0, 60.0, -60.0, 120.0, -120.0, 180.0])
 """Turns of the palm about the opposition axis tried as initial poses (search.approach_poses)."""
+ENOUGH_SURVIVORS = 64
+"""With this many scored grasps, the last three approach angles are no longer tried."""
+CHECK_FACTOR = 4
+"""Ranked stage-1 grasps re-checked (fine collision samples, LP closure) per grasp wanted."""
 STAGE1_SHARE = 0.6
 """Share of the time budget stage 1 may use when refinements are asked for."""
 
@@ -693,8 +699,11 @@ def _surviving(problem: Problem, points, normals, faces, q, X_PO, mu, mu_t, eps,
     """Collision filter and scores of IK-feasible postures; returns Candidates."""
     t = time.perf_counter()
     if problem.model is not None and len(q):
-        link, tip = posture_clearances(problem.hand, q, X_PO, problem.mesh_O)
-        free = (link >= problem.options.clearance) & (tip >= -TIP_TOLERANCE)
+        clearance = problem.options.clearance
+        link, tip = posture_clearances(
+            problem.hand, q, X_PO, problem.mesh_O, cutoff=clearance + 1e-3
+        )
+        free = (link >= clearance) & (tip >= -TIP_TOLERANCE)
     else:
         free = np.ones(len(q), dtype=bool)
     counts.collision += int((~free).sum())
@@ -736,6 +745,7 @@ def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng):
     weights = g_pool.mean(axis=1) if opts.curvature else np.ones(len(model))
     weights = np.maximum(weights, 1e-6)
     found = Candidates.empty(k, hand.dof, 3)
+    same_tips = len({f.fingertip for f in hand.fingers}) == 1
     exhausted = False
     remaining = opts.candidates
     batch_index = 0
@@ -759,15 +769,18 @@ def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng):
         t = _timed(timings, "sample", t)
         mu, g = effective_mu(model, hand, idx, problem.mu0, opts.curvature)
         mu_t = g * problem.mu_torsion0
+        # with identical fingertips a set's closure does not depend on the finger order
+        key = np.sort(idx, axis=1) if same_tips else idx
+        _, first, back = np.unique(key, axis=0, return_index=True, return_inverse=True)
         eps = closure_epsilon(
-            points,
-            normals,
+            points[first],
+            normals[first],
             problem.contact_model,
-            mu,
-            mu_t,
+            mu[first],
+            mu_t[first],
             opts.cone_edges,
             problem.torque_scale,
-        )
+        )[back.ravel()]
         closed = eps > 0
         counts.not_closure += int((~closed).sum())
         keep = (idx, points, normals, mu, mu_t, eps)
@@ -779,7 +792,7 @@ def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng):
         X0 = approach_poses(geometry, centres, APPROACH_ANGLES)
         open_sets = np.arange(len(idx))
         for a in range(len(APPROACH_ANGLES)):
-            if open_sets.size == 0:
+            if open_sets.size == 0 or (a >= 3 and len(found.pm) >= ENOUGH_SURVIVORS):
                 break
             t = time.perf_counter()
             ik = solve_ik_palm_free(
@@ -788,6 +801,7 @@ def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng):
                 normals[open_sets],
                 X_PO0=X0[open_sets, a],
                 tol=IK_TOL,
+                max_iter=IK_ITERATIONS,
                 restarts=0,
                 seed=opts.seed + batch_index,
             )
@@ -1002,9 +1016,10 @@ def plan(
     else:
         found, exhausted = _stage1_mesh(problem, deadline, counts, timings, rng)
     t = time.perf_counter()
-    best = _distinct_best(found, max(options.top_k, options.refine))
-    top = [
-        make_grasp(
+    wanted = max(options.top_k, options.refine)
+    top = []
+    for i in _distinct_best(found, CHECK_FACTOR * wanted):
+        grasp = make_grasp(
             problem,
             found.points[i],
             found.normals[i],
@@ -1013,9 +1028,12 @@ def plan(
             found.X_PO[i],
             "sampled",
         )
-        for i in best
-    ]
-    top = [g for g in top if is_valid(problem, g)[0]]
+        if is_valid(problem, grasp)[0]:
+            top.append(grasp)
+        else:
+            counts.collision += 1  # the fine check found what the screening did not
+        if len(top) == wanted:
+            break
     t = _timed(timings, "check", t)
     best_sampled = top[0].pm if top else 0.0
     refinements: list[dict] = []

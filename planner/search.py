@@ -643,17 +643,24 @@ def closure_epsilon(
 
 
 def posture_clearances(
-    hand: Hand, q: np.ndarray, X_PO: np.ndarray, mesh_O: Any, *, fine: bool = False
+    hand: Hand,
+    q: np.ndarray,
+    X_PO: np.ndarray,
+    mesh_O: Any,
+    *,
+    fine: bool = False,
+    cutoff: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The smallest link/palm clearance (B,) and the deepest fingertip clearance (B,), m.
 
     Exact signed distances (:mod:`planner.hands.collision`) at axis samples no farther apart
-    than the thinnest capsule's radius (``fine``: the default of
+    than the thinnest capsule's radius, exact below ``cutoff`` (see
+    :func:`planner.hands.collision.link_clearances`) (``fine``: the default of
     :func:`planner.hands.collision.link_clearances`, half of each radius); ``+inf`` for a
     hand without collision capsules.
     """
     spacing = None if fine else min((c.radius for _, c in _capsules(hand)), default=None)
-    links = link_clearances(hand, q, mesh_O, X_PO, spacing=spacing)
+    links = link_clearances(hand, q, mesh_O, X_PO, spacing=spacing, cutoff=cutoff)
     tips = fingertip_clearances(hand, q, mesh_O, X_PO)
     link_min = links.min(axis=-1) if links.shape[-1] else np.full(len(q), np.inf)
     return link_min, tips.min(axis=-1)

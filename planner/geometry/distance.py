@@ -2,15 +2,20 @@ r"""Signed distance to a closed mesh, and the closest surface points, through li
 
 One convention for the whole package: the signed distance is **positive outside** the object
 and negative inside (a penetration depth). It is exact for a closed, consistently oriented
-mesh (the mesh loader guarantees both or says otherwise): libigl finds the closest triangle
-with an AABB tree and takes the sign from the angle-weighted pseudonormal of the closest
-feature (vertex, edge or face), which is correct also near edges and corners (Baerentzen and
-Aanaes 2005). About 7 microseconds per query point on a 16k-face mesh, 40 times faster than
-:func:`trimesh.proximity.signed_distance`, with which it agrees to 1e-6 m on test meshes.
+mesh (the mesh loader guarantees both or says otherwise). libigl's AABB tree finds the closest
+point on the closest triangle; the sign comes from the angle-weighted pseudonormal of the
+closest feature (the face, an edge or a vertex), which is correct also near edges and corners
+(Baerentzen and Aanaes 2005). The tree and the pseudonormals are built once per mesh and kept
+(:data:`CACHE_SIZE` meshes), so a query costs a few microseconds per point; the result equals
+libigl's own ``signed_distance`` (which rebuilds both on every call) and agrees with
+:func:`trimesh.proximity.signed_distance` to 1e-6 m on test meshes.
 """
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
 from typing import Any
 
 import igl
@@ -19,7 +24,76 @@ import trimesh
 
 from planner.geometry.mesh import ObjectMesh
 
-__all__ = ["closest_surface_points", "signed_distance"]
+__all__ = ["CACHE_SIZE", "closest_surface_points", "signed_distance"]
+
+CACHE_SIZE = 32
+"""Meshes whose AABB tree and pseudonormals are kept."""
+FEATURE_TOL = 1e-9
+"""A barycentric coordinate below this puts the closest point on an edge (or a vertex)."""
+_CACHE: OrderedDict = OrderedDict()
+_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True)
+class _Index:
+    """An AABB tree and the face, edge and vertex pseudonormals of one mesh."""
+
+    V: np.ndarray
+    F: np.ndarray
+    tree: Any
+    face_normals: np.ndarray  # (F, 3)
+    face_edges: np.ndarray  # (F, 3): the unique edge opposite each corner
+    edge_normals: np.ndarray  # (E, 3)
+    vertex_normals: np.ndarray  # (V, 3), angle weighted
+
+
+def _index(mesh: trimesh.Trimesh) -> _Index:
+    key = (mesh.vertices.shape, mesh.faces.shape, mesh.__hash__())
+    with _LOCK:
+        index = _CACHE.get(key)
+        if index is not None:
+            _CACHE.move_to_end(key)
+            return index
+    V = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    F = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    tree = igl.AABB()
+    tree.init(V, F)
+    tri = V[F]
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    unique = mesh.faces_unique_edges  # edge k of a face joins corners k and k + 1
+    face_edges = unique[:, [1, 2, 0]]  # the edge opposite corner k
+    edge_normals = np.zeros((len(mesh.edges_unique), 3))
+    np.add.at(edge_normals, unique.ravel(), np.repeat(normals, 3, axis=0))
+    vertex_normals = np.zeros_like(V)
+    angles = mesh.face_angles
+    for corner in range(3):
+        np.add.at(vertex_normals, F[:, corner], angles[:, corner, None] * normals)
+    index = _Index(V, F, tree, normals, face_edges, edge_normals, vertex_normals)
+    with _LOCK:
+        _CACHE[key] = index
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    return index
+
+
+def _sign(index: _Index, points: np.ndarray, face: np.ndarray, closest: np.ndarray) -> np.ndarray:
+    """+1 outside, -1 inside: the side of the closest feature's pseudonormal."""
+    tri = index.V[index.F[face]]
+    bary = trimesh.triangles.points_to_barycentric(tri, closest)
+    on_edge = bary < FEATURE_TOL
+    count = on_edge.sum(axis=1)
+    normal = index.face_normals[face].copy()
+    edge = count == 1
+    if np.any(edge):
+        corner = np.argmax(on_edge[edge], axis=1)
+        normal[edge] = index.edge_normals[index.face_edges[face[edge], corner]]
+    vertex = count >= 2
+    if np.any(vertex):
+        corner = np.argmax(bary[vertex], axis=1)  # the corner the point sits on
+        normal[vertex] = index.vertex_normals[index.F[face[vertex], corner]]
+    side = np.einsum("ij,ij->i", points - closest, normal)
+    return np.where(side < 0, -1.0, 1.0)
 
 
 def _arrays(mesh: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -35,7 +109,9 @@ def _arrays(mesh: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _query(mesh: Any, points: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
-    V, F = _arrays(mesh)
+    if isinstance(mesh, ObjectMesh):
+        mesh = mesh.mesh
+    _arrays(mesh)  # checks the type
     points = np.asarray(points, dtype=np.float64)
     if points.shape[-1:] != (3,):
         raise ValueError(f"points: expected shape (..., 3), got {points.shape}")
@@ -44,9 +120,9 @@ def _query(mesh: Any, points: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
         raise ValueError("points: must be finite")
     if len(flat) == 0:
         return np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros((0, 3)), points.shape[:-1]
-    s, face, closest, _ = igl.signed_distance(
-        flat, V, F, sign_type=igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL
-    )
+    index = _index(mesh)
+    squared, face, closest = index.tree.squared_distance(index.V, index.F, flat)
+    s = np.sqrt(np.maximum(squared, 0.0)) * _sign(index, flat, face, closest)
     return s, face, closest, points.shape[:-1]
 
 

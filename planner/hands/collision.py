@@ -129,6 +129,7 @@ def link_clearances(
     *,
     spacing: float | None = None,
     tip_margin: float | None = None,
+    cutoff: float | None = None,
 ) -> np.ndarray:
     """Clearance (m) of every link capsule and palm capsule from the object.
 
@@ -144,6 +145,11 @@ def link_clearances(
         Largest distance between axis samples (m); default half of each capsule's radius.
     tip_margin : float, optional
         The fingertip region's margin (m); default each capsule's radius (module docstring).
+    cutoff : float, optional
+        When given, samples whose distance to the object's bounding box already exceeds
+        their radius plus ``cutoff`` are not queried: their clearance is reported as that
+        lower bound (still >= cutoff). For screening: which capsules come closer than
+        ``cutoff`` is unchanged, and so is every clearance below it.
 
     Returns
     -------
@@ -162,11 +168,25 @@ def link_clearances(
     points_P = _sample_points(hand, q, samples)
     X_OP = np.broadcast_to(se3_inverse(X_PO), (*batch, 4, 4))
     points_O = np.einsum("...ij,...sj->...si", X_OP[..., :3, :3], points_P) + X_OP[..., None, :3, 3]
-    outside = signed_distance(_trimesh(mesh), points_O.reshape(-1, 3))
     radius = np.array([c.radius for _, c in samples.capsules])[samples.owner]
+    flat = points_O.reshape(-1, 3)
+    outside = _box_distance(_trimesh(mesh), flat)
+    if cutoff is None:
+        near = np.ones(len(flat), dtype=bool)
+    else:
+        near = outside - np.broadcast_to(radius, points_O.shape[:-1]).ravel() < cutoff
+    outside[near] = signed_distance(_trimesh(mesh), flat[near])
     per_sample = outside.reshape(points_O.shape[:-1]) - radius
     per_sample = np.where(_excluded(hand, q, points_P, samples, tip_margin), np.inf, per_sample)
     return np.minimum.reduceat(per_sample, samples.starts, axis=-1)
+
+
+def _box_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    """Distance (N,) from points to the mesh's axis-aligned bounding box, a lower bound of
+    the distance to the mesh (0 inside the box)."""
+    lo, hi = mesh.bounds
+    gap = np.maximum(np.maximum(lo - points, points - hi), 0.0)
+    return np.linalg.norm(gap, axis=1)
 
 
 def fingertip_clearances(hand: Hand, q: Any, mesh: Any, X_PO: Any) -> np.ndarray:

@@ -35,10 +35,14 @@ finds nothing says why.
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import tempfile
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -58,6 +62,7 @@ from planner.geometry.friction import (
 )
 from planner.geometry.mesh import ObjectMesh
 from planner.geometry.sampling import inward_ray_exits, sample_surface_contacts
+from planner.geometry.ycb import cache_root
 from planner.grasp import grasp_map
 from planner.hands.collision import _all_capsules as _capsules
 from planner.hands.collision import fingertip_clearances, link_clearances
@@ -151,16 +156,65 @@ class ObjectModel:
     def conforming(self, shape: str, radius: float, patch_radius: float) -> np.ndarray:
         """The conforming coefficient c (a-7) of a fingertip at every pool point (N,), m.
 
-        Cached per fingertip shape, radius and patch radius a.
+        Cached per fingertip shape, radius and patch radius a, in memory and on disk
+        (:func:`conforming_cache_path`), since it is the costly part of preparing an object.
         """
         key = (shape, float(radius), float(patch_radius))
         with self._lock:
             if key not in self._conforming:
-                tip = _surface_fingertip(shape, radius)
-                self._conforming[key] = conforming_coefficient(
-                    self.mesh_O, self.points, tip, patch_radius, face_index=self.faces
-                )
+                path = conforming_cache_path(self.points, self.faces, key)
+                c = _read_cached(path, len(self))
+                if c is None:
+                    tip = _surface_fingertip(shape, radius)
+                    c = conforming_coefficient(
+                        self.mesh_O, self.points, tip, patch_radius, face_index=self.faces
+                    )
+                    _write_cached(path, c)
+                self._conforming[key] = c
             return self._conforming[key]
+
+
+CACHE_VERSION = 1
+"""Bumped whenever the conforming coefficient's computation changes (invalidates the disk
+cache)."""
+
+
+def conforming_cache_path(points: np.ndarray, faces: np.ndarray, key: tuple) -> Path | None:
+    """Where the conforming coefficients of a pool are kept: ``<cache>/prepared/<hash>.npy``,
+    the hash of the pool's points and faces (in the body frame, so of the mesh too), the
+    fingertip and the :data:`CACHE_VERSION`; None when caching is off
+    (``GRASP_PLANNER_NO_DISK_CACHE`` set)."""
+    if os.environ.get("GRASP_PLANNER_NO_DISK_CACHE"):
+        return None
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(points, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
+    h.update(repr((key, CACHE_VERSION)).encode())
+    return cache_root() / "prepared" / f"c-{h.hexdigest()[:32]}.npy"
+
+
+def _read_cached(path: Path | None, n: int) -> np.ndarray | None:
+    if path is None or not path.is_file():
+        return None
+    try:
+        c = np.load(path, allow_pickle=False)
+    except (OSError, ValueError):
+        return None
+    return c if c.shape == (n,) and np.all(np.isfinite(c)) else None
+
+
+def _write_cached(path: Path | None, c: np.ndarray) -> None:
+    """Write atomically (a temporary file renamed), ignoring a read-only cache."""
+    if path is None:
+        return
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npy")
+        with os.fdopen(fd, "wb") as handle:
+            np.save(handle, c, allow_pickle=False)
+        os.replace(tmp, path)
+    except OSError:
+        pass
 
 
 def _surface_fingertip(shape: str, radius: float) -> SurfaceFingertip:

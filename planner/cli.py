@@ -304,6 +304,36 @@ def _family(result) -> str:
     return "task" if result.measure in ("task", "epsilon") else result.measure
 
 
+def _batch(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from planner.batch import ProcessExecutor, RayExecutor, load_manifest, run_batch
+
+    items = load_manifest(args.manifest)
+    if args.ray is not None:
+        executor = RayExecutor(address=args.ray or None, workers=args.workers)
+    else:
+        executor = ProcessExecutor(args.workers)
+    bar = tqdm(total=len(items), unit="item", desc="planning", disable=args.quiet)
+
+    def progress(finished: int, total: int, line: dict) -> None:
+        bar.n = finished
+        state = "ok" if line["ok"] else "error"
+        if line["ok"] and not line["result"]["found"]:
+            state = "no grasp"
+        bar.set_postfix_str(f"{Path(line['item']['mesh']).name}: {state}", refresh=False)
+        bar.refresh()
+
+    bar.n = 0
+    summary = run_batch(items, args.out, executor, progress=progress)
+    bar.close()
+    print(
+        f"{summary.total} items: {summary.skipped} already done, {summary.done} planned "
+        f"({summary.failed} errors) in {summary.seconds:.1f} s -> {args.out}"
+    )
+    return 0
+
+
 def _serve(args: argparse.Namespace) -> None:
     try:  # the web layer is imported here only: planner/ never imports it at module level
         from api.app import serve
@@ -342,6 +372,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--render", metavar="grasp.png", help="draw the best grasp")
     p.add_argument("--scene", metavar="grasp.glb", help="write the best grasp as a glTF scene")
     p.set_defaults(run=_plan)
+
+    b = sub.add_parser("batch", help="plan every item of a manifest, resumably")
+    b.add_argument("manifest", help="a YAML, JSON or JSON-lines manifest")
+    b.add_argument("--out", required=True, metavar="results.jsonl", help="one line per item")
+    b.add_argument("--workers", type=int, help="processes (default: every CPU)")
+    b.add_argument(
+        "--ray", nargs="?", const="", metavar="ADDRESS", help="run on Ray (local when no address)"
+    )
+    b.add_argument("--quiet", action="store_true", help="no progress bar")
+    b.set_defaults(run=_batch)
 
     evaluate = sub.add_parser("evaluate", help="measures of one grasp given as JSON")
     evaluate.add_argument("file", help="a JSON file, or - for standard input")

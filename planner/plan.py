@@ -46,7 +46,7 @@ from planner.geometry.friction import (
 from planner.geometry.mesh import ObjectMesh, load_mesh
 from planner.grasp import force_closure
 from planner.hands.description import load_hand
-from planner.hands.ik import solve_ik, solve_ik_palm_free
+from planner.hands.ik import joint_limits, solve_ik, solve_ik_palm_free
 from planner.hands.kinematics import forward_kinematics
 from planner.hands.model import Hand
 from planner.search import (
@@ -80,10 +80,28 @@ TIP_TOLERANCE = 5e-4
 """A fingertip sphere deeper than this (m) in the object is a collision."""
 BATCH = 128
 """Contact sets per stage-1 batch (the time budget is checked between batches)."""
-APPROACH_ANGLES = np.radians([0.0, 60.0, -60.0, 120.0, -120.0, 180.0])
-"""Turns of the palm about the opposition axis tried as initial poses (search.approach_poses)."""
+START_POSTURES = tuple(
+    (curl, np.radians(angle))
+    for curl, angle in [
+        (0.5, 0),
+        (0.3, 0),
+        (0.5, 60),
+        (0.5, -60),
+        (0.3, 60),
+        (0.3, -60),
+        (0.5, 120),
+        (0.5, -120),
+        (0.5, 180),
+        (0.15, 0),
+    ]
+)
+"""Initial postures of the stage-1 inverse kinematics, tried in turn for the contact sets no
+earlier one solved without collision: (curl, angle), the joints at ``lower + curl (upper -
+lower)`` and the palm turned by ``angle`` about the opposition axis
+(:func:`planner.search.approach_poses`). Half-curled fingers suit the three-finger hand,
+straighter ones the four-finger hand (measured on YCB objects)."""
 ENOUGH_SURVIVORS = 64
-"""With this many scored grasps, the last three approach angles are no longer tried."""
+"""With this many scored grasps, only the first four start postures are tried."""
 CHECK_FACTOR = 4
 """Ranked stage-1 grasps re-checked (fine collision samples, LP closure) per grasp wanted."""
 STAGE1_SHARE = 0.6
@@ -745,6 +763,11 @@ def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng):
     weights = g_pool.mean(axis=1) if opts.curvature else np.ones(len(model))
     weights = np.maximum(weights, 1e-6)
     found = Candidates.empty(k, hand.dof, 3)
+    lo, hi = joint_limits(hand)
+    start_postures = {}
+    for curl, _ in START_POSTURES:
+        q0 = lo + curl * (hi - lo)
+        start_postures[curl] = (q0, forward_kinematics(hand, q0)[:, :3, 3])
     same_tips = len({f.fingertip for f in hand.fingers}) == 1
     exhausted = False
     remaining = opts.candidates
@@ -789,24 +812,26 @@ def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng):
         if len(idx) == 0:
             continue
         centres = points + geometry.radii[:, None] * normals
-        X0 = approach_poses(geometry, centres, APPROACH_ANGLES)
         open_sets = np.arange(len(idx))
-        for a in range(len(APPROACH_ANGLES)):
-            if open_sets.size == 0 or (a >= 3 and len(found.pm) >= ENOUGH_SURVIVORS):
+        for a, (curl, angle) in enumerate(START_POSTURES):
+            if open_sets.size == 0 or (a >= 4 and len(found.pm) >= ENOUGH_SURVIVORS):
                 break
+            q0, rest = start_postures[curl]
+            X0 = approach_poses(replace(geometry, rest_tips=rest), centres[open_sets], [angle])
             t = time.perf_counter()
             ik = solve_ik_palm_free(
                 hand,
                 points[open_sets],
                 normals[open_sets],
-                X_PO0=X0[open_sets, a],
+                X_PO0=X0[:, 0],
+                q0=q0,
                 tol=IK_TOL,
                 max_iter=IK_ITERATIONS,
                 restarts=0,
                 seed=opts.seed + batch_index,
             )
             ok = ik.success
-            if a == len(APPROACH_ANGLES) - 1:
+            if a == len(START_POSTURES) - 1:
                 counts.ik_failed += int((~ok).sum())
             rows = open_sets[ok]
             t = _timed(timings, "ik", t)

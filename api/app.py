@@ -12,7 +12,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from api.errors import PROBLEM_JSON, install_error_handlers, require_api_key
 from api.pool import WorkerPool
-from api.routers import evaluations, hands, health, meshes, tasks
+from api.routers import evaluations, hands, health, meshes, plans, tasks
 from api.routers.health import Metrics, MetricsMiddleware
 from api.settings import Settings
 from api.store import Store
@@ -103,7 +103,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_error_handlers(app)
 
     v1 = APIRouter(prefix="/v1", dependencies=[Depends(require_api_key)])
-    for module in (evaluations, meshes, tasks, hands):
+    for module in (evaluations, meshes, tasks, hands, plans):
         v1.include_router(module.router)
     app.include_router(v1)
     app.include_router(health.router)
@@ -123,13 +123,25 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(name)
 
 
-def serve(host: str = "127.0.0.1", port: int = 8000, workers: int | None = None) -> None:
+def serve(
+    host: str = "127.0.0.1", port: int = 8000, workers: int | None = None, processes: int = 1
+) -> None:
     """Run the service with uvicorn until interrupted (``grasp-planner serve``).
 
     ``workers`` sets the threads of the worker pool for CPU-bound calls (default: the
-    setting ``GRASP_PLANNER_WORKERS``); the HTTP server itself is one process.
+    setting ``GRASP_PLANNER_WORKERS``). ``processes`` > 1 runs that many uvicorn worker
+    processes (each with its own pool; they share the SQLite store in WAL mode): the
+    evaluations are mostly Python and hold the GIL, so only processes use more than one core
+    (BENCHMARKS.md, "Service load").
     """
+    import os
+
     import uvicorn
 
+    if processes > 1:
+        if workers is not None:
+            os.environ["GRASP_PLANNER_WORKERS"] = str(workers)
+        uvicorn.run("api.app:create_app", factory=True, host=host, port=port, workers=processes)
+        return
     overrides = {} if workers is None else {"workers": workers}
     uvicorn.run(create_app(Settings(**overrides)), host=host, port=port)

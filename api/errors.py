@@ -218,7 +218,7 @@ API_KEY_HEADER = APIKeyHeader(
 )
 
 
-def require_api_key(
+async def require_api_key(
     request: Request, given: Annotated[str | None, Depends(API_KEY_HEADER)] = None
 ) -> None:
     """401 unless the header X-API-Key matches the setting (when one is set)."""

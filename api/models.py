@@ -3,9 +3,10 @@ names the field in its errors; these models give the OpenAPI document its typed 
 
 from __future__ import annotations
 
+import re
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 __all__ = [
     "Contact",
@@ -16,6 +17,9 @@ __all__ = [
     "HandRecord",
     "HandSummary",
     "MeshRecord",
+    "PlanOptionsModel",
+    "PlanRecord",
+    "PlanRequest",
     "Problem",
     "TaskInfo",
     "TaskList",
@@ -192,3 +196,133 @@ class HandRecord(BaseModel):
         description="the import parameters (model file, palm, tips, ...); empty for descriptions"
     )
     summary: HandSummary
+
+
+# plans --------------------------------------------------------------------------------------
+
+MAX_PLAN_CONE_EDGES = 64
+"""Edges of a linearised cone at most in a plan (every candidate solves LPs of that size)."""
+MAX_PLAN_REFINE = 16
+MAX_PLAN_TOP_K = 50
+MESH_REFERENCE = r"^([0-9a-f]{64}|sample:[a-z0-9_]{1,64}|ycb:[0-9a-z_]{1,64})$"
+"""An uploaded mesh id (sha256 hex), ``sample:<name>`` or ``ycb:<id>``; never a path."""
+HAND_REFERENCE = r"^[A-Za-z0-9_.-]{1,100}$"
+TASK_REFERENCE = r"^[a-z0-9_]{1,100}$"
+
+PLAN_EXAMPLE = {
+    "mesh": "sample:box",
+    "hand": "three-finger",
+    "task": "lift_and_place",
+    "options": {"candidates": 128, "refine": 0, "time_budget": 5, "seed": 0},
+}
+
+
+class PlanOptionsModel(BaseModel):
+    """The user-facing fields of ``planner.plan.PlanOptions`` (same names and defaults).
+    ``time_budget`` is also bounded by the setting
+    ``MAX_PLAN_SECONDS``, ``candidates`` by ``MAX_PLAN_CANDIDATES``."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    measure: Literal["task", "minmax", "volume", "epsilon"] = Field(
+        "task", description="the measures PM is made of"
+    )
+    gamma: float | None = Field(None, ge=0, le=1, description="PM weight; default the task's")
+    contact_model: Literal["frictionless", "pcwf", "soft"] | None = Field(
+        None, description="default the hand's"
+    )
+    mu: float | None = Field(None, ge=0, description="nominal friction mu_0; default the hand's")
+    mu_torsion: float | None = Field(None, ge=0, description="torsional coefficient, m")
+    curvature: bool = Field(True, description="narrow the cones by the curvature (Appendix A)")
+    candidates: int = Field(512, ge=1, description="contact sets sampled in stage 1")
+    refine: int = Field(1, ge=0, le=MAX_PLAN_REFINE, description="grasps refined by IPOPT")
+    time_budget: float = Field(
+        5.0, gt=0, description="wall-clock seconds after the object is prepared"
+    )
+    seed: int = Field(0, ge=0, le=2**63 - 1)
+    top_k: int = Field(5, ge=1, le=MAX_PLAN_TOP_K, description="grasps listed, best first")
+    cone_edges: int = Field(8, ge=3, le=MAX_PLAN_CONE_EDGES)
+    clearance: float = Field(0.0, ge=0, le=1, description="least link-object distance, m")
+    mass: float | None = Field(
+        None, gt=0, description="object mass, kg; default a uniform solid of water density"
+    )
+
+
+class PlanRequest(BaseModel):
+    """What to plan for: references to stored or built-in things only (no file paths)."""
+
+    model_config = ConfigDict(
+        extra="forbid", strict=True, json_schema_extra={"examples": [PLAN_EXAMPLE]}
+    )
+
+    mesh: str = Field(
+        max_length=100,
+        description="an uploaded mesh id (POST /v1/meshes), sample:<name> or ycb:<id>",
+    )
+    hand: str = Field(max_length=100, description="a built-in hand's name or an uploaded hand's id")
+    task: str | None = Field(
+        None, max_length=100, description="a library or custom task id; null: unit balls"
+    )
+    options: PlanOptionsModel = Field(default_factory=PlanOptionsModel)
+
+    @field_validator("mesh")
+    @classmethod
+    def _mesh_reference(cls, value: str) -> str:
+        if not re.fullmatch(MESH_REFERENCE, value):
+            raise ValueError(
+                "expected an uploaded mesh id (64 hex digits, from POST /v1/meshes), "
+                "sample:<name> or ycb:<id>; file paths are not accepted"
+            )
+        return value
+
+    @field_validator("hand")
+    @classmethod
+    def _hand_reference(cls, value: str) -> str:
+        if not re.fullmatch(HAND_REFERENCE, value):
+            raise ValueError(
+                "expected a built-in hand's name or an uploaded hand's id (GET /v1/hands); "
+                "file paths are not accepted"
+            )
+        return value
+
+    @field_validator("task")
+    @classmethod
+    def _task_reference(cls, value: str | None) -> str | None:
+        if value is not None and not re.fullmatch(TASK_REFERENCE, value):
+            raise ValueError("expected a task id (GET /v1/tasks lists them) or null")
+        return value
+
+
+class PlanRecord(BaseModel):
+    """A stored plan: its id, the request and ``PlanResult.to_dict()`` (the schema of
+    ``grasp-planner plan --out``); ``found`` false is an answer, with its ``reason``."""
+
+    model_config = ConfigDict(extra="allow")
+
+    id: str = Field(description="uuid4 hex, given when the plan was made")
+    request: PlanRequest
+    found: bool
+    reason: str | None = Field(None, description="why no grasp was found")
+    grasp: dict[str, Any] | None = Field(
+        None, description="the best grasp: contacts in O and M, joints, q, X_PO, G, J_h, ..."
+    )
+    top: list[dict[str, Any]] = Field(description="up to top_k grasps, best first")
+    hand: str = Field(description="the hand's name")
+    task: str | None = None
+    mesh: str | None = Field(None, description="the mesh reference planned for")
+    measure: str
+    gamma: float
+    contact_model: str
+    mu0: float
+    mu_torsion0: float
+    curvature: bool
+    torque_scale: float | None = None
+    X_MO: Matrix | None = Field(None, description="the body frame O in the mesh frame M")
+    mass: float | None = None
+    counts: dict[str, Any]
+    refinements: list[dict[str, Any]]
+    timings: dict[str, float | None]
+    seed: int
+    budget_exhausted: bool
+    best_sampled_pm: float | None = None
+    frames: dict[str, str]

@@ -87,7 +87,7 @@ class WorkerPool:
         self._executor.shutdown(wait=False, cancel_futures=True)
 
 
-def get_pool(request: Request) -> WorkerPool:
+async def get_pool(request: Request) -> WorkerPool:
     """The worker pool of the app serving the request (a FastAPI dependency)."""
     return request.app.state.pool
 

@@ -33,6 +33,12 @@ class Settings(BaseSettings):
     max_archive_bytes: int = Field(
         250_000_000, gt=0, description="largest total uncompressed size of a hand archive, bytes"
     )
+    max_plan_seconds: float = Field(
+        30.0, gt=0, description="largest time budget of one plan (POST /v1/plans), seconds"
+    )
+    max_plan_candidates: int = Field(
+        4096, gt=0, description="most contact sets one plan may sample (options.candidates)"
+    )
     workers: int = Field(
         max(1, min(4, os.cpu_count() or 1)), gt=0, description="threads for CPU-bound work"
     )
@@ -43,7 +49,7 @@ class Settings(BaseSettings):
     )
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     """The settings of the app serving the request (a FastAPI dependency)."""
     return request.app.state.settings
 

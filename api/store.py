@@ -1,8 +1,9 @@
 """The embedded store: SQLite in WAL mode in the storage directory.
 
-Uploaded meshes (by content hash: the bytes and their summary), custom tasks and uploaded
+Uploaded meshes (by content hash: the bytes and their summary), custom tasks, uploaded
 hands (the full description, its summary and the import parameters; the model files of an
-archive upload are kept in ``hands/<id>/`` of the storage directory) survive a restart.
+archive upload are kept in ``hands/<id>/`` of the storage directory) and plans (the request,
+the result and, once asked for, the rendered PNG and GLB of the best grasp) survive a restart.
 One connection guarded by a lock, usable from any thread.
 """
 
@@ -45,7 +46,17 @@ CREATE TABLE IF NOT EXISTS hands (
     summary TEXT NOT NULL,
     created REAL NOT NULL
 );
+CREATE TABLE IF NOT EXISTS plans (
+    id TEXT PRIMARY KEY,
+    request TEXT NOT NULL,
+    result TEXT NOT NULL,
+    render_png BLOB,
+    scene_glb BLOB,
+    created REAL NOT NULL
+);
 """
+
+PLAN_ARTIFACTS = ("render_png", "scene_glb")
 
 
 class Store:
@@ -205,8 +216,50 @@ class Store:
             ).fetchall()
         return [{**dict(row), "summary": json.loads(row["summary"])} for row in rows]
 
+    # plans ----------------------------------------------------------------------------------
 
-def get_store(request: Request) -> Store:
+    def put_plan(self, plan_id: str, request: dict[str, Any], result: dict[str, Any]) -> None:
+        """Store a plan: the request as given (defaults filled in) and ``PlanResult.to_dict()``."""
+        with self._lock, self._db:
+            self._db.execute(
+                "INSERT INTO plans (id, request, result, created) VALUES (?, ?, ?, ?)",
+                (
+                    plan_id,
+                    json.dumps(request, allow_nan=False),
+                    json.dumps(result, allow_nan=False),
+                    time.time(),
+                ),
+            )
+
+    def get_plan(self, plan_id: str) -> dict[str, Any] | None:
+        """``{id, request, result, created}`` or None."""
+        with self._lock:
+            row = self._db.execute(
+                "SELECT id, request, result, created FROM plans WHERE id = ?", (plan_id,)
+            ).fetchone()
+        if row is None:
+            return None
+        out = dict(row)
+        out["request"] = json.loads(out["request"])
+        out["result"] = json.loads(out["result"])
+        return out
+
+    def get_plan_artifact(self, plan_id: str, kind: str) -> bytes | None:
+        """The cached ``render_png`` or ``scene_glb`` of a plan, or None (not made yet)."""
+        if kind not in PLAN_ARTIFACTS:
+            raise KeyError(kind)
+        with self._lock:
+            row = self._db.execute(f"SELECT {kind} FROM plans WHERE id = ?", (plan_id,)).fetchone()
+        return None if row is None or row[0] is None else bytes(row[0])
+
+    def put_plan_artifact(self, plan_id: str, kind: str, content: bytes) -> None:
+        if kind not in PLAN_ARTIFACTS:
+            raise KeyError(kind)
+        with self._lock, self._db:
+            self._db.execute(f"UPDATE plans SET {kind} = ? WHERE id = ?", (content, plan_id))
+
+
+async def get_store(request: Request) -> Store:
     """The store of the app serving the request (a FastAPI dependency)."""
     return request.app.state.store
 

@@ -464,6 +464,9 @@ class Problem:
     gamma: float
     options: PlanOptions
     torque_scale: float
+    source: str | None = None
+    """The mesh's source as given (the cached object model may carry another name for the
+    same geometry)."""
 
     @property
     def mesh_O(self):
@@ -538,6 +541,7 @@ def _problem(mesh, hand, task, options: PlanOptions) -> Problem:
         gamma=float(gamma),
         options=options,
         torque_scale=torque_scale,
+        source=None if model is None else obj.report.source,
     )
 
 
@@ -1092,7 +1096,7 @@ def plan(
         top=top,
         hand=problem.hand.name,
         task=None if problem.task is None else problem.task.id,
-        mesh=None if problem.model is None else problem.model.obj.report.source,
+        mesh=problem.source,
         measure=options.measure,
         gamma=problem.gamma,
         contact_model=problem.contact_model,

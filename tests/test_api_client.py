@@ -35,6 +35,10 @@ EXAMPLE_3_8 = json.loads((ROOT / "docs/examples/example_3_8.json").read_text())
 BOX_STL = (ROOT / "meshes/box.stl").read_bytes()
 PLANAR_YAML = (ROOT / "planner/hands/builtin/planar-two-finger.yaml").read_bytes()
 PACKAGE = "grasp_planner_client"
+BINARY_TYPES = {
+    "image/png": "application/octet-stream",
+    "model/gltf-binary": "application/octet-stream",
+}
 
 
 @pytest.fixture
@@ -46,6 +50,11 @@ def generated(tmp_path):
     app.state.store.close()
     command = [sys.executable, "-m", "openapi_python_client", "generate", "--path", str(spec)]
     command += ["--meta", "none", "--output-path", str(tmp_path / PACKAGE)]
+    # the generator reads binary bodies as application/octet-stream only: the PNG and GLB
+    # of a plan (GET /v1/plans/{id}/render.png, /scene.glb) are declared as such to it
+    config = tmp_path / "generator.json"
+    config.write_text(json.dumps({"content_type_overrides": BINARY_TYPES}))
+    command += ["--config", str(config)]
     result = subprocess.run(command, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
     # a schema the generator cannot type fully is reported as a warning: there must be none
@@ -74,6 +83,9 @@ def test_generated_client_against_a_real_server(generated, tmp_path):
     upload_archive = module("api.hands.upload_hand_archive")
     get_hand = module("api.hands.get_hand")
     list_hands = module("api.hands.list_hands")
+    create_plan = module("api.plans.create_plan")
+    get_plan = module("api.plans.get_plan")
+    get_plan_render = module("api.plans.get_plan_render")
 
     with Server(tmp_path / "store", tmp_path / "server.log") as server:
         client = generated.AuthenticatedClient(
@@ -151,3 +163,21 @@ def test_generated_client_against_a_real_server(generated, tmp_path):
             missing = get_hand.sync_detailed(hand_id="0" * 64, client=client)
             assert missing.status_code == 404 and isinstance(missing.parsed, models.Problem)
             assert "unknown hand" in missing.parsed.detail
+
+            request = models.PlanRequest.from_dict(
+                {
+                    "mesh": record.id,
+                    "hand": "three-finger",
+                    "task": "lift_and_place",
+                    "options": {"candidates": 64, "refine": 0, "seed": 1},
+                }
+            )
+            response = create_plan.sync_detailed(client=client, body=request)
+            assert response.status_code == 201, response.content
+            planned = response.parsed
+            assert isinstance(planned, models.PlanRecord) and planned.found is True
+            assert planned.request.options.candidates == 64 and planned.mesh == record.id
+            again = get_plan.sync(plan_id=planned.id, client=client)
+            assert again.to_dict() == planned.to_dict()
+            png = get_plan_render.sync_detailed(plan_id=planned.id, client=client)
+            assert png.status_code == 200 and png.content.startswith(b"\x89PNG")

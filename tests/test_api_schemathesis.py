@@ -1,6 +1,8 @@
 """Property test of the service from its own OpenAPI document (schemathesis): requests
-generated for every GET endpoint and for ``POST /v1/evaluations``, valid and invalid, are never
-answered 5xx, and every 4xx is ``application/problem+json``."""
+generated for every GET endpoint (the plan endpoints included) and for ``POST /v1/evaluations``,
+valid and invalid, are never answered 5xx, and every 4xx is ``application/problem+json``.
+``POST /v1/plans`` is excluded: each valid plan runs for up to its time budget (seconds);
+``tests/test_api_plans.py`` covers its error paths."""
 
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ from api.settings import Settings
 PROBLEM = "application/problem+json"
 UPLOADS = ["upload_mesh", "create_task", "create_hand", "upload_hand_description"]
 UPLOADS += ["upload_hand_archive"]
+SLOW = ["create_plan"]
 MAX_EXAMPLES = 25
 """Examples per operation and generation mode."""
 
@@ -41,11 +44,13 @@ def check(case, response) -> None:
 def test_no_5xx_and_every_4xx_is_a_problem(tmp_path, mode):
     app = create_app(Settings(storage_dir=tmp_path / "store"))
     # the GET endpoints and the evaluations; uploads are covered by their own tests
-    schema = schemathesis.openapi.from_asgi("/openapi.json", app).exclude(operation_id=UPLOADS)
+    schema = schemathesis.openapi.from_asgi("/openapi.json", app)
+    schema = schema.exclude(operation_id=UPLOADS + SLOW)
     operations = [result.ok() for result in schema.get_all_operations()]
     labels = {op.label for op in operations}
     assert "POST /v1/evaluations" in labels and "GET /v1/hands/{hand_id}" in labels
     assert not any(label.startswith("POST /v1/meshes") for label in labels)
+    assert "GET /v1/plans/{plan_id}/render.png" in labels and "POST /v1/plans" not in labels
     tested: set[str] = set()
     with TestClient(app):  # runs the lifespan: the pool and store are shut down after
         for operation in operations:

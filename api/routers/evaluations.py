@@ -9,11 +9,23 @@ from fastapi import APIRouter
 from api.models import EvaluationRequest, EvaluationResult, Problem
 from api.pool import PoolDep
 from api.settings import SettingsDep
-from api.store import StoreDep
+from api.store import Store, StoreDep
 from planner.evaluate import evaluate_grasp
 from planner.serialize import jsonable
+from planner.tasks import task_library
 
 router = APIRouter(prefix="/evaluations", tags=["evaluations"])
+
+
+def _evaluate(store: Store, data: dict[str, Any]) -> dict[str, Any]:
+    """In the pool: a custom task id replaced by its stored entry (the SQLite read stays off
+    the event loop; library ids go to the planner as they are), then ``evaluate_grasp``."""
+    task = data.get("task")
+    if isinstance(task, str) and task not in task_library():
+        custom = store.get_task(task)
+        if custom is not None:
+            data["task"] = custom
+    return jsonable(evaluate_grasp(data))
 
 
 @router.post(
@@ -34,12 +46,7 @@ async def evaluate(
         raise ValueError(
             f"contacts: at most {settings.max_contacts} contacts, got {len(body.contacts)}"
         )
-    data = body.to_planner()
-    if isinstance(body.task, str):
-        custom = store.get_task(body.task)
-        if custom is not None:
-            data["task"] = custom
-    result = jsonable(await pool.run(evaluate_grasp, data))
+    result = await pool.run(_evaluate, store, body.to_planner())
     # evaluate_grasp's ``d`` is ``dimension`` here: a property named ``d`` breaks the clients
     # openapi-python-client generates (it shadows the ``d`` of their ``from_dict``)
     return {"dimension": result.pop("d"), **result}

@@ -418,13 +418,14 @@ class BatchSummary:
 
 def run_batch(
     items: list[dict],
-    out: str | os.PathLike,
+    out: str | os.PathLike | None,
     executor: ProcessExecutor | RayExecutor | None = None,
     *,
     progress: Callable[[int, int, dict], None] | None = None,
     in_flight: int | None = None,
     should_stop: Callable[[], bool] | None = None,
     record: Callable[[dict], None] | None = None,
+    skip: set[str] | None = None,
 ) -> BatchSummary:
     """Run the items not yet in ``out`` and append one JSON line per finished item.
 
@@ -441,12 +442,17 @@ def run_batch(
         Polled between items: True stops submitting (a cancel); running items finish and are
         recorded.
     record : callable(record), optional
-        Replaces the JSON-lines file (then ``out`` is only read for resuming): the service
-        records into its store through this.
+        Replaces the JSON-lines file (then ``out`` may be None): the service records into its
+        store through this.
+    skip : set of str, optional
+        Keys already recorded elsewhere (with ``record``), skipped as if in ``out``.
     """
-    out = Path(out)
     start = time.perf_counter()
-    done_keys = finished_keys(out) if record is None else set()
+    if record is None:
+        out = Path(out)
+        done_keys = finished_keys(out)
+    else:
+        done_keys = set(skip or ())
     todo: Iterator[dict] = iter([i for i in items if i["key"] not in done_keys])
     skipped = sum(1 for i in items if i["key"] in done_keys)
     summary = BatchSummary(len(items), skipped, 0, 0, 0.0)

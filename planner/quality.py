@@ -41,6 +41,10 @@ __all__ = [
 ]
 
 
+DIRECT_HULLS = 4
+"""Up to this many grasps, epsilon_l1 calls qhull for each without the separation search."""
+
+
 def _kth_or_zero(s: np.ndarray, k: int) -> np.ndarray:
     """The k-th largest singular value (1-based) of a stack, 0 where there are fewer."""
     return s[..., k - 1] if s.shape[-1] >= k else np.zeros(s.shape[:-1])
@@ -328,7 +332,8 @@ def epsilon_l1(W: np.ndarray) -> np.ndarray:
     W = np.asarray(W, dtype=float)
     flat = W.reshape(-1, *W.shape[-2:])
     out = np.zeros(len(flat))
-    todo = np.flatnonzero(~_separated(flat))
+    # the batched separation search pays off on stacks; a few grasps go straight to qhull
+    todo = np.arange(len(flat)) if len(flat) <= DIRECT_HULLS else np.flatnonzero(~_separated(flat))
     out[todo] = [_epsilon(w) for w in flat[todo]]
     return out.reshape(W.shape[:-2])
 

@@ -22,10 +22,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from machine import cpu_model  # noqa: E402
+from machine import cpu_model
 
-from planner.batch import ProcessExecutor, RayExecutor, load_manifest, run_batch  # noqa: E402
-from planner.geometry.ycb import fetch_ycb, ycb_ids  # noqa: E402
+from planner.batch import ProcessExecutor, RayExecutor, load_manifest, run_batch
+from planner.geometry.ycb import fetch_ycb, ycb_ids
 
 
 def _results(path: Path) -> dict[str, dict]:

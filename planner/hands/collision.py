@@ -77,6 +77,8 @@ def _samples(hand: Hand, spacing: float | None) -> _Samples:
         starts.append(sum(len(t) for t in ts))
         ts.append(np.linspace(0.0, 1.0, n))
         owners.append(np.full(n, index))
+    if not capsules:  # a hand without collision geometry: nothing to sample
+        return _Samples(np.zeros(0), np.zeros(0, dtype=int), np.zeros(0, dtype=int), ())
     return _Samples(np.concatenate(ts), np.concatenate(owners), np.array(starts), capsules)
 
 

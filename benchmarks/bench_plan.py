@@ -1,0 +1,256 @@
+"""Benchmark the grasp planner (:func:`planner.plan.plan`) on the YCB objects, three-finger hand.
+
+For each object (the first ``--objects`` of the 78, in id order) and each task of ``--tasks``:
+
+1. **Ours**: ``plan(obj, "three-finger", task, PlanOptions(seed=0))``, default options (time
+   budget 5 s, 512 candidates, one CasADi refinement), with a WARM object cache: the object's
+   pool and its friction are prepared untimed before (``planner.search.prepare_object`` and
+   ``planner.search.effective_mu``), and one untimed plan warms the imports. Reported: wall
+   time per plan (median and 95th percentile), the found rate, and for the plans where a
+   refinement ran the ratio refined PM / best sampled PM (``grasp.pm / best_sampled_pm``:
+   mean and worst; >= 1 by construction, since the result is never worse than the best
+   sampled grasp) and how many refinements were accepted.
+2. **Baseline at equal time**: a plain random-sampling planner written here, given the wall
+   time ours took on that object and task. One candidate at a time: three area-uniform surface
+   points of the body-frame mesh (their outward face normals), force closure with the nominal
+   mu (``planner.grasp.force_closure``), ``solve_ik_palm_free`` on that one set (default
+   start, no restarts), ``planner.hands.collision.in_collision``, then the planner's own
+   ``make_grasp`` / ``is_valid`` (the same checks and the same PM as ours, with mu_e); it keeps
+   the best valid PM. No antipodal sampling, no reachability bounds, no IK batching, no
+   refinement. Reported: the per-plan PM ratio ours / baseline (median over the plans where
+   both found a grasp) and how often the baseline found nothing.
+
+Run from the repository root (the YCB meshes must be fetched: ``grasp-planner meshes fetch
+ycb``)::
+
+    PYTHONPATH=. python benchmarks/bench_plan.py [--objects 78] [--tasks lift_and_place pour]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+import scipy  # noqa: E402
+from machine import cpu_model  # noqa: E402  (benchmarks/machine.py, beside this script)
+
+from planner.contacts import contact_frames  # noqa: E402
+from planner.geometry import ycb  # noqa: E402
+from planner.geometry.curvature import outward_face_normals  # noqa: E402
+from planner.geometry.mesh import load_mesh  # noqa: E402
+from planner.grasp import force_closure, grasp_map, primitive_contact_forces  # noqa: E402
+from planner.hands.collision import in_collision  # noqa: E402
+from planner.hands.description import load_hand  # noqa: E402
+from planner.hands.ik import solve_ik_palm_free  # noqa: E402
+from planner.plan import (  # noqa: E402
+    IK_TOL,
+    TIP_TOLERANCE,
+    PlanOptions,
+    _problem,
+    is_valid,
+    make_grasp,
+    plan,
+)
+from planner.search import effective_mu, prepare_object  # noqa: E402
+
+HAND = "three-finger"
+
+
+def machine() -> dict:
+    import casadi
+
+    usable = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    return {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "cpu": cpu_model(),
+        "logical_cores": os.cpu_count(),
+        "affinity": sorted(usable) if usable is not None else None,
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "casadi": casadi.__version__,
+    }
+
+
+def warm(obj, hand, options: PlanOptions) -> None:
+    """Prepare the object's pool and its friction, as plan() caches them."""
+    model = prepare_object(obj, pool_size=options.pool_size, seed=options.seed, mass=options.mass)
+    k = len(hand.fingers)
+    effective_mu(model, hand, np.zeros((1, k), dtype=int), 1.0, options.curvature)
+
+
+def baseline(problem, seconds: float, rng: np.random.Generator) -> dict:
+    """Plain random sampling, one contact set at a time, for ``seconds`` of wall time."""
+    hand, mesh_O = problem.hand, problem.model.mesh_O
+    k = len(hand.fingers)
+    areas = np.asarray(mesh_O.area_faces, dtype=float)
+    cdf = np.cumsum(areas) / areas.sum()
+    normals_all = outward_face_normals(mesh_O)
+    triangles = np.asarray(mesh_O.triangles)
+    F = primitive_contact_forces(
+        k, problem.contact_model, problem.mu0, problem.mu_torsion0, problem.options.cone_edges
+    )
+    counts = {"tried": 0, "closure": 0, "ik": 0, "free": 0, "valid": 0}
+    best = 0.0
+    deadline = time.perf_counter() + seconds
+    while time.perf_counter() < deadline:
+        counts["tried"] += 1
+        faces = np.minimum(np.searchsorted(cdf, rng.random(k)), len(cdf) - 1)
+        u, v = rng.random(k), rng.random(k)
+        flip = u + v > 1
+        u, v = np.where(flip, 1 - u, u), np.where(flip, 1 - v, v)
+        tri = triangles[faces]
+        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+        points = a + u[:, None] * (b - a) + v[:, None] * (c - a)
+        normals = normals_all[faces]
+        G = grasp_map(points, contact_frames(normals, inward=False), problem.contact_model)
+        if not force_closure(G, F).closure:
+            continue
+        counts["closure"] += 1
+        ik = solve_ik_palm_free(
+            hand, points[None], normals[None], tol=IK_TOL, restarts=0, seed=counts["tried"]
+        )
+        if not bool(ik.success[0]):
+            continue
+        counts["ik"] += 1
+        q, X_PO = ik.q[0], ik.X_PO[0]
+        if bool(in_collision(hand, q, mesh_O, X_PO, 0.0, tip_tolerance=TIP_TOLERANCE)):
+            continue
+        counts["free"] += 1
+        grasp = make_grasp(problem, points, normals, faces, q, X_PO, "sampled")
+        if not is_valid(problem, grasp)[0]:
+            continue
+        counts["valid"] += 1
+        best = max(best, grasp.pm)
+    return {"pm": best, "found": counts["valid"] > 0, "counts": counts}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--objects", type=int, default=78, help="the first N YCB objects")
+    parser.add_argument("--tasks", nargs="+", default=["lift_and_place"])
+    parser.add_argument("--no-baseline", action="store_true")
+    parser.add_argument("--json", metavar="FILE", help="also write every row to FILE")
+    args = parser.parse_args(argv)
+
+    ids = ycb.ycb_ids()
+    if not ids:
+        print("YCB meshes not fetched: run `grasp-planner meshes fetch ycb`", file=sys.stderr)
+        return 2
+    ids = ids[: args.objects]
+    print("Command:", "PYTHONPATH=. python benchmarks/bench_plan.py", *(argv or sys.argv[1:]))
+    print("Machine:", machine())
+    hand = load_hand(HAND)
+    options = PlanOptions(seed=0)
+    first = load_mesh(f"ycb:{ids[0]}")
+    plan(first, hand, args.tasks[0], options)  # untimed: imports, CasADi, the hand's bounds
+
+    rows = []
+    for n, ycb_id in enumerate(ids):
+        obj = load_mesh(f"ycb:{ycb_id}")
+        warm(obj, hand, options)
+        for task in args.tasks:
+            start = time.perf_counter()
+            result = plan(obj, hand, task, options)
+            seconds = time.perf_counter() - start
+            ran = [r for r in result.refinements if not r.get("status", "").startswith("skipped")]
+            row = {
+                "object": ycb_id,
+                "task": task,
+                "seconds": seconds,
+                "found": result.found,
+                "reason": result.reason,
+                "pm": result.grasp.pm if result.found else 0.0,
+                "best_sampled_pm": result.best_sampled_pm,
+                "refinements_ran": len(ran),
+                "refinements_accepted": sum(bool(r.get("accepted")) for r in ran),
+                "refinement_reasons": [r.get("reason", r.get("status")) for r in ran],
+                "refine_seconds": result.timings.get("refine", 0.0),
+                "budget_exhausted": result.budget_exhausted,
+            }
+            if not args.no_baseline:
+                problem = _problem(obj, hand, task, options)
+                rng = np.random.default_rng(1000 + n)
+                b_start = time.perf_counter()
+                base = baseline(problem, seconds, rng)
+                row |= {
+                    "baseline_pm": base["pm"],
+                    "baseline_found": base["found"],
+                    "baseline_counts": base["counts"],
+                    "baseline_seconds": time.perf_counter() - b_start,
+                }
+            rows.append(row)
+            line = (
+                f"{ycb_id:28s} {task:15s} {seconds:6.2f} s found={row['found']!s:5s} "
+                f"pm={row['pm']:.4f} sampled={row['best_sampled_pm']:.4f} "
+                f"refined {row['refinements_accepted']}/{row['refinements_ran']}"
+            )
+            if not args.no_baseline:
+                line += f" baseline pm={row['baseline_pm']:.4f} {row['baseline_counts']}"
+            if not row["found"]:
+                line += f" reason: {row['reason']}"
+            print(line, flush=True)
+
+    report(rows, not args.no_baseline)
+    if args.json:
+        with open(args.json, "w") as out:
+            json.dump(rows, out, indent=1, default=float)
+    return 0
+
+
+def report(rows: list[dict], with_baseline: bool) -> None:
+    seconds = np.array([r["seconds"] for r in rows])
+    found = np.array([r["found"] for r in rows])
+    print()
+    print(f"plans: {len(rows)} ({len({r['object'] for r in rows})} objects x tasks)")
+    print(
+        f"wall time per plan: median {np.median(seconds):.2f} s, "
+        f"p95 {np.percentile(seconds, 95):.2f} s, max {seconds.max():.2f} s"
+    )
+    print(f"found: {found.sum()}/{len(rows)} = {found.mean():.1%}")
+    reasons: dict[str, int] = {}
+    for r in rows:
+        if not r["found"]:
+            reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
+    for reason, count in sorted(reasons.items(), key=lambda kv: -kv[1]):
+        print(f"  not found x{count}: {reason}")
+    refined = [r for r in rows if r["found"] and r["refinements_ran"] > 0]
+    if refined:
+        ratio = np.array([r["pm"] / r["best_sampled_pm"] for r in refined])
+        accepted = sum(r["refinements_accepted"] for r in refined)
+        ran = sum(r["refinements_ran"] for r in refined)
+        print(
+            f"refinement: ran in {len(refined)} plans; refined PM / best sampled PM mean "
+            f"{ratio.mean():.3f}, worst (min) {ratio.min():.3f}, median {np.median(ratio):.3f}, "
+            f"max {ratio.max():.3f}; accepted {accepted}/{ran}"
+        )
+    if with_baseline:
+        both = [r for r in rows if r["found"] and r["baseline_found"]]
+        nothing = sum(not r["baseline_found"] for r in rows)
+        tried = np.array([r["baseline_counts"]["tried"] for r in rows])
+        print(
+            f"baseline (random sampling, one set at a time, equal wall time): found nothing in "
+            f"{nothing}/{len(rows)} plans; contact sets tried per plan median "
+            f"{np.median(tried):.0f}"
+        )
+        if both:
+            ratio = np.array([r["pm"] / r["baseline_pm"] for r in both])
+            print(
+                f"PM ours / baseline over the {len(both)} plans where both found a grasp: "
+                f"median {np.median(ratio):.2f}, min {ratio.min():.2f}, max {ratio.max():.2f}"
+            )
+        lost = [r for r in rows if not r["found"] and r["baseline_found"]]
+        print(f"plans where only the baseline found a grasp: {len(lost)}")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -643,6 +643,29 @@ def grasp_measures(
     return out
 
 
+def primitive_wrenches(
+    points_O: np.ndarray,
+    normals_O: np.ndarray,
+    model: str,
+    mu: np.ndarray,
+    mu_torsion: np.ndarray,
+    edges: int,
+    torque_scale: float,
+    planar: bool = False,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """G (B, d, n) (2.2-4), the primitive wrenches W = G F (B, d, P) with torques divided by
+    the torque scale, and the contact frames R_OC (B, k, 3, 3) (planar: (B, k, 2, 2), from
+    the x-y components) of contact sets (B, k, 3) with outward normals and per-contact
+    friction (B, k)."""
+    if planar:
+        points_O, normals_O = points_O[..., :2], normals_O[..., :2]
+    R = contact_frames(normals_O, inward=False)
+    G = grasp_map(points_O, R, model)
+    F = primitive_forces(model, mu, mu_torsion, edges, planar=planar)
+    W = torque_scaling(G.shape[-2], torque_scale)[:, None] * (G @ F)
+    return G, W, R
+
+
 def grasp_matrices(
     hand: Hand,
     q: np.ndarray,
@@ -655,40 +678,20 @@ def grasp_matrices(
     edges: int,
     torque_scale: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """G (B, d, n), J_h (B, n, m), scaled primitive wrenches W (B, d, P) and the contact
-    frames R_OC (B, k, 3, 3) of grasps with contacts ``points_O``, outward ``normals_O``
-    (B, k, 3) at postures (q, X_PO). Planar hands use the x-y components."""
-    R_OC = contact_frames(normals_O, inward=False)
-    if hand.planar:
-        p, R = points_O[..., :2], contact_frames(normals_O[..., :2], inward=False)
-    else:
-        p, R = points_O, R_OC
-    G = grasp_map(p, R, model)
+    """G, J_h (B, n, m) (2.2-10), W and R_OC (:func:`primitive_wrenches`) of grasps at
+    postures (q, X_PO)."""
+    G, W, R = primitive_wrenches(
+        points_O, normals_O, model, mu, mu_torsion, edges, torque_scale, hand.planar
+    )
+    p = points_O[..., :2] if hand.planar else points_O
     J_h = hand_jacobian_from_object(hand, q, X_PO, p, R, model)
-    F = primitive_forces(model, mu, mu_torsion, edges, planar=hand.planar)
-    d = G.shape[-2]
-    W = torque_scaling(d, torque_scale)[:, None] * (G @ F)
-    return G, J_h, W, (R if hand.planar else R_OC)
+    return G, J_h, W, R
 
 
-def closure_epsilon(
-    points_O: np.ndarray,
-    normals_O: np.ndarray,
-    model: str,
-    mu: np.ndarray,
-    mu_torsion: np.ndarray,
-    edges: int,
-    torque_scale: float,
-    planar: bool = False,
-) -> np.ndarray:
-    """Ferrari-Canny epsilon_L1 (B,) of contact sets (B, k, 3) with outward normals and
-    per-contact friction (B, k): positive exactly for force closure (Cor. 2-5)."""
-    if planar:
-        points_O, normals_O = points_O[..., :2], normals_O[..., :2]
-    G = grasp_map(points_O, contact_frames(normals_O, inward=False), model)
-    F = primitive_forces(model, mu, mu_torsion, edges, planar=planar)
-    W = torque_scaling(G.shape[-2], torque_scale)[:, None] * (G @ F)
-    return epsilon_l1(W)
+def closure_epsilon(*args, **kwargs) -> np.ndarray:
+    """Ferrari-Canny epsilon_L1 (B,) of contact sets (the arguments of
+    :func:`primitive_wrenches`): positive exactly for force closure (Cor. 2-5)."""
+    return epsilon_l1(primitive_wrenches(*args, **kwargs)[1])
 
 
 # --------------------------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
 from contextlib import asynccontextmanager
 from http import HTTPStatus
@@ -11,8 +12,9 @@ from fastapi import APIRouter, Depends, FastAPI
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from api.errors import PROBLEM_JSON, install_error_handlers, require_api_key
+from api.jobs import JobRunner
 from api.pool import WorkerPool
-from api.routers import evaluations, hands, health, meshes, plans, tasks
+from api.routers import evaluations, hands, health, jobs, meshes, plans, tasks
 from api.routers.health import Metrics, MetricsMiddleware
 from api.settings import Settings
 from api.store import Store
@@ -86,7 +88,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
+        # the job runner: resumes the jobs a stopped (or killed) server left queued or running
+        app.state.jobs.start()
         yield
+        await asyncio.to_thread(app.state.jobs.stop)  # the running items are recorded first
         app.state.pool.shutdown()
         app.state.store.close()
 
@@ -100,10 +105,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.store = Store(settings.storage_dir)
     app.state.pool = WorkerPool(settings.workers, settings.queue_limit, settings.retry_after)
     app.state.metrics = Metrics()
+    app.state.jobs = JobRunner(app.state.store, settings)
     install_error_handlers(app)
 
     v1 = APIRouter(prefix="/v1", dependencies=[Depends(require_api_key)])
-    for module in (evaluations, meshes, tasks, hands, plans):
+    for module in (evaluations, meshes, tasks, hands, plans, jobs):
         v1.include_router(module.router)
     app.include_router(v1)
     app.include_router(health.router)

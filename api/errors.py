@@ -14,6 +14,7 @@ from fastapi.responses import JSONResponse
 from fastapi.security import APIKeyHeader
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from planner.batch import ManifestError
 from planner.geometry.mesh import MeshError
 from planner.hands.description import HandError
 from planner.hands.urdf import HandImportError
@@ -100,6 +101,7 @@ STATUS_OF: dict[type[BaseException], tuple[int, str]] = {
     TaskError: (422, "Invalid task"),
     HandError: (422, "Invalid hand"),
     HandImportError: (422, "Invalid hand model"),
+    ManifestError: (422, "Invalid manifest"),
     ValueError: (422, "Invalid input"),
 }
 

@@ -16,6 +16,11 @@ __all__ = [
     "HandList",
     "HandRecord",
     "HandSummary",
+    "JobCreated",
+    "JobList",
+    "JobManifest",
+    "JobOptionsModel",
+    "JobRecord",
     "MeshRecord",
     "PlanOptionsModel",
     "PlanRecord",
@@ -326,3 +331,81 @@ class PlanRecord(BaseModel):
     budget_exhausted: bool
     best_sampled_pm: float | None = None
     frames: dict[str, str]
+
+
+# jobs ---------------------------------------------------------------------------------------
+
+MAX_JOB_POOL_SIZE = 16384
+"""Surface points sampled per object in a job item at most (``options.pool_size``)."""
+
+JOB_EXAMPLE = {
+    "defaults": {"options": {"candidates": 128, "refine": 0}},
+    "product": {
+        "mesh": ["sample:box", "sample:mug"],
+        "hand": ["three-finger"],
+        "task": ["lift_and_place", "pour"],
+    },
+}
+
+
+class JobOptionsModel(PlanOptionsModel):
+    """The options of a job item: those of a plan (without ``seed``, which is the item's own
+    field) and ``pool_size``, as ``planner.batch`` items take them."""
+
+    pool_size: int = Field(
+        1024, ge=1, le=MAX_JOB_POOL_SIZE, description="surface points sampled per object"
+    )
+
+
+class JobManifest(BaseModel):
+    """A ``planner.batch`` manifest (``grasp-planner batch``): ``defaults`` merged into every
+    item, explicit ``items`` and/or a ``product`` of lists. An item has ``mesh`` (an uploaded
+    mesh id, ``sample:<name>`` or ``ycb:<id>``; never a path), ``hand`` (a built-in name or an
+    uploaded hand id; default three-finger), ``task`` (a library task id or null), ``seed``
+    (default: derived from the item) and ``options`` (those of a plan, and ``pool_size``)."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [JOB_EXAMPLE]})
+
+    defaults: dict[str, Any] | None = Field(None, description="fields merged into every item")
+    items: list[dict[str, Any]] | None = Field(None, description="explicit items")
+    product: dict[str, list[Any]] | None = Field(
+        None, description="lists of mesh, hand, task and seed whose product is added as items"
+    )
+
+
+JobState = Literal["queued", "running", "done", "cancelled", "failed"]
+
+
+class JobCreated(BaseModel):
+    id: str = Field(description="uuid4 hex")
+    state: JobState
+    total: int = Field(description="items in the job")
+
+
+class JobRecord(BaseModel):
+    """A job and its progress. ``done`` counts the recorded items (``failed`` of them with
+    ``ok`` false, ``found`` with a grasp); a cancelled job has ``finished`` null until the
+    items that were running when it was cancelled are recorded."""
+
+    id: str = Field(description="uuid4 hex, given when the job was created")
+    state: JobState = Field(
+        description="queued -> running -> done | cancelled; failed only when the runner itself "
+        "failed (an item that fails is a result with ok false)"
+    )
+    total: int
+    done: int = Field(description="items recorded")
+    failed: int = Field(description="items recorded with ok false")
+    found: int = Field(description="items whose plan found a grasp")
+    progress: float = Field(description="done / total")
+    rate: float | None = Field(
+        None, description="items per second since the runner (re)started the job"
+    )
+    eta_seconds: float | None = Field(None, description="seconds left at that rate")
+    created: float = Field(description="Unix time")
+    started: float | None = Field(None, description="Unix time the runner first took the job")
+    finished: float | None = Field(None, description="Unix time the job ended")
+    error: str | None = Field(None, description="why the runner failed (state failed)")
+
+
+class JobList(BaseModel):
+    jobs: list[JobRecord] = Field(description="in the order they were created (and are run)")

@@ -44,6 +44,13 @@ class Settings(BaseSettings):
     )
     queue_limit: int = Field(16, ge=0, description="jobs waiting beyond the busy workers")
     retry_after: int = Field(1, gt=0, description="seconds, the Retry-After of a 429")
+    job_workers: int = Field(
+        1,
+        gt=0,
+        description="processes that run the items of a job (POST /v1/jobs); the service's own "
+        "pool needs a core too",
+    )
+    max_job_items: int = Field(10_000, gt=0, description="most items in one job (manifest)")
     api_key: SecretStr | None = Field(
         None, description="when set, every /v1 route needs the header X-API-Key"
     )

@@ -283,36 +283,35 @@ def run_item(item: dict) -> dict[str, Any]:
 # --------------------------------------------------------------------------------------------
 
 
-def _single_threaded_numerics() -> None:
-    """One BLAS/OpenMP thread per worker: the workers are the parallelism."""
-    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(name, "1")
+NUMERICS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+"""Thread-count variables of the BLAS/OpenMP libraries: one thread per worker, since the
+workers are the parallelism."""
 
 
 class ProcessExecutor:
-    """A local pool of ``workers`` processes (spawned, one BLAS thread each)."""
+    """A local pool of ``workers`` processes (spawned, one BLAS thread each).
+
+    ``initializer`` runs in each worker before its first item (the service makes its
+    workers ignore Ctrl-C this way).
+    """
 
     name = "process"
 
-    def __init__(self, workers: int | None = None):
+    def __init__(self, workers: int | None = None, initializer: Callable[[], None] | None = None):
         self.workers = workers or os.cpu_count() or 1
         if self.workers < 1:
             raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
+        self.initializer = initializer
         self._pool: ProcessPoolExecutor | None = None
 
     def __enter__(self) -> ProcessExecutor:
         import multiprocessing
 
-        saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
-        _single_threaded_numerics()
         self._pool = ProcessPoolExecutor(
-            self.workers, mp_context=multiprocessing.get_context("spawn")
+            self.workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=self.initializer,
         )
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
         return self
 
     def __exit__(self, *exc) -> None:
@@ -320,7 +319,28 @@ class ProcessExecutor:
             self._pool.shutdown(wait=True, cancel_futures=True)
 
     def submit(self, item: dict) -> Future:
-        return self._pool.submit(run_item, item)
+        # workers are spawned on demand, at a submit: they inherit the environment then
+        saved = {k: os.environ.get(k) for k in NUMERICS}
+        for k in NUMERICS:
+            os.environ.setdefault(k, "1")
+        try:
+            return self._pool.submit(run_item, item)
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+
+    def terminate(self) -> None:
+        """Kill the worker processes (a stop that cannot wait): the items running are lost,
+        unrecorded, and run again by the next resume."""
+        processes = getattr(self._pool, "_processes", None) or {}
+        for process in list(processes.values()):
+            try:
+                process.terminate()
+            except (OSError, ValueError):  # already gone
+                pass
 
     def wait_any(self, pending: set) -> tuple[set, set]:
         return wait(pending, return_when=FIRST_COMPLETED)
@@ -356,7 +376,7 @@ class RayExecutor:
                 kwargs["address"] = self.address
             elif self.workers:
                 kwargs["num_cpus"] = self.workers
-            env = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+            env = {k: "1" for k in NUMERICS}
             ray.init(runtime_env={"env_vars": env}, **kwargs)
             self._started = True
         self._remote = ray.remote(run_item)

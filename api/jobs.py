@@ -1,0 +1,418 @@
+"""Jobs: a ``planner.batch`` manifest run by the service, one result per item in the store.
+
+:func:`resolve_manifest` checks a manifest up front (``load_manifest``, then every reference
+and option) and turns uploaded meshes and hands into files the service writes under its
+storage directory (``meshes/<id>.<format>``, ``job-hands/<id>.json``); a path from the client
+is refused, so a job reads no file the client names.
+
+:class:`JobRunner` is one background thread of the service process. It takes the jobs that are
+queued or running (left running by a stopped or killed server), oldest first, and runs each
+with ``run_batch(items, None, executor, record=..., skip=..., should_stop=...)``: ``record``
+inserts the item's line into ``job_results`` (primary key ``(job_id, key)``, INSERT OR IGNORE)
+in its own transaction, ``skip`` is the set of keys already stored for the job, ``should_stop``
+is true once the job is cancelled or the service stops. Items that were running when the
+server died are simply run again after the restart: their key is not stored, and a key that
+is stored is never run or recorded again.
+
+Only one process per storage directory runs jobs: the runner holds an exclusive ``flock`` on
+``<storage>/jobs.lock`` (released by the kernel when the process dies), so a service run with
+several uvicorn processes runs each job once.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import re
+import signal
+import threading
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from api.errors import PayloadTooLarge
+from api.models import JobOptionsModel
+from api.settings import Settings
+from api.store import Store
+from planner.batch import ManifestError, ProcessExecutor, load_manifest, run_batch
+
+__all__ = ["JobRunner", "ServiceProcessExecutor", "job_view", "resolve_manifest"]
+
+log = logging.getLogger("api.jobs")
+
+MAX_SEED = 2**63 - 1
+UPLOAD_ID = re.compile(r"[0-9a-f]{64}")
+POLL_SECONDS = 1.0
+"""How often an idle runner looks for jobs (a POST wakes it at once)."""
+STOP_SECONDS = 10.0
+"""How long the app's shutdown waits for the items that are running to be recorded; then
+their worker processes are terminated (the items run again when the job is resumed)."""
+
+
+# --------------------------------------------------------------------------------------------
+# manifests -> resolved items
+# --------------------------------------------------------------------------------------------
+
+
+def _count(manifest: dict[str, Any]) -> int:
+    """Items the manifest expands to, counted without expanding it (a product can be huge)."""
+    count = len(manifest.get("items") or [])
+    product = manifest.get("product")
+    if isinstance(product, dict) and product:
+        size = 1
+        for values in product.values():
+            size *= len(values) if isinstance(values, list) else 1
+        count += size
+    return count
+
+
+def _fail(where: str, message: str) -> ManifestError:
+    return ManifestError(f"{where}: {message}")
+
+
+def _write_once(path: Path, content: bytes) -> None:
+    """Write a file under the storage directory once (atomically: no reader sees half)."""
+    if path.is_file():
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(f".{path.name}.{uuid.uuid4().hex}")
+    partial.write_bytes(content)
+    os.replace(partial, path)
+
+
+def _mesh_file(store: Store, reference: str, where: str) -> Path | None:
+    """The file of an uploaded mesh; None for ``sample:``/``ycb:`` references."""
+    if reference.startswith("sample:"):
+        from planner.geometry.samples import SAMPLES
+
+        name = reference[len("sample:") :]
+        if name not in SAMPLES:
+            raise _fail(
+                where, f"mesh: unknown sample {name!r}; available: {', '.join(sorted(SAMPLES))}"
+            )
+        return None
+    if reference.startswith("ycb:"):
+        from planner.geometry.ycb import YCB_IDS
+
+        if reference[len("ycb:") :] not in YCB_IDS:
+            raise _fail(where, f"mesh: unknown YCB id {reference!r} (GET /v1/meshes lists them)")
+        return None
+    if not UPLOAD_ID.fullmatch(reference):
+        raise _fail(
+            where,
+            f"mesh: expected an uploaded mesh id (64 hex digits, from POST /v1/meshes), "
+            f"sample:<name> or ycb:<id>; file paths are not accepted, got {reference!r}",
+        )
+    record = store.get_mesh(reference)
+    content = None if record is None else store.get_mesh_content(reference)
+    if record is None or content is None:
+        raise _fail(where, f"mesh: unknown mesh id {reference!r}; upload it with POST /v1/meshes")
+    if record["scale"] != 1.0:
+        # a batch item names a file and carries no scale
+        raise _fail(
+            where,
+            f"mesh: {reference!r} was uploaded with scale {record['scale']:g}; a job takes "
+            "meshes uploaded with scale 1 (upload the file scaled to metres)",
+        )
+    path = store.directory / "meshes" / f"{reference}.{record['format']}"
+    _write_once(path, content)
+    return path
+
+
+def _hand_file(store: Store, reference: str, where: str) -> Path | None:
+    """The description file of an uploaded hand; None for a built-in hand."""
+    from planner.hands.description import builtin_hands
+
+    if reference in builtin_hands():
+        return None
+    description = store.get_hand_description(reference) if UPLOAD_ID.fullmatch(reference) else None
+    if description is None:
+        raise _fail(
+            where,
+            f"hand: unknown hand {reference!r}; built-in: {', '.join(builtin_hands())}; "
+            "GET /v1/hands lists the uploaded ones (file paths are not accepted)",
+        )
+    path = store.directory / "job-hands" / f"{reference}.json"
+    _write_once(path, json.dumps(description, allow_nan=False).encode())
+    return path
+
+
+def _check_task(store: Store, task: str | None, where: str) -> None:
+    from planner.tasks import TaskError, get_task
+
+    if task is None:
+        return
+    try:
+        get_task(task)
+    except TaskError:
+        custom = " (custom tasks from POST /v1/tasks cannot be used in jobs yet)"
+        hint = custom if store.get_task(task) is not None else "; GET /v1/tasks lists them"
+        raise _fail(where, f"task: unknown library task id {task!r}{hint}") from None
+
+
+def _check_options(options: dict[str, Any], settings: Settings, where: str) -> None:
+    try:
+        checked = JobOptionsModel.model_validate(options)
+    except ValidationError as error:
+        first = error.errors()[0]
+        field = ".".join(str(p) for p in first.get("loc", ()))
+        raise _fail(where, f"options.{field}: {first.get('msg', 'invalid')}") from None
+    if checked.time_budget > settings.max_plan_seconds:
+        raise _fail(
+            where,
+            f"options.time_budget: at most {settings.max_plan_seconds:g} s on this server "
+            f"(GRASP_PLANNER_MAX_PLAN_SECONDS), got {checked.time_budget:g}",
+        )
+    if checked.candidates > settings.max_plan_candidates:
+        raise _fail(
+            where,
+            f"options.candidates: at most {settings.max_plan_candidates} on this server "
+            f"(GRASP_PLANNER_MAX_PLAN_CANDIDATES), got {checked.candidates}",
+        )
+
+
+def resolve_manifest(
+    manifest: dict[str, Any], store: Store, settings: Settings
+) -> tuple[list[dict[str, Any]], dict[str, str]]:
+    """The items of a manifest, checked and ready to run, and the map of the server paths
+    they use (uploaded meshes and hands) back to the client's references.
+
+    Keys and derived seeds are those of ``load_manifest(manifest)`` (of the references, not
+    the server paths), so they do not depend on the storage directory.
+
+    Raises
+    ------
+    ManifestError
+        The first problem, as ``item <i>: <field>: <message>`` (422).
+    PayloadTooLarge
+        More items than ``max_job_items`` (413).
+    """
+    limit = settings.max_job_items
+    count = _count(manifest)
+    if count > limit:
+        raise PayloadTooLarge(
+            f"the manifest has {count} items; at most {limit} per job on this server "
+            "(GRASP_PLANNER_MAX_JOB_ITEMS)"
+        )
+    try:
+        items = load_manifest(manifest)
+    except ManifestError as error:
+        raise ManifestError(str(error).removeprefix("<manifest>: ")) from None
+    if len(items) > limit:  # pragma: no cover - _count is exact
+        raise PayloadTooLarge(f"the manifest has {len(items)} items; at most {limit} per job")
+    refs: dict[str, str] = {}
+    for i, item in enumerate(items):
+        where = f"item {i}"
+        mesh = _mesh_file(store, item["mesh"], where)
+        if mesh is not None:
+            refs[str(mesh)] = item["mesh"]
+            item["mesh"] = str(mesh)
+        hand = _hand_file(store, item["hand"], where)
+        if hand is not None:
+            refs[str(hand)] = item["hand"]
+            item["hand"] = str(hand)
+        _check_task(store, item["task"], where)
+        if item["seed"] > MAX_SEED:
+            raise _fail(where, f"seed: at most 2**63 - 1, got {item['seed']}")
+        _check_options(item["options"], settings, where)
+    return items, refs
+
+
+def public_line(line: dict[str, Any], refs: dict[str, str]) -> dict[str, Any]:
+    """A ``run_item`` line as the client sees it: its references instead of server paths, and
+    the result's ``mesh`` the item's reference (as ``POST /v1/plans`` gives it)."""
+    item = dict(line["item"])
+    for field in ("mesh", "hand"):
+        item[field] = refs.get(item[field], item[field])
+    out = {**line, "item": item}
+    result = line.get("result")
+    if isinstance(result, dict) and "mesh" in result:
+        out["result"] = {**result, "mesh": item["mesh"]}
+    return out
+
+
+def job_view(row: dict[str, Any], now: float | None = None) -> dict[str, Any]:
+    """A job's row (:meth:`Store.get_job`) as the API gives it, with progress, rate and ETA."""
+    now = time.time() if now is None else now
+    total, done, state = row["total"], row["done"], row["state"]
+    rate = eta = None
+    if row["resumed"] is not None and state != "queued":
+        end = row["finished"] if row["finished"] is not None else now
+        elapsed = end - row["resumed"]
+        recorded = done - row["resumed_done"]
+        if recorded > 0 and elapsed > 0:
+            rate = recorded / elapsed
+    if state == "done":
+        eta = 0.0
+    elif state == "running" and rate:
+        eta = (total - done) / rate
+    return {
+        "id": row["id"],
+        "state": state,
+        "total": total,
+        "done": done,
+        "failed": row["failed"],
+        "found": row["found"],
+        "progress": done / total if total else 1.0,
+        "rate": rate,
+        "eta_seconds": eta,
+        "created": row["created"],
+        "started": row["started"],
+        "finished": row["finished"],
+        "error": row["error"],
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# the runner
+# --------------------------------------------------------------------------------------------
+
+
+def _worker_init() -> None:
+    """In each worker process: a Ctrl-C of the server is the server's to handle (it lets the
+    running items finish); a worker must not die of it and break the pool."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def ServiceProcessExecutor(workers: int) -> ProcessExecutor:
+    """``planner.batch.ProcessExecutor`` whose workers ignore SIGINT (:func:`_worker_init`)."""
+    return ProcessExecutor(workers, initializer=_worker_init)
+
+
+def _try_lock(path: Path):
+    """An open file holding an exclusive flock on ``path``, or None when another holds it."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: one process is assumed
+        return open(path, "a")
+    handle = open(path, "a")
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        return None
+    return handle
+
+
+class JobRunner:
+    """The one thread that runs jobs (module docstring)."""
+
+    def __init__(self, store: Store, settings: Settings):
+        self.store = store
+        self.settings = settings
+        self._stop = threading.Event()
+        self._wake = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._executor: ProcessExecutor | None = None
+        self.current: str | None = None
+        """The id of the job being run, if any."""
+
+    def start(self) -> None:
+        if self.alive:
+            return
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._main, name="grasp-jobs", daemon=True)
+        self._thread.start()
+
+    def wake(self) -> None:
+        """Look for jobs now (a job was created)."""
+        self._wake.set()
+
+    def stop(self, timeout: float = STOP_SECONDS) -> None:
+        """Stop taking items; wait for the running ones to be recorded. The job stays running
+        and is resumed at the next start."""
+        self._stop.set()
+        self._wake.set()
+        if self._thread is None:
+            return
+        self._thread.join(timeout)
+        executor = self._executor
+        if self._thread.is_alive() and executor is not None:
+            log.warning("stopping: terminating the items still running (they are run again)")
+            executor.terminate()
+            self._thread.join(timeout)
+
+    @property
+    def alive(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def _main(self) -> None:
+        lock = None
+        try:
+            while not self._stop.is_set():
+                try:
+                    if lock is None:
+                        lock = _try_lock(self.store.directory / "jobs.lock")
+                        if lock is None:  # another process of this service runs the jobs
+                            self._stop.wait(POLL_SECONDS)
+                            continue
+                        # cancelled while a killed server ran them: nothing runs them any more
+                        self.store.settle_cancelled()
+                    job_id = self.store.next_job()
+                    if job_id is None:
+                        self._wake.wait(POLL_SECONDS)
+                        self._wake.clear()
+                        continue
+                    self._run_or_fail(job_id)
+                except Exception:  # the store itself (e.g. closed, disk full): try again later
+                    log.exception("the job runner cannot reach the store")
+                    self._stop.wait(POLL_SECONDS)
+        finally:
+            if lock is not None:
+                lock.close()
+
+    def _run_or_fail(self, job_id: str) -> None:
+        try:
+            self._run(job_id)
+        except Exception as error:  # the runner failed, not an item
+            if self._stop.is_set():  # its pool was terminated: resumed at the next start
+                log.info("job %s: stopped with the service", job_id)
+                return
+            log.exception("job %s: the runner failed", job_id)
+            self.store.finish_job(job_id, "failed", f"{type(error).__name__}: {error}")
+            self.store.settle_cancelled(job_id)
+
+    def _run(self, job_id: str) -> None:
+        if not self.store.start_job(job_id):
+            return  # cancelled meanwhile
+        self.current = job_id
+        try:
+            items, refs = self.store.job_items(job_id)
+            skip = self.store.result_keys(job_id)
+            store = self.store
+
+            def should_stop() -> bool:
+                return self._stop.is_set() or store.job_state(job_id) != "running"
+
+            def record(line: dict[str, Any]) -> None:
+                store.put_result(job_id, public_line(line, refs))
+
+            if len(skip) < len(items):
+                self._executor = ServiceProcessExecutor(self.settings.job_workers)
+                run_batch(
+                    items,
+                    None,
+                    self._executor,
+                    record=record,
+                    skip=skip,
+                    should_stop=should_stop,
+                )
+        finally:
+            self.current = None
+            self._executor = None
+        state = store.job_state(job_id)
+        if state == "cancelled":
+            store.settle_cancelled(job_id)
+        elif state == "running":
+            recorded = len(store.result_keys(job_id))
+            if recorded >= len(items):
+                store.finish_job(job_id, "done")
+            elif not self._stop.is_set():
+                store.finish_job(
+                    job_id, "failed", f"the batch ended with {recorded} of {len(items)} items"
+                )
+            # else: the service is stopping; the job stays running and is resumed

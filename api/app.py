@@ -82,6 +82,40 @@ class BodyLimitMiddleware:
         await self.app(scope, replay, send)
 
 
+BODY_ERRORS = {
+    "400": "the body could not be parsed (not UTF-8, or broken multipart framing)",
+    "413": "the request body exceeds MAX_UPLOAD_BYTES (and 64 KiB of framing)",
+}
+"""Answers to a request with a body that FastAPI or :class:`BodyLimitMiddleware` give before
+the route runs."""
+PROBLEM_SCHEMAS = ("#/components/schemas/Problem", "#/components/schemas/HTTPValidationError")
+
+
+def _problem_media_types(schema: dict[str, Any]) -> dict[str, Any]:
+    """Declare every error response as served: ``application/problem+json`` with the Problem
+    schema. FastAPI declares a response ``model`` as ``application/json`` and the request
+    validation errors (422) as its own ``HTTPValidationError``; both are problem+json here
+    (:mod:`api.errors`). Operations with a body also declare :data:`BODY_ERRORS`."""
+    problem = {PROBLEM_JSON: {"schema": {"$ref": PROBLEM_SCHEMAS[0]}}}
+    for operations in schema.get("paths", {}).values():
+        for operation in operations.values():
+            responses = operation.setdefault("responses", {})
+            if "requestBody" in operation:  # answered before the route runs
+                for status, description in BODY_ERRORS.items():
+                    responses.setdefault(status, {"description": description, "content": problem})
+            for response in responses.values():
+                json_body = response.get("content", {}).get("application/json", {})
+                if json_body.get("schema", {}).get("$ref") in PROBLEM_SCHEMAS:
+                    response["content"] = problem
+    components = schema.get("components", {}).get("schemas", {})
+    if "HTTPValidationError" in components and "HTTPValidationError" not in json.dumps(
+        schema.get("paths", {})
+    ):
+        del components["HTTPValidationError"]
+        components.pop("ValidationError", None)
+    return schema
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The service, with its own store, worker pool and metrics."""
     settings = settings or Settings()
@@ -113,6 +147,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         v1.include_router(module.router)
     app.include_router(v1)
     app.include_router(health.router)
+
+    default_openapi = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            _problem_media_types(default_openapi())
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
 
     # multipart framing adds a little to the file itself
     app.add_middleware(BodyLimitMiddleware, limit=settings.max_upload_bytes + 64 * 1024)

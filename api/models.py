@@ -4,9 +4,9 @@ names the field in its errors; these models give the OpenAPI document its typed 
 from __future__ import annotations
 
 import re
-from typing import Any, Literal
+from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator
 
 __all__ = [
     "Contact",
@@ -16,6 +16,9 @@ __all__ = [
     "HandList",
     "HandRecord",
     "HandSummary",
+    "InlineHand",
+    "InlineMesh",
+    "InlineTask",
     "JobCreated",
     "JobList",
     "JobManifest",
@@ -253,48 +256,141 @@ class PlanOptionsModel(BaseModel):
     )
 
 
+class InlineMesh(BaseModel):
+    """A mesh file sent in the request, base64-encoded; it is stored as an upload to
+    ``POST /v1/meshes`` would be (same id), and the plan names it by that id."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    data: str = Field(
+        description="the file's bytes, base64 (RFC 4648, standard alphabet; whitespace ignored); "
+        "decoded at most MAX_UPLOAD_BYTES"
+    )
+    format: Literal["stl", "obj", "ply", "off", "glb"] = Field(description="the file's format")
+    scale: float = Field(
+        1.0, gt=0, allow_inf_nan=False, description="multiplies coordinates to metres"
+    )
+
+
+class InlineHand(BaseModel):
+    """A hand description (the schema of ``planner.hands.description``, as ``POST /v1/hands``
+    takes it); ``hand_from_dict`` checks every field, so unknown ones are refused by it. A
+    description with a ``source`` block (a URDF or MJCF import) is refused."""
+
+    model_config = ConfigDict(extra="allow", strict=True)
+
+    name: str
+    description: str = ""
+    planar: bool = False
+    contact_model: Literal["frictionless", "pcwf", "soft"] = "pcwf"
+    mu: float = Field(0.5, description="Coulomb coefficient, >= 0")
+    mu_torsion: float = Field(0.0, description="torsional coefficient (m), >= 0")
+    palm: dict[str, Any] = Field(default_factory=dict, description="{capsules: [...]}")
+    fingers: list[dict[str, Any]] = Field(description="{name, joints, tip} of every finger")
+
+
+class InlineTask(BaseModel):
+    """A task entry (the schema of ``tasks_library``, as ``POST /v1/tasks`` takes it), used
+    for this plan only (not stored as a custom task); ``task_from_dict`` checks every field."""
+
+    model_config = ConfigDict(extra="allow", strict=True)
+
+    id: str
+    title: str
+    description: str
+    dimension: int = Field(6, description="3 (planar) or 6 (spatial)")
+    frame: Literal["mesh_at_com", "principal_axes"] = "mesh_at_com"
+    axes: str
+    wrench: dict[str, Any] = Field(description="{radii, center?, gravity?}")
+    twist: dict[str, Any] = Field(description="{radii}")
+    gamma: float = Field(description="PM weight, in [0, 1]")
+    rationale: str
+
+
+def _reference_or_inline(value: Any) -> str | None:
+    """The union member of a ``mesh``, ``hand`` or ``task`` value: a reference (a string), an
+    inline object, or null; None (an error) for anything else."""
+    if value is None:
+        return "null"
+    if isinstance(value, str):
+        return "reference"
+    if isinstance(value, dict | BaseModel):
+        return "inline"
+    return None
+
+
+def _choice(inline: type[BaseModel], nullable: bool = False) -> Any:
+    """``reference | inline (| null)``, one of them by the value's JSON type (oneOf)."""
+    members: list[Any] = [
+        Annotated[Annotated[str, Field(max_length=100)], Tag("reference")],
+        Annotated[inline, Tag("inline")],
+    ]
+    if nullable:
+        members.append(Annotated[None, Tag("null")])
+    expected = "a reference (a string) or an inline object" + (" or null" if nullable else "")
+    return Annotated[
+        Union[tuple(members)],  # noqa: UP007 (built from a list)
+        Discriminator(
+            _reference_or_inline,
+            custom_error_type="reference_or_inline",
+            custom_error_message=f"expected {expected}",
+        ),
+    ]
+
+
+MeshChoice = _choice(InlineMesh)
+HandChoice = _choice(InlineHand)
+TaskChoice = _choice(InlineTask, nullable=True)
+
+
 class PlanRequest(BaseModel):
-    """What to plan for: references to stored or built-in things only (no file paths)."""
+    """What to plan for: references to stored or built-in things, or inline objects (no file
+    paths)."""
 
     model_config = ConfigDict(
         extra="forbid", strict=True, json_schema_extra={"examples": [PLAN_EXAMPLE]}
     )
 
-    mesh: str = Field(
-        max_length=100,
-        description="an uploaded mesh id (POST /v1/meshes), sample:<name> or ycb:<id>",
+    mesh: MeshChoice = Field(
+        description="an uploaded mesh id (POST /v1/meshes), sample:<name> or ycb:<id>; or an "
+        "inline mesh file {data: base64, format, scale}, stored as an upload"
     )
-    hand: str = Field(max_length=100, description="a built-in hand's name or an uploaded hand's id")
-    task: str | None = Field(
-        None, max_length=100, description="a library or custom task id; null: unit balls"
+    hand: HandChoice = Field(
+        description="a built-in hand's name or an uploaded hand's id; or an inline hand description"
+    )
+    task: TaskChoice = Field(
+        None, description="a library or custom task id, or an inline task entry; null: unit balls"
     )
     options: PlanOptionsModel = Field(default_factory=PlanOptionsModel)
 
     @field_validator("mesh")
     @classmethod
-    def _mesh_reference(cls, value: str) -> str:
-        if not re.fullmatch(MESH_REFERENCE, value):
+    def _mesh_reference(cls, value: Any) -> Any:
+        if isinstance(value, str) and not re.fullmatch(MESH_REFERENCE, value):
             raise ValueError(
                 "expected an uploaded mesh id (64 hex digits, from POST /v1/meshes), "
-                "sample:<name> or ycb:<id>; file paths are not accepted"
+                "sample:<name> or ycb:<id>, or an inline mesh {data, format, scale}; "
+                "file paths are not accepted"
             )
         return value
 
     @field_validator("hand")
     @classmethod
-    def _hand_reference(cls, value: str) -> str:
-        if not re.fullmatch(HAND_REFERENCE, value):
+    def _hand_reference(cls, value: Any) -> Any:
+        if isinstance(value, str) and not re.fullmatch(HAND_REFERENCE, value):
             raise ValueError(
-                "expected a built-in hand's name or an uploaded hand's id (GET /v1/hands); "
-                "file paths are not accepted"
+                "expected a built-in hand's name or an uploaded hand's id (GET /v1/hands), "
+                "or an inline hand description; file paths are not accepted"
             )
         return value
 
     @field_validator("task")
     @classmethod
-    def _task_reference(cls, value: str | None) -> str | None:
-        if value is not None and not re.fullmatch(TASK_REFERENCE, value):
-            raise ValueError("expected a task id (GET /v1/tasks lists them) or null")
+    def _task_reference(cls, value: Any) -> Any:
+        if isinstance(value, str) and not re.fullmatch(TASK_REFERENCE, value):
+            raise ValueError(
+                "expected a task id (GET /v1/tasks lists them), an inline task entry or null"
+            )
         return value
 
 

@@ -1,13 +1,17 @@
 """The service as a real uvicorn process on a free loopback port: upload a mesh, restart the
-server on the same storage directory, read the mesh (and a custom task) back."""
+server on the same storage directory, read the mesh (and a custom task) back; and
+``grasp-planner serve`` (``python -m planner.cli serve``) plans a grasp, is restarted, and
+answers the stored plan and its drawing."""
 
 from __future__ import annotations
 
 import os
+import signal
 import socket
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -118,3 +122,83 @@ def test_mesh_and_task_survive_a_restart(tmp_path):
         assert missing.status_code == 404
         assert missing.headers["content-type"].startswith("application/problem+json")
     assert server.process.returncode is not None
+
+
+PLAN = {
+    "mesh": "sample:box",
+    "hand": "three-finger",
+    "task": "lift_and_place",
+    "options": {"candidates": 64, "refine": 0, "seed": 0},
+}
+
+
+def _wait_ready(process: subprocess.Popen, url: str) -> None:
+    deadline = time.monotonic() + START_TIMEOUT
+    while time.monotonic() < deadline:
+        if process.poll() is not None:
+            raise RuntimeError(f"server exited with {process.returncode}")
+        try:
+            if httpx.get(url + "/readyz", timeout=1.0).status_code == 200:
+                return
+        except httpx.TransportError:
+            pass
+        time.sleep(0.1)
+    raise TimeoutError(f"server not ready after {START_TIMEOUT} s")
+
+
+def _stop_group(process: subprocess.Popen) -> None:
+    """SIGTERM to the server's process group (its own session), SIGKILL if it lingers."""
+    if process.poll() is None:
+        try:
+            os.killpg(process.pid, signal.SIGTERM)
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait(timeout=10)
+        except ProcessLookupError:
+            pass
+    try:  # anything the server left in its group
+        os.killpg(process.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+@contextmanager
+def cli_server(storage: Path, log: Path, port: int):
+    """``python -m planner.cli serve --host 127.0.0.1 --port <port>`` in its own session; its
+    process group is stopped in a finally."""
+    env = os.environ | {"GRASP_PLANNER_STORAGE_DIR": str(storage), "GRASP_PLANNER_WORKERS": "1"}
+    env.pop("GRASP_PLANNER_API_KEY", None)
+    command = [sys.executable, "-m", "planner.cli", "serve", "--host", HOST, "--port", str(port)]
+    with log.open("ab") as out:
+        process = subprocess.Popen(
+            command, cwd=ROOT, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True
+        )
+        try:
+            url = f"http://{HOST}:{port}"
+            _wait_ready(process, url)
+            yield url
+        finally:
+            _stop_group(process)
+
+
+@pytest.mark.slow
+def test_serve_plans_restarts_and_reads_the_plan_back(tmp_path):
+    storage, log = tmp_path / "store", tmp_path / "serve.log"
+    port = free_port()
+    with cli_server(storage, log, port) as url, httpx.Client(base_url=url, timeout=120) as c:
+        response = c.post("/v1/plans", json=PLAN)
+        assert response.status_code == 201, response.text
+        planned = response.json()
+        assert planned["found"] is True, planned["reason"]
+        assert planned["request"]["options"]["candidates"] == 64
+
+    # the same storage directory, the same port: a restarted server
+    with cli_server(storage, log, port) as url, httpx.Client(base_url=url, timeout=120) as c:
+        again = c.get(f"/v1/plans/{planned['id']}")
+        assert again.status_code == 200, again.text
+        assert again.json() == planned
+        render = c.get(f"/v1/plans/{planned['id']}/render.png")
+        assert render.status_code == 200, render.text
+        assert render.headers["content-type"] == "image/png"
+        assert render.content.startswith(b"\x89PNG\r\n\x1a\n")

@@ -1,10 +1,11 @@
 """Plans through FastAPI's TestClient: ``POST /v1/plans`` equals ``planner.plan.plan`` for the
 same inputs and seed, the plan is stored (and survives a restart), its best grasp is drawn as
-a PNG and exported as a GLB scene, and every refused request is problem+json naming the
-field."""
+a PNG and exported as a GLB scene, inline meshes, hands and tasks plan as their references do,
+and every refused request is problem+json naming the field."""
 
 from __future__ import annotations
 
+import base64
 import io
 import json
 import threading
@@ -17,9 +18,12 @@ pytest.importorskip("httpx")
 
 import trimesh
 
+from api.routers.meshes import mesh_id
+from planner.geometry.samples import sample_stl_bytes
 from planner.hands.description import hand_to_dict, load_hand
 from planner.plan import PlanOptions, plan
 from planner.serialize import jsonable
+from planner.tasks import get_task
 from tests.test_api import BOX_STL, CUSTOM_TASK, assert_problem, make_client
 
 FAST = {"candidates": 96, "refine": 0, "seed": 3}
@@ -209,3 +213,154 @@ def test_openapi_lists_the_plan_operations(client):
     assert "image/png" in render["200"]["content"] and "409" in render
     scene = spec["paths"]["/v1/plans/{plan_id}/scene.glb"]["get"]["responses"]
     assert GLB in scene["200"]["content"]
+
+
+# inline inputs --------------------------------------------------------------------------------
+
+SAMPLE_BOX_STL = sample_stl_bytes("box")
+
+
+def inline_mesh(content: bytes, file_format: str = "stl", **extra) -> dict:
+    return {"data": base64.b64encode(content).decode("ascii"), "format": file_format, **extra}
+
+
+def three_finger_description() -> dict:
+    return json.loads(json.dumps(jsonable(hand_to_dict(load_hand("three-finger")))))
+
+
+def assert_close_grasp(served: dict, expected: dict, tol: float = 1e-9) -> None:
+    assert served["pm"] == pytest.approx(expected["pm"], rel=tol, abs=tol)
+    for a, b in zip(served["contacts"], expected["contacts"], strict=True):
+        assert a["finger"] == b["finger"]
+        np.testing.assert_allclose(a["point_O"], b["point_O"], rtol=0, atol=tol)
+        np.testing.assert_allclose(a["normal_O"], b["normal_O"], rtol=0, atol=tol)
+
+
+def test_inline_mesh_plans_like_the_sample_and_is_stored_as_an_upload(client):
+    reference = post_plan(client, BOX_PLAN)
+    served = post_plan(client, {**BOX_PLAN, "mesh": inline_mesh(SAMPLE_BOX_STL)})
+    assert served["found"] is True and reference["found"] is True
+    assert_close_grasp(served["grasp"], reference["grasp"])
+    # stored as POST /v1/meshes stores it: the plan names the mesh by the upload's id
+    identifier = mesh_id(SAMPLE_BOX_STL, "stl", 1.0)
+    assert served["request"]["mesh"] == identifier and served["mesh"] == identifier
+    stored = client.get(f"/v1/meshes/{identifier}")
+    assert stored.status_code == 200 and stored.json()["size"] == len(SAMPLE_BOX_STL)
+    again = client.post("/v1/meshes", files={"file": ("box.stl", SAMPLE_BOX_STL)})
+    assert again.status_code == 200 and again.json()["id"] == identifier  # already stored
+    assert client.get(f"/v1/plans/{served['id']}").json() == served
+    render = client.get(f"/v1/plans/{served['id']}/render.png")  # rebuilt from the store
+    assert render.status_code == 200, render.text
+    assert render.headers["content-type"] == "image/png"
+    assert render.content.startswith(PNG_SIGNATURE)
+
+
+def test_inline_mesh_scale_is_part_of_the_stored_mesh(client):
+    body = {**BOX_PLAN, "mesh": inline_mesh(SAMPLE_BOX_STL, scale=2.0)}
+    served = post_plan(client, body)
+    identifier = mesh_id(SAMPLE_BOX_STL, "stl", 2.0)
+    assert served["mesh"] == identifier
+    assert client.get(f"/v1/meshes/{identifier}").json()["scale"] == 2.0
+
+
+def test_inline_hand_plans_like_the_builtin(client):
+    reference = post_plan(client, BOX_PLAN)
+    description = three_finger_description()
+    served = post_plan(client, {**BOX_PLAN, "hand": description})
+    assert served["found"] is True and served["hand"] == "three-finger"
+    assert_same_grasp(served["grasp"], reference["grasp"])
+    assert served["request"]["hand"] == description  # kept as given
+    assert client.get(f"/v1/plans/{served['id']}").json() == served
+    # the drawing rebuilds the hand from the stored description
+    scene = client.get(f"/v1/plans/{served['id']}/scene.glb")
+    assert scene.status_code == 200 and scene.headers["content-type"] == GLB
+    # an inline hand is not stored as an uploaded one
+    listed = client.get("/v1/hands").json()["hands"]
+    assert all(h["origin"] == "builtin" for h in listed)
+
+
+def test_inline_task_plans_like_the_library_task(client):
+    reference = post_plan(client, BOX_PLAN)
+    entry = json.loads(json.dumps(get_task("lift_and_place").to_dict()))
+    served = post_plan(client, {**BOX_PLAN, "task": entry})
+    assert served["found"] is True and served["task"] == "lift_and_place"
+    assert_same_grasp(served["grasp"], reference["grasp"])
+    assert served["counts"] == reference["counts"]
+    assert served["request"]["task"] == entry
+    assert client.get(f"/v1/plans/{served['id']}").json() == served
+    # not stored as a custom task
+    origins = {t["id"]: t["origin"] for t in client.get("/v1/tasks").json()["tasks"]}
+    assert set(origins.values()) == {"library"}
+
+
+def _zero_radii_task() -> dict:
+    entry = json.loads(json.dumps(get_task("lift_and_place").to_dict()))
+    entry["wrench"]["radii"] = [0.0] * 6
+    return entry
+
+
+def _hand_with(**changes) -> dict:
+    return {**three_finger_description(), **changes}
+
+
+@pytest.mark.parametrize(
+    ("change", "detail"),
+    [
+        ({"mesh": {"data": "not base64!", "format": "stl"}}, "mesh.data: not valid base64"),
+        ({"mesh": {"data": "QUJ", "format": "stl"}}, "mesh.data: not valid base64"),
+        ({"mesh": {"data": "w6k=", "format": "3ds"}}, "mesh.inline.format: Input should be"),
+        ({"mesh": {"data": "w6k=", "format": "stl", "scale": 0}}, "mesh.inline.scale"),
+        ({"mesh": {"data": "w6k=", "format": "stl", "path": "x"}}, "mesh.inline.path"),
+        ({"mesh": {"format": "stl"}}, "mesh.inline.data: Field required"),
+        ({"mesh": inline_mesh(b"hello, not a mesh")}, "mesh.data: not a valid STL file"),
+        ({"mesh": inline_mesh(b"hello, not a mesh", "obj")}, "mesh.data: no faces"),
+        ({"mesh": inline_mesh(b"")}, "mesh.data: empty file"),
+        ({"mesh": inline_mesh(SAMPLE_BOX_STL, "off")}, "mesh.data: the data is STL, not OFF"),
+        ({"mesh": 7}, "mesh: expected a reference (a string) or an inline object"),
+        ({"hand": _hand_with(fingertips=3)}, "hand: fingertips: unknown field"),
+        ({"hand": _hand_with(source={"format": "urdf", "file": "/etc/x"})}, "hand: source:"),
+        ({"hand": {"fingers": []}}, "hand.inline.name: Field required"),
+        ({"hand": _hand_with(fingers=[])}, "hand: fingers"),
+        ({"task": _zero_radii_task()}, "task: field 'wrench.radii'"),
+        ({"task": {**_zero_radii_task(), "colour": "red"}}, "task: "),
+        ({"task": [1, 2]}, "task: expected a reference (a string) or an inline object or null"),
+    ],
+)
+def test_bad_inline_inputs_are_422_naming_the_field(client, change, detail):
+    response = client.post("/v1/plans", json={**BOX_PLAN, **change})
+    problem = assert_problem(response, 422, detail)
+    field = detail.split(":")[0].split(".")[0]
+    assert problem["detail"].startswith(field), problem["detail"]
+
+
+def test_oversize_inline_mesh_is_413_naming_the_field(tmp_path):
+    limit = len(SAMPLE_BOX_STL) - 1  # the base64 body still fits the body limit (+64 KiB)
+    with make_client(tmp_path, max_upload_bytes=limit) as c:
+        response = c.post("/v1/plans", json={**BOX_PLAN, "mesh": inline_mesh(SAMPLE_BOX_STL)})
+        problem = assert_problem(response, 413, f"exceeds {limit} bytes")
+        assert problem["detail"].startswith("mesh.data: ")
+
+
+def test_inline_mesh_over_the_face_limit_is_422(tmp_path):
+    with make_client(tmp_path, max_faces=11) as c:  # the box has 12 triangles
+        response = c.post("/v1/plans", json={**BOX_PLAN, "mesh": inline_mesh(SAMPLE_BOX_STL)})
+        assert_problem(response, 422, "max_faces=11")
+
+
+def test_openapi_types_the_inline_forms(client):
+    spec = client.get("/openapi.json").json()
+    schemas = spec["components"]["schemas"]
+    properties = schemas["PlanRequest"]["properties"]
+    for field, model in (("mesh", "InlineMesh"), ("hand", "InlineHand"), ("task", "InlineTask")):
+        members = properties[field]["oneOf"]
+        assert {"type": "string", "maxLength": 100} in members
+        assert {"$ref": f"#/components/schemas/{model}"} in members
+    assert {"type": "null"} in properties["task"]["oneOf"]
+    assert schemas["InlineMesh"]["properties"]["format"]["enum"] == [
+        "stl",
+        "obj",
+        "ply",
+        "off",
+        "glb",
+    ]
+    assert "413" in spec["paths"]["/v1/plans"]["post"]["responses"]

@@ -127,7 +127,7 @@ def _count_nodes(value: Any, limit: int) -> int:
     return count
 
 
-def _description_hand(data: Any, label: str) -> tuple[Hand, dict[str, Any]]:
+def description_hand(data: Any, label: str) -> tuple[Hand, dict[str, Any]]:
     """The hand of an uploaded description, and its full description as JSON data."""
     if _count_nodes(data, MAX_DESCRIPTION_NODES) > MAX_DESCRIPTION_NODES:
         raise HandError(
@@ -151,7 +151,7 @@ def _description_hand(data: Any, label: str) -> tuple[Hand, dict[str, Any]]:
 def _store_description(
     store: Store, data: Any, label: str, filename: str | None, size: int
 ) -> tuple[str, bool]:
-    hand, description = _description_hand(data, label)
+    hand, description = description_hand(data, label)
     canonical = json.dumps(description, sort_keys=True, separators=(",", ":")).encode()
     identifier = hand_id("description", canonical, {})
     created = store.put_hand(

@@ -13,7 +13,7 @@ from api.errors import NotFound, PayloadTooLarge
 from api.models import MeshRecord, Problem
 from api.pool import PoolDep
 from api.settings import SettingsDep
-from api.store import StoreDep
+from api.store import Store, StoreDep
 from planner.geometry.body import body_frame
 from planner.geometry.mesh import FILE_TYPES, MeshError, load_mesh
 from planner.geometry.summary import mesh_summary
@@ -36,6 +36,34 @@ def mesh_id(content: bytes, file_format: str, scale: float) -> str:
 def _summarise(source: str | bytes, file_format: str | None, scale: float, max_faces: int):
     obj = load_mesh(source, file_type=file_format, scale=scale, max_faces=max_faces)
     return jsonable(mesh_summary(obj, body_frame(obj)))
+
+
+def store_mesh(
+    store: Store,
+    content: bytes,
+    file_format: str,
+    scale: float,
+    filename: str | None,
+    max_faces: int,
+) -> tuple[dict[str, Any], bool]:
+    """Parse (``load_mesh`` of the bytes, so ``mesh_from_bytes``), summarise and store a mesh
+    file; ``(record, created)``, the stored record when the same content, format and scale
+    are already there. CPU-bound: run it in the pool. Used by the uploads and by the inline
+    meshes of ``POST /v1/plans``."""
+    identifier = mesh_id(content, file_format, scale)
+    existing = store.get_mesh(identifier)
+    if existing is not None:
+        return existing, False
+    summary = _summarise(content, file_format, scale, max_faces)
+    created = store.put_mesh(
+        identifier,
+        file_format=file_format,
+        scale=scale,
+        filename=filename,
+        content=content,
+        summary=summary,
+    )
+    return store.get_mesh(identifier), created
 
 
 def _format(declared: str | None, filename: str | None) -> str:
@@ -77,25 +105,13 @@ async def upload_mesh(
     file_format = _format(format, file.filename)
     identifier = mesh_id(content, file_format, scale)
     existing = store.get_mesh(identifier)
-    if existing is not None:
-        return JSONResponse(MeshRecord(**existing).model_dump(), status_code=200)
-    summary = await pool.run(_summarise, content, file_format, scale, settings.max_faces)
-    store.put_mesh(
-        identifier,
-        file_format=file_format,
-        scale=scale,
-        filename=file.filename,
-        content=content,
-        summary=summary,
-    )
-    return MeshRecord(
-        id=identifier,
-        format=file_format,
-        scale=scale,
-        filename=file.filename,
-        size=len(content),
-        summary=summary,
-    )
+    if existing is None:
+        existing, created = await pool.run(
+            store_mesh, store, content, file_format, scale, file.filename, settings.max_faces
+        )
+        if created:
+            return MeshRecord(**existing)
+    return JSONResponse(MeshRecord(**existing).model_dump(), status_code=200)
 
 
 @router.get(

@@ -2,13 +2,18 @@
 request and ``PlanResult.to_dict()``; the best grasp is drawn (PNG) or exported (GLB) on
 request by ``planner.render``, from the stored grasp, and the bytes are cached in the store.
 
-Only references reach the planner: an uploaded mesh id, ``sample:<name>`` or ``ycb:<id>``;
-a built-in hand name or an uploaded hand id; a library or custom task id. A file path is
-refused by the request model (422), so no request makes the server read one of its files.
+Only references or inline data reach the planner: an uploaded mesh id, ``sample:<name>`` or
+``ycb:<id>``, or an inline mesh file (base64), which is stored as an upload would be
+(:func:`api.routers.meshes.store_mesh`) and named by its id from then on; a built-in hand name,
+an uploaded hand id or an inline hand description (checked as ``POST /v1/hands`` checks one,
+:func:`api.routers.hands.description_hand`, so never one that imports a file); a library or
+custom task id or an inline task entry. A file path is refused by the request model (422), so
+no request makes the server read one of its files.
 """
 
 from __future__ import annotations
 
+import base64
 import tempfile
 import uuid
 from pathlib import Path
@@ -19,9 +24,11 @@ from fastapi import APIRouter
 from fastapi import Path as PathParam
 from fastapi.responses import JSONResponse, Response
 
-from api.errors import Conflict, NotFound
-from api.models import PlanRecord, PlanRequest, Problem
+from api.errors import Conflict, NotFound, PayloadTooLarge
+from api.models import InlineMesh, PlanRecord, PlanRequest, Problem
 from api.pool import PoolDep
+from api.routers.hands import description_hand
+from api.routers.meshes import store_mesh
 from api.settings import Settings, SettingsDep
 from api.store import Store, StoreDep
 from planner.geometry.body import body_frame, mesh_in_body_frame
@@ -60,8 +67,11 @@ def resolve_mesh(store: Store, settings: Settings, reference: str) -> ObjectMesh
     )
 
 
-def resolve_hand(store: Store, reference: str) -> Hand:
-    """A built-in hand by name, or an uploaded hand by id (never a file)."""
+def resolve_hand(store: Store, reference: str | dict[str, Any]) -> Hand:
+    """A built-in hand by name, an uploaded hand by id, or an inline description (never one
+    that imports a file)."""
+    if isinstance(reference, dict):
+        return description_hand(reference, "hand")[0]
     if reference in builtin_hands():
         return load_hand(reference)
     description = store.get_hand_description(reference)
@@ -73,10 +83,12 @@ def resolve_hand(store: Store, reference: str) -> Hand:
     return hand_from_dict(description, f"hand {reference}")
 
 
-def resolve_task(store: Store, reference: str | None) -> Task | None:
-    """A library task, a stored custom task, or None."""
+def resolve_task(store: Store, reference: str | dict[str, Any] | None) -> Task | None:
+    """A library task, a stored custom task, an inline task entry, or None."""
     if reference is None:
         return None
+    if isinstance(reference, dict):
+        return task_from_dict(reference, source="task")
     library = task_library()
     if reference in library:
         return library[reference]
@@ -84,6 +96,40 @@ def resolve_task(store: Store, reference: str | None) -> Task | None:
     if entry is None:
         raise TaskError(f"task: unknown task id {reference!r}; GET /v1/tasks lists them")
     return task_from_dict(entry, source="store")
+
+
+def decode_inline_mesh(mesh: InlineMesh, settings: Settings) -> bytes:
+    """The bytes of an inline mesh: base64 (whitespace ignored), at most MAX_UPLOAD_BYTES."""
+    text = "".join(mesh.data.split())
+    try:
+        content = base64.b64decode(text, validate=True)
+    except ValueError as exc:  # binascii.Error, or non-ASCII text
+        raise ValueError(f"mesh.data: not valid base64 ({exc})") from None
+    if len(content) > settings.max_upload_bytes:
+        raise PayloadTooLarge(
+            f"mesh.data: the decoded mesh is {len(content)} bytes; it exceeds "
+            f"{settings.max_upload_bytes} bytes (GRASP_PLANNER_MAX_UPLOAD_BYTES)"
+        )
+    return content
+
+
+def store_inline_mesh(store: Store, settings: Settings, mesh: InlineMesh, content: bytes) -> str:
+    """Parse and store an inline mesh as an upload (``POST /v1/meshes``); its id."""
+    try:
+        record, _ = store_mesh(store, content, mesh.format, mesh.scale, None, settings.max_faces)
+    except MeshError as exc:  # named "<bytes>" by load_mesh, as an upload's summary is
+        raise MeshError(f"mesh.data: {str(exc).removeprefix('<bytes>: ')}") from None
+    return record["id"]
+
+
+def request_data(request: PlanRequest) -> dict[str, Any]:
+    """The request as stored: defaults filled in, inline hands and tasks as given."""
+    data = request.model_dump()
+    for field in ("mesh", "hand", "task"):
+        value = getattr(request, field)
+        if not isinstance(value, str | None):
+            data[field] = value.model_dump(exclude_unset=True)
+    return data
 
 
 def check_limits(request: PlanRequest, settings: Settings) -> None:
@@ -106,17 +152,24 @@ def check_limits(request: PlanRequest, settings: Settings) -> None:
 # --------------------------------------------------------------------------------------------
 
 
-def make_plan(store: Store, settings: Settings, request: PlanRequest) -> dict[str, Any]:
-    """Resolve, plan, store; the stored record (``{id, request, **result}``)."""
-    obj = resolve_mesh(store, settings, request.mesh)
-    hand = resolve_hand(store, request.hand)
-    task = resolve_task(store, request.task)
+def make_plan(
+    store: Store, settings: Settings, request: PlanRequest, mesh_content: bytes | None = None
+) -> dict[str, Any]:
+    """Resolve, plan, store; the stored record (``{id, request, **result}``). An inline mesh
+    (its decoded ``mesh_content``) is stored first, and the stored request names its id."""
+    data = request_data(request)
+    hand = resolve_hand(store, data["hand"])
+    task = resolve_task(store, data["task"])
+    if isinstance(request.mesh, InlineMesh):  # stored only once the rest is known good
+        if mesh_content is None:
+            mesh_content = decode_inline_mesh(request.mesh, settings)
+        data["mesh"] = store_inline_mesh(store, settings, request.mesh, mesh_content)
+    obj = resolve_mesh(store, settings, data["mesh"])
     result = plan(obj, hand, task, PlanOptions(**request.options.model_dump())).to_dict()
     # the planner names the source of its cached object model, which is the first mesh of
     # the same geometry it prepared (an upload of sample:box's STL reports "sample:box")
-    result["mesh"] = request.mesh
+    result["mesh"] = data["mesh"]
     plan_id = uuid.uuid4().hex
-    data = request.model_dump()
     store.put_plan(plan_id, data, result)
     return {"id": plan_id, "request": data, **result}
 
@@ -184,13 +237,14 @@ def _stored(store: Store, plan_id: str) -> dict[str, Any]:
     summary="plan a grasp for a mesh, a hand and a task (planner.plan.plan)",
     status_code=201,
     response_model=PlanRecord,
-    responses={422: {"model": Problem}, 429: {"model": Problem}},
+    responses={413: {"model": Problem}, 422: {"model": Problem}, 429: {"model": Problem}},
 )
 async def create_plan(
     body: PlanRequest, pool: PoolDep, store: StoreDep, settings: SettingsDep
 ) -> Any:
     check_limits(body, settings)
-    record = await pool.run(make_plan, store, settings, body)
+    content = decode_inline_mesh(body.mesh, settings) if isinstance(body.mesh, InlineMesh) else None
+    record = await pool.run(make_plan, store, settings, body, content)
     return JSONResponse(record, status_code=201)
 
 

@@ -361,7 +361,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mu", type=float, help="nominal friction mu_0 (default: the hand's)")
     p.add_argument("--contact-model", choices=["frictionless", "pcwf", "soft"])
     p.add_argument("--no-curvature", action="store_true", help="do not narrow the cones (App. A)")
-    p.add_argument("--candidates", type=int, default=512, help="contact sets sampled")
+    p.add_argument("--candidates", type=int, default=384, help="contact sets sampled")
     p.add_argument("--refine", type=int, default=1, help="grasps refined by the CasADi NLP")
     p.add_argument("--time-budget", type=float, default=5.0, metavar="SECONDS")
     p.add_argument("--seed", type=int, default=0)

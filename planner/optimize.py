@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
+from planner.geometry.curvature import outward_face_normals
 from planner.geometry.distance import closest_surface_points
 from planner.hands.collision import _excluded, _sample_points, _samples
 from planner.hands.ik import joint_limits, solve_ik, solve_ik_palm_free
@@ -62,7 +63,13 @@ SAFETY = 1e-3
 """Extra clearance (m) in the linearised no-penetration constraints (the tangent planes
 under-estimate how fast a curved surface comes closer)."""
 MAX_ITER = 20
+CONE_MARGIN = 0.8
+"""The NLP keeps the internal force inside cones narrowed to this fraction of mu_e (times
+cos(pi/m), the inscribed cone's inner circle): room for mu_e and the normals to change when
+the refined contacts are put back on the mesh."""
 """IPOPT iterations per refinement."""
+BACKTRACK = (1.0, 0.5, 0.25)
+"""Fractions of the NLP's step tried, in turn, when the full step loses force closure."""
 POSE_STEP = (0.02, 0.2)
 """Largest translation (m) and rotation (rad) of the object pose from the stage-1 pose."""
 FD_STEP = 1e-6
@@ -284,12 +291,13 @@ def _internal_force(problem: Problem, grasp: Grasp, points, normals, f):
     r"""Force closure as constraints (Cor. 2-5): G has full rank (checked afterwards) and an
     internal force lies inside the friction cones. With contact forces :math:`f_i` (object
     frame) :math:`\sum f_i = 0`, :math:`\sum p_i \times f_i = 0`, normal components summing to
-    1, and each :math:`f_i` inside the cone of half-angle :math:`\arctan(0.95\,\mu_e\cos(\pi/m))`
-    (inside the inscribed linearised cone of m edges, with a margin)."""
+    1, and each :math:`f_i` inside the cone of half-angle
+    :math:`\arctan(0.8\,\mu_e\cos(\pi/m))` (:data:`CONE_MARGIN`): inside the inscribed
+    linearised cone of m edges, with a margin."""
     if f.numel() == 0:
         return [], []
     k = len(problem.hand.fingers)
-    mu = 0.95 * grasp.mu_e * np.cos(np.pi / problem.options.cone_edges)
+    mu = CONE_MARGIN * grasp.mu_e * np.cos(np.pi / problem.options.cone_edges)
     forces = [f[3 * i : 3 * i + 3] for i in range(k)]
     total = sum(forces[1:], forces[0])
     moment = sum(
@@ -460,31 +468,42 @@ def refine_grasp(
 
     # ---- back on the mesh, re-solved, re-checked, re-scored ---------------------------------
     pose_fn = ca.Function("pose", [z], [X_PO, ca.horzcat(*points).T, ca.horzcat(*normals).T])
-    X_new, p_new, n_new = (np.asarray(a) for a in pose_fn(z_opt))
-    q_new = z_opt[len(pose0) : len(pose0) + m]
-    faces = grasp.faces
-    if not fixed:
-        p_new, faces, _ = closest_surface_points(problem.mesh_O, p_new)
-        from planner.geometry.curvature import outward_face_normals
 
-        n_new = outward_face_normals(problem.mesh_O)[faces]
-    else:
-        p_new, n_new = grasp.points_O, grasp.normals_O
-    if motion is not None:
-        ik = solve_ik(hand, X_new, p_new[:, :dim], n_new[:, :dim], q0=q_new, tol=1e-6, restarts=0)
-    else:
-        ik = solve_ik_palm_free(hand, p_new, n_new, X_PO0=X_new, q0=q_new, tol=1e-6, restarts=0)
-    if not bool(ik.success):
-        return None, report | _verdict(None, "the posture did not reach the projected contacts")
-    refined = make_grasp(problem, p_new, n_new, faces, ik.q, ik.X_PO, "refined")
-    valid, why = is_valid(problem, refined)
-    report["pm_after"] = refined.pm
+    def on_the_mesh(z_try: np.ndarray) -> tuple[Grasp | None, str]:
+        X_new, p_new, n_new = (np.asarray(a) for a in pose_fn(z_try))
+        q_new = z_try[len(pose0) : len(pose0) + m]
+        faces = grasp.faces
+        if not fixed:
+            p_new, faces, _ = closest_surface_points(problem.mesh_O, p_new)
+            n_new = outward_face_normals(problem.mesh_O)[faces]
+        else:
+            p_new, n_new = grasp.points_O, grasp.normals_O
+        if motion is not None:
+            ik = solve_ik(hand, X_new, p_new[:, :dim], n_new[:, :dim], q0=q_new, restarts=0)
+        else:
+            ik = solve_ik_palm_free(hand, p_new, n_new, X_PO0=X_new, q0=q_new, restarts=0)
+        if not bool(ik.success):
+            return None, "the posture did not reach the projected contacts"
+        refined = make_grasp(problem, p_new, n_new, faces, ik.q, ik.X_PO, "refined")
+        valid, why = is_valid(problem, refined)
+        if not valid:
+            return refined, f"rejected after re-checking: {why}"
+        if refined.pm <= grasp.pm:
+            return refined, "not better than the grasp it started from"
+        return refined, "valid and better"
+
+    # the NLP's cones use stage-1 mu_e and smooth normals; on the mesh both change a little,
+    # so a step that loses force closure there is shortened (backtracking) before giving up
+    for t in BACKTRACK:
+        refined, why = on_the_mesh(x0 + t * (z_opt - x0))
+        report["pm_after"] = None if refined is None else refined.pm
+        if why == "valid and better":
+            report |= {"step": t, "seconds": time.perf_counter() - start}
+            return refined, report | _verdict(refined, why)
+        if "force closure" not in why:
+            break
     report["seconds"] = time.perf_counter() - start
-    if not valid:
-        return None, report | _verdict(None, f"rejected after re-checking: {why}")
-    if refined.pm <= grasp.pm:
-        return None, report | _verdict(None, "not better than the grasp it started from")
-    return refined, report | _verdict(refined, "valid and better")
+    return None, report | _verdict(None, why)
 
 
 def _report(status: str, grasp: Grasp) -> dict[str, Any]:

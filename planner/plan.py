@@ -188,7 +188,7 @@ class PlanOptions:
     mu: float | None = None
     mu_torsion: float | None = None
     curvature: bool = True
-    candidates: int = 512
+    candidates: int = 384
     refine: int = 1
     time_budget: float = 5.0
     seed: int = 0

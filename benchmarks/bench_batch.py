@@ -32,7 +32,7 @@ def _results(path: Path) -> dict[str, dict]:
     out = {}
     for line in path.read_text().splitlines():
         record = json.loads(line)
-        record.pop("seconds", None)
+        record["_seconds"] = record.pop("seconds", None)
         if record["ok"]:
             record["result"].pop("timings", None)
             for refinement in record["result"]["refinements"]:
@@ -73,8 +73,21 @@ def main() -> None:
         t1, r1 = _run("1 process", items, ProcessExecutor(1), folder)
         t2, r2 = _run("2 processes", items, ProcessExecutor(2), folder)
         tr, rr = _run("ray (2)", items, RayExecutor(workers=2), folder)
-    same = r1 == r2 == rr
-    print(f"results equal across the three runs: {same}")
+    for name, run in (("1 process", r1), ("2 processes", r2), ("ray (2)", rr)):
+        seconds = [r.pop("_seconds") for r in run.values()]
+        cut = sum(r["ok"] and r["result"]["budget_exhausted"] for r in run.values())
+        mean = sum(seconds) / len(seconds)
+        print(f"{name:>12}: mean {mean:.2f} s per item; {cut} cut by the time budget")
+    differ = [k for k in r1 if not r1[k] == r2.get(k) == rr.get(k)]
+    cut_any = [
+        k
+        for k in differ
+        if any(run[k]["ok"] and run[k]["result"]["budget_exhausted"] for run in (r1, r2, rr))
+    ]
+    print(
+        f"results equal across the three runs: {len(r1) - len(differ)}/{len(r1)} items; of the "
+        f"{len(differ)} that differ, {len(cut_any)} were cut by the time budget in some run"
+    )
     print(f"parallel efficiency 1 -> 2 processes: {t1 / (2 * t2):.1%} (target >= 85%)")
     print(f"ray overhead per item vs 2 processes: {(tr - t2) / len(items) * 1000:+.0f} ms")
     found = sum(r["ok"] and r["result"]["found"] for r in r1.values())

@@ -246,6 +246,7 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
         "G": G.tolist(),
     }
     D_A, c, D_B = np.eye(d), np.zeros(d), np.eye(d)
+    alpha = np.inf
     if task is not None:
         D_A, c, D_B = _task_ellipsoids(data, task)
         alpha = task_wrench_cone_scale(W, D_A, c)
@@ -272,7 +273,7 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
     }
     if task is not None:
         cost = np.linalg.norm(J_h.T @ F, axis=0).max()
-        denominator = task_wrench_cone_scale(W, D_A, c) * cost
+        denominator = alpha * cost
         out["mu_w_task_cone"] = (
             0.0 if not np.isfinite(denominator) or denominator == 0 else (1.0 / denominator)
         )

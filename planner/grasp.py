@@ -9,11 +9,12 @@ batch axes ``...`` (N candidate grasps).
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
+import highspy
 import numpy as np
 from scipy.linalg import block_diag, null_space
-from scipy.optimize import linprog
 
 from planner.contacts import ContactModel, cone_edges, wrench_basis
 from planner.tolerances import ABS_ZERO, CLOSURE_MARGIN_TOL, RANK_RTOL
@@ -281,7 +282,7 @@ def force_closure(G: np.ndarray, F: np.ndarray) -> ForceClosure:
     .. math:: \max t \quad \text{s.t.}\quad W\lambda = 0,\ \mathbf 1^T\lambda = 1,\
               \lambda_j \ge t
 
-    (solved by HiGHS) finds the internal force deepest inside the cones.
+    finds the internal force deepest inside the cones (:func:`_deepest_combination`).
 
     Parameters
     ----------
@@ -294,26 +295,72 @@ def force_closure(G: np.ndarray, F: np.ndarray) -> ForceClosure:
     W = G @ F
     d, P = W.shape
     rank = int(_rank(W))
-    c = np.zeros(P + 1)
-    c[-1] = -1.0
-    A_eq = np.zeros((d + 1, P + 1))
-    A_eq[:d, :P], A_eq[d, :P] = W, 1.0
-    b_eq = np.zeros(d + 1)
-    b_eq[d] = 1.0
-    A_ub = np.hstack([-np.eye(P), np.ones((P, 1))])
-    res = linprog(
-        c,
-        A_ub=A_ub,
-        b_ub=np.zeros(P),
-        A_eq=A_eq,
-        b_eq=b_eq,
-        bounds=[(None, None)] * (P + 1),
-        method="highs",
-    )
-    if res.status == 2:  # infeasible: no normalised internal force
+    lam = _deepest_combination(W)
+    if lam is None:  # no normalised internal force
         return ForceClosure(False, -np.inf, None, rank)
-    if res.status != 0:
-        raise RuntimeError(f"force_closure: the LP solver failed: {res.message}")
-    margin = float(P * res.x[-1])
+    margin = float(P * lam.min())
     closure = bool(rank == d and margin > CLOSURE_MARGIN_TOL)
-    return ForceClosure(closure, margin, F @ res.x[:P], rank)
+    return ForceClosure(closure, margin, F @ lam, rank)
+
+
+_solvers = threading.local()
+
+
+def _solver() -> highspy.Highs:
+    """This thread's HiGHS instance, silent, serial, without presolve (the LPs are tiny)."""
+    solver = getattr(_solvers, "highs", None)
+    if solver is None:
+        # the bare core class: ``highspy.Highs()`` logs a banner before options can be set
+        solver = getattr(highspy, "_Highs", highspy.Highs)()
+        for option, value in (("output_flag", False), ("presolve", "off"), ("threads", 1)):
+            solver.setOptionValue(option, value)
+        _solvers.highs = solver
+    return solver
+
+
+def _deepest_combination(W: np.ndarray) -> np.ndarray | None:
+    r"""The :math:`\lambda` of the force-closure LP, or None when it is infeasible.
+
+    Solved by HiGHS's simplex in the variables :math:`\lambda = t\mathbf 1 + s`,
+    :math:`s \ge 0`: ``d + 1`` equality rows, ``P + 1`` columns,
+    :math:`\max t` s.t. :math:`W s + t W \mathbf 1 = 0`, :math:`\mathbf 1^T s + P t = 1`.
+    The LP is bounded (:math:`t \le 1/P`). The rows of W are scaled to unit maximum first
+    (zero rows dropped), which changes only the conditioning; wrenches that are not finite
+    have no internal force.
+
+    W : ndarray, shape (d, P)
+    """
+    if not np.all(np.isfinite(W)):
+        return None
+    # each row scaled to unit max: the same feasible set, and entries HiGHS takes as finite
+    scale = np.abs(W).max(axis=1)
+    W = W[scale > 0] / scale[scale > 0, None]
+    d, P = W.shape
+    A = np.empty((P + 1, d + 1))  # column-wise: one row of A per LP column
+    A[:P, :d], A[:P, d] = W.T, 1.0
+    A[P, :d], A[P, d] = W.sum(axis=1), P
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = P + 1, d + 1
+    lp.col_cost_ = np.r_[np.zeros(P), -1.0]
+    lp.col_lower_ = np.r_[np.zeros(P), -highspy.kHighsInf]
+    lp.col_upper_ = np.full(P + 1, highspy.kHighsInf)
+    lp.row_lower_ = lp.row_upper_ = np.r_[np.zeros(d), 1.0]
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.arange(0, (d + 1) * (P + 2), d + 1)
+    lp.a_matrix_.index_ = np.tile(np.arange(d + 1), P + 1)
+    lp.a_matrix_.value_ = A.ravel()
+    solver = _solver()
+    solver.passModel(lp)
+    solver.run()
+    status = solver.getModelStatus()
+    if status in (
+        highspy.HighsModelStatus.kInfeasible,
+        highspy.HighsModelStatus.kUnboundedOrInfeasible,
+    ):
+        return None
+    if status != highspy.HighsModelStatus.kOptimal:
+        raise RuntimeError(
+            f"force_closure: the LP solver failed: {solver.modelStatusToString(status)}"
+        )
+    x = np.asarray(solver.getSolution().col_value)
+    return x[-1] + x[:P]

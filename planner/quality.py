@@ -41,6 +41,8 @@ __all__ = [
 ]
 
 
+EPS = np.finfo(float).eps
+
 DIRECT_HULLS = 4
 """Up to this many grasps, epsilon_l1 calls qhull for each without the separation search."""
 
@@ -159,16 +161,23 @@ def max_norm_over_ball(a: np.ndarray, B: np.ndarray, iterations: int = 80) -> np
 
     The maximum of the convex :math:`f(u) = |a + Bu|^2` lies on the sphere. With
     :math:`H = B^T B = V \mathrm{diag}(h) V^T` and :math:`g = V^T B^T a` the maximiser is
-    :math:`u = V (\lambda I - \mathrm{diag}(h))^{-1} g` with :math:`\lambda \ge h_{\max}` the
-    root of :math:`\sum_i g_i^2 / (\lambda - h_i)^2 = 1`, bracketed in
-    :math:`[h_{\max}, h_{\max} + |g|]` and found by bisection to machine precision; in the
-    "hard case" (no root above :math:`h_{\max}`) the eigenvector of :math:`h_{\max}` completes
-    u to the sphere.
+    :math:`u = V w`, :math:`w_i = g_i / (\Delta_i + \delta)`, :math:`\Delta_i = h_{\max} -
+    h_i`, with :math:`\delta \ge 0` the root of :math:`|w(\delta)| = 1` (the shift
+    :math:`\delta = \lambda - h_{\max}` is the unknown, so that a root near
+    :math:`h_{\max}` keeps its relative precision). The root lies in
+    :math:`[|g_{\max}|, |g|]` (:math:`g_{\max}`: the part of g on the eigenvalue
+    :math:`h_{\max}`), and :math:`1/|w(\delta)| - 1` is increasing and concave there (Moré &
+    Sorensen's secular function), so Newton's method started at the left end climbs to the
+    root monotonically, quadratically at the end (bisection guards against rounding). In the
+    "hard case" (:math:`g_{\max} = 0` and no root above 0) :math:`\delta = 0` and the
+    eigenvector of :math:`h_{\max}` completes u to the sphere.
 
     Parameters
     ----------
     a : array_like, shape (..., p)
     B : array_like, shape (..., p, q)
+    iterations : int
+        Most Newton steps.
 
     Returns
     -------
@@ -177,16 +186,30 @@ def max_norm_over_ball(a: np.ndarray, B: np.ndarray, iterations: int = 80) -> np
     a, B = np.asarray(a, dtype=float), np.asarray(B, dtype=float)
     h, V = np.linalg.eigh(np.swapaxes(B, -1, -2) @ B)
     g = np.einsum("...ji,...j->...i", V, np.einsum("...ji,...j->...i", B, a))
-    h_max = h[..., -1:]
-    lo, hi = h_max[..., 0], h_max[..., 0] + np.linalg.norm(g, axis=-1)
+    g2 = g**2
+    spread = np.maximum(h[..., -1:] - h, 0.0)  # Delta_i, 0 on the top eigenvalue
+    top = spread == 0
+    lo = np.sqrt(np.sum(np.where(top, g2, 0.0), axis=-1))  # |w| >= 1 here
+    hi = np.sqrt(np.sum(g2, axis=-1))  # |w| <= 1 here
+    delta = lo.copy()
     for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        gap = np.maximum(mid[..., None] - h, 0.0)
-        phi = np.sum(np.divide(g**2, gap**2, out=np.full_like(g, np.inf), where=gap > 0), -1)
-        phi = np.where(np.sum(g**2, -1) == 0, 0.0, phi)
-        too_small = phi > 1.0  # mid lies left of the root
-        lo, hi = np.where(too_small, mid, lo), np.where(too_small, hi, mid)
-    gap = hi[..., None] - h
+        gap = spread + delta[..., None]
+        inv = np.divide(1.0, gap, out=np.zeros_like(gap), where=gap > 0)
+        phi = np.sum(g2 * inv**2, axis=-1)  # |w(delta)|^2
+        norm = np.sqrt(phi)
+        f = np.divide(1.0, norm, out=np.full_like(norm, np.inf), where=norm > 0) - 1.0
+        slope = np.sum(g2 * inv**3, axis=-1) / np.maximum(phi * norm, ABS_ZERO)  # f'(delta)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            step = np.where(f < 0, -f / slope, 0.0)
+        lo = np.where(f < 0, delta, lo)
+        hi = np.where(f > 0, np.minimum(hi, delta), hi)
+        new = delta + step
+        new = np.where((new >= lo) & (new <= hi), new, 0.5 * (lo + hi))
+        done = (f >= 0) | (np.abs(new - delta) <= 2 * EPS * delta)
+        delta = np.where(f > 0, delta, new)
+        if np.all(done):
+            break
+    gap = spread + delta[..., None]
     w = np.divide(g, gap, out=np.zeros_like(g), where=gap > 0)
     w_norm2 = np.sum(w**2, axis=-1)
     w[..., -1] += np.sqrt(np.maximum(0.0, 1.0 - w_norm2)) * np.where(w[..., -1] < 0, -1.0, 1.0)
@@ -246,11 +269,13 @@ def wrench_hull(W: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     return None if hull is None else (hull.equations[:, :-1], -hull.equations[:, -1])
 
 
-def _hull(points: np.ndarray, first: str | None = None) -> ConvexHull | None:
+def _hull(
+    points: np.ndarray, first: str | None = None, incremental: bool = False
+) -> ConvexHull | None:
     """qhull of (P, d) points; None when they do not span d dimensions. ``first``: options
     tried before the defaults (a QhullError falls through to them). Nearly degenerate
     input that defeats qhull's exact merging is retried allowing wide merges ("Q12") and,
-    failing that, joggled ("QJ")."""
+    failing that, joggled ("QJ"). ``incremental``: a hull that takes ``add_points``."""
     if (
         len(points) <= points.shape[1]
         or np.linalg.matrix_rank(
@@ -261,7 +286,7 @@ def _hull(points: np.ndarray, first: str | None = None) -> ConvexHull | None:
         return None
     for options in ((first,) if first else ()) + (None, "Qx Q12", "QJ"):
         try:
-            return ConvexHull(points, qhull_options=options)
+            return ConvexHull(points, incremental=incremental, qhull_options=options)
         except QhullError:
             continue
     return None
@@ -386,21 +411,39 @@ def epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> float:
     directions = np.vstack([np.eye(d), -np.eye(d), _spread_directions(d)])
     for count in (2 * d, len(directions)):
         points = np.unique(np.array([support(u)[1] for u in directions[:count]]), axis=0)
-        hull = _hull(points)
+        hull = _hull(points, incremental=True)
         if hull is not None:
             break
     else:  # P is not full-dimensional: the origin is on its boundary
         return 0.0
     while True:
         a, b = hull.equations[:, :-1], -hull.equations[:, -1]
-        nearest = int(np.argmin(b))
-        h, point = support(a[nearest])
+        nearest = np.argsort(b)[:EXPAND_FACETS]
+        h, point = support(a[nearest[0]])
         if h <= tol:  # P lies in the half-space a . w <= 0: the origin is not inside
             return 0.0
-        if h - b[nearest] <= tol:
-            return max(0.0, float(b[nearest]))
-        points = np.vstack([points, point])
-        hull = _hull(points)
+        if h - b[nearest[0]] <= tol:
+            return max(0.0, float(b[nearest[0]]))
+        # the support points of a few more of the nearest facets: vertices of P all the same
+        new = np.array([point] + [support(a[j])[1] for j in nearest[1:]])
+        hull = _expanded(hull, new)
+
+
+EXPAND_FACETS = 4
+"""Support points added per expansion of :func:`epsilon_linf`'s inner polytope."""
+
+
+def _expanded(hull: ConvexHull, points: np.ndarray) -> ConvexHull:
+    """The incremental hull with ``points`` added; rebuilt from scratch (with
+    :func:`_hull`'s fallbacks) if qhull refuses the incremental step."""
+    try:
+        hull.add_points(points)
+        return hull
+    except QhullError:
+        rebuilt = _hull(np.vstack([hull.points, points]), incremental=True)
+        if rebuilt is None:
+            raise
+        return rebuilt
 
 
 def _spread_directions(d: int, count: int = 64) -> np.ndarray:

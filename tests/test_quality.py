@@ -190,6 +190,18 @@ def test_max_norm_over_ball_hard_case_closed_form():
     assert np.isclose(max_norm_over_ball(np.array([3.0, 0]), np.zeros((2, 2))), 3.0)
 
 
+def test_max_norm_over_ball_near_the_hard_case():
+    """a = (eps, 0.3), B = diag(2, 1): as eps -> 0 the maximum tends to the hard case's
+    sqrt(4.12) (u2 = 0.1), and the root lambda - h_max ~ eps/2 must keep its precision (the
+    secular equation solved for lambda itself loses it: relative error ~1e-6 at eps 1e-12)."""
+    for eps in (1e-12, 1e-9, 0.0):
+        value = max_norm_over_ball(np.array([eps, 0.3]), np.diag([2.0, 1.0]))
+        assert np.isclose(value, math.sqrt(4.12), rtol=1e-9)
+    # batched: the same answer for every grasp, in one call
+    a = np.tile([1e-12, 0.3], (5, 1))
+    assert np.allclose(max_norm_over_ball(a, np.tile(np.diag([2.0, 1.0]), (5, 1, 1))), 2.0297783)
+
+
 def test_max_norm_over_ball_against_multistart_optimiser(rng):
     for _ in range(10):
         a, B = rng.normal(size=5), rng.normal(size=(5, 3))

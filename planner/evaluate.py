@@ -19,6 +19,15 @@ Input (an object; unknown fields are errors)::
                     planar 2x2), default identity; required for "principal_axes" tasks
     J_h             n x m hand Jacobian, optional; its rows in the order of the contact
                     coordinates (per contact: normal, tangent x, tangent y, torsion)
+    posture         {hand, q, X_PO}, optional, not with J_h: the hand's posture, from which
+                    J_h (2.2-10) is computed at the contacts (contact i on finger i)
+        hand        a built-in hand's name or a hand file (as ``grasp-planner plan --hand``),
+                    an inline hand description, or a :class:`~planner.hands.model.Hand`
+        q           joint values: a list in the hand's joint order, or {joint name: value}
+                    naming every joint exactly
+        X_PO        the object's pose in the palm frame, 4x4 (planar hands: also SE(2) 3x3)
+
+The hand's own contact model and friction are not used: ``contact_model`` and ``mu`` are.
 
 Output: see :func:`evaluate_grasp`. All errors are ValueErrors naming the field.
 """
@@ -32,6 +41,10 @@ import numpy as np
 
 from planner.contacts import ContactModel, cone_edges, contact_frames, contact_model
 from planner.grasp import force_closure, grasp_map, is_manipulable, primitive_contact_forces
+from planner.hands.description import HandError, hand_from_dict, load_hand
+from planner.hands.ik import joint_limits
+from planner.hands.kinematics import forward_kinematics, hand_jacobian_from_object, joint_values
+from planner.hands.model import Hand
 from planner.quality import (
     epsilon_l1,
     epsilon_linf,
@@ -62,8 +75,12 @@ FIELDS = {
     "mass",
     "task_frame_rotation",
     "J_h",
+    "posture",
 }
 CONTACT_FIELDS = {"point", "normal", "tangent"}
+POSTURE_FIELDS = {"hand", "q", "X_PO"}
+RIGID_TOL = 1e-6
+"""Tolerance of the rigid-motion checks of ``posture.X_PO`` (R^T R = I, the planar form)."""
 
 
 def _array(value: Any, field: str, shape: tuple[int | None, ...]) -> np.ndarray:
@@ -166,6 +183,143 @@ def _task_ellipsoids(data: Mapping, task: Task) -> tuple[np.ndarray, np.ndarray,
     return D_A, c, D_B
 
 
+def _given_jacobian(data: Mapping, n: int) -> np.ndarray:
+    """``J_h`` as given: (n, m), m >= 1."""
+    J_h = _array(data["J_h"], "J_h", (n, None))
+    if J_h.shape[1] == 0:
+        raise ValueError("J_h: needs at least one column (joint)")
+    return J_h
+
+
+def _posture_hand(spec: Any, planar: bool, k: int) -> Hand:
+    """``posture.hand``: a Hand, a name or file for :func:`load_hand` (what ``grasp-planner
+    plan --hand`` takes), or an inline description for :func:`hand_from_dict`; checked
+    against the grasp (planar or not, one finger per contact)."""
+    if isinstance(spec, Hand):
+        hand = spec
+    elif isinstance(spec, Mapping):
+        hand = hand_from_dict(dict(spec), "posture.hand")
+    elif isinstance(spec, str):
+        try:
+            hand = load_hand(spec)
+        except HandError as exc:
+            raise HandError(f"posture.hand: {exc}") from None
+    else:
+        raise ValueError(
+            "posture.hand: expected a hand's name (a string) or a hand description (an "
+            f"object), got {type(spec).__name__}"
+        )
+    if hand.planar != planar:
+        kind = ("spatial", "planar")
+        raise ValueError(
+            f"posture.hand: the hand {hand.name!r} is {kind[hand.planar]}, the grasp is "
+            f"{kind[planar]} (planar: {str(planar).lower()})"
+        )
+    if len(hand.fingers) != k:
+        raise ValueError(
+            f"posture: the hand {hand.name!r} has {len(hand.fingers)} fingers, got {k} "
+            f"contacts (contact i is touched by finger i: "
+            f"{', '.join(f.name for f in hand.fingers)})"
+        )
+    return hand
+
+
+def _posture_q(value: Any, hand: Hand) -> np.ndarray:
+    """``posture.q`` (m,) in ``hand.joint_names`` order, finite (:func:`joint_values`)."""
+    try:
+        return joint_values(hand, value)
+    except ValueError as exc:  # "q: ..." -> "posture.q: ..."
+        raise ValueError(f"posture.{exc}") from None
+
+
+def _posture_pose(value: Any, planar: bool) -> np.ndarray:
+    """``posture.X_PO`` as a rigid motion: (4, 4), or planar SE(2) (3, 3) (a planar 4x4
+    must keep z: it is reduced to its SE(2) part)."""
+    field = "posture.X_PO"
+    X = _array(value, field, (None, None))
+    allowed = [(4, 4), (3, 3)] if planar else [(4, 4)]
+    if X.shape not in allowed:
+        raise ValueError(
+            f"{field}: expected shape {' or '.join(_shape_text(a) for a in allowed)}"
+            f"{' (SE(2))' if planar else ''}, got {list(X.shape)}"
+        )
+    if planar and X.shape == (4, 4):
+        if not np.allclose(X[2], [0, 0, 1, 0], atol=RIGID_TOL) or not np.allclose(
+            X[:2, 2], 0, atol=RIGID_TOL
+        ):
+            raise ValueError(
+                f"{field}: a planar hand's object pose must be a motion in the x-y plane "
+                "(row 2 = [0, 0, 1, 0], column 2 = [0, 0, 1, 0]); or give the SE(2) 3x3"
+            )
+        X = X[np.ix_([0, 1, 3], [0, 1, 3])]
+    dim = len(X) - 1
+    R = X[:dim, :dim]
+    if not np.allclose(R.T @ R, np.eye(dim), atol=RIGID_TOL) or np.linalg.det(R) < 0:
+        raise ValueError(
+            f"{field}: the block X_PO[:{dim}, :{dim}] must be a rotation matrix (R^T R = I, det 1)"
+        )
+    last = np.eye(dim + 1)[dim]
+    if not np.allclose(X[dim], last, atol=RIGID_TOL):
+        raise ValueError(f"{field}: the last row must be {last.astype(int).tolist()}")
+    return X
+
+
+def _tip_residual(
+    hand: Hand, q: np.ndarray, X_PO: np.ndarray, points: np.ndarray, frames: np.ndarray
+) -> float:
+    """max_i |fingertip point i - contact point i| in the object frame: the fingertip
+    centre by forward kinematics (2.2-5), moved by its radius along the inward normal (the
+    frames' normal axis). ``X_PO`` (4, 4) or planar (3, 3); ``points`` (k, 3) or (k, 2);
+    ``frames`` (k, 3, 3) or (k, 2, 2)."""
+    dim = points.shape[1]
+    centres_P = forward_kinematics(hand, q)[:, :dim, 3]
+    X_OP = np.linalg.inv(X_PO)
+    centres_O = centres_P @ X_OP[:dim, :dim].T + X_OP[:dim, dim]
+    inward = frames[:, :, 0] if dim == 2 else frames[:, :, 2]
+    radii = np.array([f.fingertip.radius for f in hand.fingers])[:, None]
+    return float(np.linalg.norm(centres_O + radii * inward - points, axis=1).max())
+
+
+def _posture(
+    spec: Any, planar: bool, model: ContactModel, points: np.ndarray, frames: np.ndarray
+) -> dict[str, Any]:
+    r"""J_h (2.2-10) of ``posture`` at the contacts, and how well the posture fits them.
+
+    Parameters
+    ----------
+    spec : mapping
+        ``{hand, q, X_PO}`` (module docstring).
+    planar : bool
+    model : ContactModel
+        The grasp's contact model (J_h's rows must match G's columns).
+    points : ndarray, shape (k, 3) (planar (k, 2))
+        Contact points ``p_OC`` in the object frame.
+    frames : ndarray, shape (k, 3, 3) (planar (k, 2, 2))
+        The contact frames ``R_OC`` of G (2.2-4), as :func:`_parse_contacts` builds them.
+
+    Returns
+    -------
+    dict
+        ``J_h`` (n, m) (2.2-10), ``tip_residual`` (see :func:`_tip_residual`, the units of
+        the input) and ``joint_limit_violation`` (the largest amount by which q leaves its
+        limits; 0 inside them).
+    """
+    _check_fields(spec, POSTURE_FIELDS, "posture", POSTURE_FIELDS)
+    hand = _posture_hand(spec["hand"], planar, len(points))
+    q = _posture_q(spec["q"], hand)
+    X_PO = _posture_pose(spec["X_PO"], planar)
+    J_h = hand_jacobian_from_object(hand, q, X_PO, points, frames, model.value)
+    if not np.all(np.isfinite(J_h)):
+        raise ValueError("posture: the hand Jacobian is not finite (q or X_PO too large)")
+    lower, upper = joint_limits(hand)
+    outside = np.concatenate([[0.0], lower - q, q - upper])
+    return {
+        "J_h": J_h,
+        "tip_residual": _tip_residual(hand, q, X_PO, points, frames),
+        "joint_limit_violation": float(np.nanmax(outside)),
+    }
+
+
 def _finite_or_none(value: float) -> float | None:
     return float(value) if np.isfinite(value) else None
 
@@ -184,9 +338,13 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
         ``mu_t_volume``, ``mu_w_volume``, ``mu_t_task``, ``mu_w_task`` (Definitions 3-5 and
         3-6 exactly, with unit balls when no task is given), ``mu_w_task_cone``, ``gamma``,
         ``pm_minmax``, ``pm_task`` and ``pm`` (the task form when a task is given, else the
-        min-max form, as in Example 3-8).
+        min-max form, as in Example 3-8); with a posture also the J_h (2.2-10) computed from
+        it (``J_h``), ``tip_residual`` (the largest distance from a fingertip point, by
+        forward kinematics, to its contact) and ``joint_limit_violation``.
     """
     _check_fields(data, FIELDS, "input", {"contacts", "normals"})
+    if "J_h" in data and "posture" in data:
+        raise ValueError("posture: give either posture or J_h, not both (J_h is computed from it)")
     planar = data.get("planar", False)
     if not isinstance(planar, bool):
         raise ValueError(f"planar: expected true or false, got {planar!r}")
@@ -200,6 +358,9 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
     if isinstance(edges, bool) or not isinstance(edges, int) or edges < 3:
         raise ValueError(f"cone_edges: expected an integer >= 3, got {edges!r}")
     points, frames = _parse_contacts(data, planar)
+    posture = None  # before the measures: a bad posture is refused at once
+    if "posture" in data:
+        posture = _posture(data["posture"], planar, model, points, frames)
     com = _array(
         data.get("center_of_mass", np.zeros(points.shape[1])), "center_of_mass", (points.shape[1],)
     )
@@ -221,11 +382,9 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
     closure = force_closure(G, F)
 
     task = _parse_task(data, d)
-    J_h = None
-    if "J_h" in data:
-        J_h = _array(data["J_h"], "J_h", (n, None))
-        if J_h.shape[1] == 0:
-            raise ValueError("J_h: needs at least one column (joint)")
+    J_h = _given_jacobian(data, n) if "J_h" in data else None
+    if posture is not None:
+        J_h = posture["J_h"]
     spectral = singular_value_measures(G, J_h)
     out: dict[str, Any] = {
         "d": d,
@@ -252,6 +411,8 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
         alpha = task_wrench_cone_scale(W, D_A, c)
         out["task"] = task.id
         out["task_epsilon"] = 0.0 if alpha == 0 else 1.0 / alpha
+    if posture is not None:
+        out |= {**posture, "J_h": J_h.tolist()}
     if J_h is None:
         return out
 

@@ -4,15 +4,25 @@ import copy
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from planner.cli import main
+from planner.contacts import contact_frames, wrench_basis
 from planner.evaluate import evaluate_grasp
-from planner.reproduce.figure11 import example_3_8_hand_jacobian
+from planner.hands.description import hand_to_dict, load_hand
+from planner.hands.ik import joint_limits
+from planner.hands.kinematics import forward_kinematics
+from planner.plan import PlanOptions, plan
+from planner.reproduce.figure11 import example_3_8_hand_jacobian, finger_angles
 from planner.tasks import get_task
 from tests.conftest import random_rotation
+
+ROOT = Path(__file__).resolve().parents[1]
+BOX_POSTURE = json.loads((ROOT / "docs/examples/posture_three_finger.json").read_text())
+"""A real grasp: the best of a plan of the three-finger hand on sample:box (api/models.py)."""
 
 
 def sphere_grasp(seed=3, k=3):
@@ -198,6 +208,236 @@ def test_bad_input_names_the_field(data, message):
         evaluate_grasp(data)
 
 
+# ---- a hand posture instead of J_h ---------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def box_plan():
+    """A quick plan (stage 1 only) with uniform friction: no curvature narrowing, so every
+    contact's mu_e is the plan's mu0 and the evaluation's single ``mu`` is the plan's."""
+    options = PlanOptions(candidates=64, refine=0, time_budget=2, seed=0, curvature=False)
+    result = plan("sample:box", "three-finger", "lift_and_place", options)
+    assert result.found
+    return result.to_dict()
+
+
+def plan_evaluation(result: dict, q_by_name: bool = True) -> dict:
+    """The plan's best grasp as the evaluation schema takes it, with its posture."""
+    grasp = result["grasp"]
+    return {
+        "contacts": [{"point": c["point_O"], "normal": c["normal_O"]} for c in grasp["contacts"]],
+        "normals": "outward",
+        "contact_model": result["contact_model"],
+        "mu": result["mu0"],
+        "torque_scale": result["torque_scale"],
+        "task": result["task"],
+        "mass": result["mass"],
+        # a mesh_at_com task: its axes are the mesh's, R_OM = R_MO^T
+        "task_frame_rotation": np.asarray(result["X_MO"])[:3, :3].T.tolist(),
+        "posture": {
+            "hand": result["hand"],
+            "q": grasp["joints"] if q_by_name else grasp["q"],
+            "X_PO": grasp["X_PO"],
+        },
+    }
+
+
+@pytest.mark.parametrize("q_by_name", [True, False], ids=["q_by_name", "q_list"])
+def test_posture_of_a_plan_gives_the_plans_J_h_and_PM(box_plan, q_by_name):
+    grasp = box_plan["grasp"]
+    assert {c["mu_e"] for c in grasp["contacts"]} == {box_plan["mu0"]}
+    out = evaluate_grasp(plan_evaluation(box_plan, q_by_name))
+    measures = grasp["measures"]
+    assert np.allclose(out["J_h"], grasp["J_h"], rtol=0, atol=1e-9)
+    assert np.allclose(out["G"], grasp["G"], rtol=0, atol=1e-12)
+    assert out["pm"] == pytest.approx(grasp["pm"], rel=1e-6, abs=1e-9)
+    for key in ("mu_t_task", "mu_w_task", "mu_t_minmax", "mu_w_minmax", "isotropy"):
+        assert out[key] == pytest.approx(measures[key], rel=1e-6, abs=1e-12), key
+    # same torque scale (given), same cones (mu0, 8 edges): the same epsilon and LP margin
+    assert out["epsilon_l1"] == pytest.approx(measures["epsilon_l1"], rel=1e-6)
+    assert out["force_closure"] and out["force_closure_margin"] == pytest.approx(
+        measures["force_closure_margin"], rel=1e-6
+    )
+    # the posture touches the contacts: the plan's own IK residual, computed apart
+    size = box_plan["torque_scale"]  # the object's largest distance from its centre of mass
+    assert out["tip_residual"] < 1e-6 * size
+    assert out["tip_residual"] == pytest.approx(measures["ik_residual"], abs=1e-12)
+    assert out["joint_limit_violation"] == 0.0
+
+
+def test_docs_posture_example_touches_its_contacts():
+    out = evaluate_grasp(BOX_POSTURE)
+    assert out["tip_residual"] < 1e-7 and out["joint_limit_violation"] == 0.0
+    assert out["force_closure"] and out["manipulable"] and out["task"] == "lift_and_place"
+    with_J_h = {k: v for k, v in BOX_POSTURE.items() if k != "posture"} | {"J_h": out["J_h"]}
+    assert evaluate_grasp(with_J_h)["pm"] == out["pm"]
+
+
+def fingertip_motion(hand, q, p_P, h=1e-6):
+    """By central differences of forward kinematics (2.2-5) only: for each finger, the
+    velocity (3, m) and angular velocity (3, m) in the palm of the fingertip-fixed point at
+    p_P[i] (k, 3), per unit rate of each joint."""
+    X = forward_kinematics(hand, q)
+    r_T = np.einsum("kji,kj->ki", X[:, :3, :3], p_P - X[:, :3, 3])  # the point in T, fixed
+    v = np.zeros((len(hand.fingers), 3, hand.dof))
+    w = np.zeros_like(v)
+    for j in range(hand.dof):
+        step = np.eye(hand.dof)[j] * h
+        Xp, Xm = forward_kinematics(hand, q + step), forward_kinematics(hand, q - step)
+        points = [np.einsum("kij,kj->ki", Y[:, :3, :3], r_T) + Y[:, :3, 3] for Y in (Xp, Xm)]
+        v[:, :, j] = (points[0] - points[1]) / (2 * h)
+        S = (Xp[:, :3, :3] - Xm[:, :3, :3]) / (2 * h) @ np.swapaxes(X[:, :3, :3], 1, 2)
+        w[:, :, j] = np.stack([S[:, 2, 1], S[:, 0, 2], S[:, 1, 0]], axis=-1)
+    return v, w
+
+
+@pytest.mark.parametrize(
+    ("hand_name", "model"),
+    [("three-finger", "pcwf"), ("three-finger", "soft"), ("four-finger", "frictionless")],
+)
+def test_posture_J_h_is_the_fingertip_velocity_in_the_contact_frames(hand_name, model):
+    r"""Rows of contact i = B_i^T (R_PC^T v, R_PC^T omega) (2.2-10): the velocity of the
+    fingertip-fixed point at the contact (pcwf: normal, tangent x, tangent y) and, for soft
+    fingers, the spin about the normal. Any posture: the contacts need not be on the tips."""
+    rng = np.random.default_rng(11)
+    hand = load_hand(hand_name)
+    k = len(hand.fingers)
+    lower, upper = joint_limits(hand)
+    q = rng.uniform(lower, upper)
+    X_PO = np.eye(4)
+    X_PO[:3, :3], X_PO[:3, 3] = random_rotation(rng), rng.normal(scale=0.05, size=3)
+    points = rng.normal(scale=0.04, size=(k, 3))
+    normals = rng.normal(size=(k, 3))
+    tangents = np.cross(normals, rng.normal(size=(k, 3)))
+    data = {
+        "contacts": [
+            {"point": p.tolist(), "normal": n.tolist(), "tangent": t.tolist()}
+            for p, n, t in zip(points, normals, tangents, strict=True)
+        ],
+        "normals": "outward",
+        "contact_model": model,
+        "posture": {"hand": hand_name, "q": q.tolist(), "X_PO": X_PO.tolist()},
+    }
+    J_h = np.array(evaluate_grasp(data)["J_h"])
+    R_PC = X_PO[:3, :3] @ contact_frames(normals, tangents, inward=False)
+    v, w = fingertip_motion(hand, q, points @ X_PO[:3, :3].T + X_PO[:3, 3])
+    B_T = wrench_basis(model).T
+    n_i = B_T.shape[0]
+    assert J_h.shape == (k * n_i, hand.dof)
+    for i in range(k):
+        twist_C = np.concatenate([R_PC[i].T @ v[i], R_PC[i].T @ w[i]])
+        assert np.allclose(J_h[i * n_i : (i + 1) * n_i], B_T @ twist_C, rtol=0, atol=1e-8)
+
+
+def test_planar_posture_of_example_3_8():
+    """The planar hand at the Example 3-8 posture (theta11 = 30 deg): J_h is minus the
+    paper's (3.1-8)-(3.1-10) (its contact frames, tests/test_kinematics.py), the PM the same;
+    the point fingertips touch the contacts; a 4x4 pose in the plane gives the same."""
+    theta11 = np.radians(30.0)
+    q = np.stack(finger_angles(theta11), axis=-1).tolist()
+    X_PO = [[1, 0, 0], [0, 1, 2 * np.sin(theta11)], [0, 0, 1]]
+    data = _without(EXAMPLE_3_8, "J_h") | {
+        "posture": {"hand": "planar-two-finger", "q": q, "X_PO": X_PO}
+    }
+    out = evaluate_grasp(data)
+    assert np.allclose(out["J_h"], -example_3_8_hand_jacobian(theta11), atol=1e-14)
+    assert out["pm"] == pytest.approx(evaluate_grasp(EXAMPLE_3_8)["pm"], rel=1e-12)
+    assert out["tip_residual"] < 1e-12 and out["joint_limit_violation"] == 0.0
+    X4 = np.eye(4)
+    X4[1, 3] = 2 * np.sin(theta11)
+    data["posture"]["X_PO"] = X4.tolist()
+    assert np.allclose(evaluate_grasp(data)["J_h"], out["J_h"], atol=1e-15)
+
+
+def test_posture_reports_limits_and_residuals_without_refusing():
+    data = copy.deepcopy(BOX_POSTURE)
+    hand = load_hand("three-finger")
+    _, upper = joint_limits(hand)
+    data["posture"]["q"]["thumb_2"] = upper[hand.joint_names.index("thumb_2")] + 0.25
+    data["posture"]["q"]["finger1_1"] = -3.0  # its limit is -1.5708: 1.4292 beyond it
+    out = evaluate_grasp(data)
+    assert out["joint_limit_violation"] == pytest.approx(3.0 - 1.5708)
+    moved = copy.deepcopy(BOX_POSTURE)
+    moved["posture"]["X_PO"][0][3] += 0.01  # the object 1 cm off the fingertips
+    assert evaluate_grasp(moved)["tip_residual"] == pytest.approx(0.01, rel=1e-5)
+
+
+def test_inline_hand_and_hand_object_equal_the_built_in_hand():
+    built_in = evaluate_grasp(BOX_POSTURE)["J_h"]
+    hand = load_hand("three-finger")
+    for spec in (hand_to_dict(hand), hand):
+        data = copy.deepcopy(BOX_POSTURE)
+        data["posture"]["hand"] = spec
+        assert evaluate_grasp(data)["J_h"] == built_in
+
+
+def _posture(**changes):
+    data = copy.deepcopy(BOX_POSTURE)
+    data["posture"].update(changes)
+    return data
+
+
+def _q(**changes):
+    return _posture(q={**BOX_POSTURE["posture"]["q"], **changes})
+
+
+def _X(i, j, value, base=None):
+    X = copy.deepcopy(base or BOX_POSTURE["posture"]["X_PO"])
+    X[i][j] = value
+    return _posture(X_PO=X)
+
+
+NINE = [0.1] * 9
+BAD_POSTURES = [
+    (BOX_POSTURE | {"J_h": np.eye(9).tolist()}, "posture: give either posture or J_h, not both"),
+    (BOX_POSTURE | {"posture": [1]}, "posture: expected an object"),
+    (_posture(colour="red"), "posture: unknown field 'colour'; allowed: X_PO, hand, q"),
+    (_without(BOX_POSTURE, "posture") | {"posture": {"hand": "three-finger", "q": NINE}},
+     "posture: missing required field 'X_PO'"),
+    (_posture(hand="six-finger"), "posture.hand: six-finger: not a built-in hand"),
+    (_posture(hand=3), "posture.hand: expected a hand's name"),
+    (_posture(hand={"name": "x", "fingers": []}), "posture.hand: fingers: must not be empty"),
+    (_posture(hand="planar-two-finger"),
+     "posture.hand: the hand 'planar-two-finger' is planar, the grasp is spatial"),
+    (BOX_POSTURE | {"contacts": BOX_POSTURE["contacts"][:2]},
+     "posture: the hand 'three-finger' has 3 fingers, got 2 contacts"),
+    (_posture(hand="four-finger", q=[0.1] * 12),
+     "posture: the hand 'four-finger' has 4 fingers, got 3 contacts"),
+    (_posture(q=[0.1] * 8), "posture.q: expected 9 values in the order finger1_1"),
+    (_q(wrist=0.0), "posture.q: unknown joint 'wrist' for hand 'three-finger'"),
+    (_posture(q={"finger1_1": 0.0}), "posture.q: missing joint 'finger1_2'"),
+    (_q(thumb_1="a"), "posture.q: thumb_1: expected a number"),
+    (_q(thumb_1=True), "posture.q: thumb_1: expected a number"),
+    (_q(thumb_1=float("nan")), "posture.q: joint values must be finite"),
+    (_posture(q="open"), "posture.q: expected a mapping joint name -> value or a list"),
+    (_posture(X_PO=np.eye(3).tolist()), r"posture.X_PO: expected shape \[4, 4\], got \[3, 3\]"),
+    (_posture(X_PO=[[1, 0, 0, 0], [0, 1, 0]]), "posture.X_PO: expected numbers"),
+    (_X(0, 3, float("inf")), "posture.X_PO: values must be finite"),
+    (_X(0, 0, 2.0), r"posture.X_PO: the block X_PO\[:3, :3\] must be a rotation matrix"),
+    (_posture(X_PO=np.diag([1, 1, -1.0, 1]).tolist()), "must be a rotation matrix"),
+    (_X(3, 0, 1.0), r"posture.X_PO: the last row must be \[0, 0, 0, 1\]"),
+]  # fmt: skip
+PLANAR_POSTURE = {"hand": "planar-two-finger", "q": [0.5, 2.0, 2.6, 2.0]}
+BAD_POSTURES += [
+    (EXAMPLE_3_8 | {"posture": PLANAR_POSTURE | {"X_PO": np.eye(3).tolist()}},
+     "posture: give either posture or J_h, not both"),
+    (_without(EXAMPLE_3_8, "J_h") | {"posture": PLANAR_POSTURE | {"X_PO": np.eye(2).tolist()}},
+     r"posture.X_PO: expected shape \[4, 4\] or \[3, 3\] \(SE\(2\)\), got \[2, 2\]"),
+    (_without(EXAMPLE_3_8, "J_h")
+     | {"posture": PLANAR_POSTURE | {"X_PO": np.diag([1, -1, -1, 1.0]).tolist()}},
+     "posture.X_PO: a planar hand's object pose must be a motion in the x-y plane"),
+    (_without(EXAMPLE_3_8, "J_h")
+     | {"posture": PLANAR_POSTURE | {"hand": "three-finger", "X_PO": np.eye(4).tolist()}},
+     "posture.hand: the hand 'three-finger' is spatial, the grasp is planar"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("data", "message"), BAD_POSTURES)
+def test_bad_posture_names_the_field(data, message):
+    with pytest.raises(ValueError, match=message):
+        evaluate_grasp(data)
+
+
 # ---- the command line ------------------------------------------------------------------
 
 
@@ -210,6 +450,16 @@ def test_cli_evaluate_file_and_stdin(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr("sys.stdin", __import__("io").StringIO(json.dumps(EXAMPLE_3_8)))
     assert main(["evaluate", "-", "--with-matrices"]) == 0
     assert "G" in json.loads(capsys.readouterr().out)
+
+
+def test_cli_evaluate_posture_file(capsys):
+    path = ROOT / "docs/examples/posture_three_finger.json"
+    assert main(["evaluate", str(path)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["pm"] == pytest.approx(evaluate_grasp(BOX_POSTURE)["pm"], rel=1e-12)
+    assert "J_h" not in out and out["tip_residual"] < 1e-7
+    assert main(["evaluate", str(path), "--with-matrices"]) == 0
+    assert np.shape(json.loads(capsys.readouterr().out)["J_h"]) == (9, 9)
 
 
 @pytest.mark.parametrize(

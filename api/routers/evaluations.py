@@ -8,6 +8,7 @@ from fastapi import APIRouter
 
 from api.models import EvaluationRequest, EvaluationResult, Problem
 from api.pool import PoolDep
+from api.resolve import resolve_hand
 from api.settings import SettingsDep
 from api.store import Store, StoreDep
 from planner.evaluate import evaluate_grasp
@@ -19,12 +20,17 @@ router = APIRouter(prefix="/evaluations", tags=["evaluations"])
 
 def _evaluate(store: Store, data: dict[str, Any]) -> dict[str, Any]:
     """In the pool: a custom task id replaced by its stored entry (the SQLite read stays off
-    the event loop; library ids go to the planner as they are), then ``evaluate_grasp``."""
+    the event loop; library ids go to the planner as they are), a posture's hand resolved
+    (:func:`api.resolve.resolve_hand`: built-in, uploaded or inline, never a file), then
+    ``evaluate_grasp``."""
     task = data.get("task")
     if isinstance(task, str) and task not in task_library():
         custom = store.get_task(task)
         if custom is not None:
             data["task"] = custom
+    posture = data.get("posture")
+    if posture is not None:
+        posture["hand"] = resolve_hand(store, posture["hand"], "posture.hand")
     return jsonable(evaluate_grasp(data))
 
 

@@ -16,6 +16,7 @@ from api.jobs import JobRunner
 from api.pool import WorkerPool
 from api.routers import evaluations, hands, health, jobs, meshes, plans, tasks
 from api.routers.health import Metrics, MetricsMiddleware
+from api.routers.plans import prune_plans
 from api.settings import Settings
 from api.store import Store
 
@@ -82,6 +83,8 @@ class BodyLimitMiddleware:
         await self.app(scope, replay, send)
 
 
+UNAUTHORIZED = "missing or wrong X-API-Key header (only when the server sets GRASP_PLANNER_API_KEY)"
+"""The 401 every ``/v1`` operation may answer (:func:`api.errors.require_api_key`)."""
 BODY_ERRORS = {
     "400": "the body could not be parsed (not UTF-8, or broken multipart framing)",
     "413": "the request body exceeds MAX_UPLOAD_BYTES (and 64 KiB of framing)",
@@ -95,11 +98,14 @@ def _problem_media_types(schema: dict[str, Any]) -> dict[str, Any]:
     """Declare every error response as served: ``application/problem+json`` with the Problem
     schema. FastAPI declares a response ``model`` as ``application/json`` and the request
     validation errors (422) as its own ``HTTPValidationError``; both are problem+json here
-    (:mod:`api.errors`). Operations with a body also declare :data:`BODY_ERRORS`."""
+    (:mod:`api.errors`). Operations with a body also declare :data:`BODY_ERRORS`, and those
+    under ``/v1`` the 401 of the optional API key."""
     problem = {PROBLEM_JSON: {"schema": {"$ref": PROBLEM_SCHEMAS[0]}}}
-    for operations in schema.get("paths", {}).values():
+    for path, operations in schema.get("paths", {}).items():
         for operation in operations.values():
             responses = operation.setdefault("responses", {})
+            if path.startswith("/v1/"):
+                responses.setdefault("401", {"description": UNAUTHORIZED, "content": problem})
             if "requestBody" in operation:  # answered before the route runs
                 for status, description in BODY_ERRORS.items():
                     responses.setdefault(status, {"description": description, "content": problem})
@@ -117,16 +123,19 @@ def _problem_media_types(schema: dict[str, Any]) -> dict[str, Any]:
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
-    """The service, with its own store, worker pool and metrics."""
+    """The service, with its own store, worker pools (default and plans) and metrics."""
     settings = settings or Settings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
+        # the retention settings may have changed since the last run
+        await asyncio.to_thread(prune_plans, app.state.store, settings)
         # the job runner: resumes the jobs a stopped (or killed) server left queued or running
         app.state.jobs.start()
         yield
         await asyncio.to_thread(app.state.jobs.stop)  # the running items are recorded first
         app.state.pool.shutdown()
+        app.state.plan_pool.shutdown()
         app.state.store.close()
 
     app = FastAPI(
@@ -138,6 +147,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.store = Store(settings.storage_dir)
     app.state.pool = WorkerPool(settings.workers, settings.queue_limit, settings.retry_after)
+    app.state.plan_pool = WorkerPool(
+        settings.plan_workers,
+        settings.plan_queue_limit,
+        settings.retry_after,
+        name="plans",
+        busy="the planner is busy ({capacity} plans running or queued)",
+    )
     app.state.metrics = Metrics()
     app.state.jobs = JobRunner(app.state.store, settings)
     install_error_handlers(app)
@@ -177,11 +193,11 @@ def serve(
 ) -> None:
     """Run the service with uvicorn until interrupted (``grasp-planner serve``).
 
-    ``workers`` sets the threads of the worker pool for CPU-bound calls (default: the
+    ``workers`` sets the threads of the default pool for CPU-bound calls (default: the
     setting ``GRASP_PLANNER_WORKERS``). ``processes`` > 1 runs that many uvicorn worker
-    processes (each with its own pool; they share the SQLite store in WAL mode): the
-    evaluations are mostly Python and hold the GIL, so only processes use more than one core
-    (BENCHMARKS.md, "Service load").
+    processes (each with its own two pools; they share the port and the SQLite store in WAL
+    mode): the evaluations are mostly Python and hold the GIL, so only processes use more
+    than one core (BENCHMARKS.md, "Service load").
     """
     import os
 

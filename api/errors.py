@@ -82,7 +82,8 @@ class InvalidArchive(ApiError):
 
 
 class PoolFull(ApiError):
-    """The worker pool and its queue are full; retry after ``retry_after`` seconds."""
+    """A worker pool (the default one or the plans') and its queue are full; retry after
+    ``retry_after`` seconds."""
 
     status = 429
 

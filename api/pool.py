@@ -1,7 +1,11 @@
-"""A bounded thread pool for CPU-bound calls (numpy/scipy release the GIL in LAPACK).
+"""Bounded thread pools for CPU-bound calls (numpy/scipy release the GIL in LAPACK).
 
 At most ``workers`` jobs run and ``queue_limit`` wait; a submission beyond that raises
 :class:`api.errors.PoolFull` at once (mapped to 429 with Retry-After) instead of stalling.
+
+The service has two: the default pool (settings ``workers``, ``queue_limit``) for evaluations,
+mesh uploads and hand imports, and the plan pool (``plan_workers``, ``plan_queue_limit``) for
+plans and their drawings, so that multi-second plans never hold up millisecond evaluations.
 """
 
 from __future__ import annotations
@@ -16,19 +20,43 @@ from fastapi import Depends, Request
 
 from api.errors import PoolFull
 
-__all__ = ["PoolDep", "WorkerPool", "get_pool"]
+__all__ = ["PlanPoolDep", "PoolDep", "WorkerPool", "get_plan_pool", "get_pool"]
 
 T = TypeVar("T")
 
 
 class WorkerPool:
-    """``workers`` threads and room for ``queue_limit`` waiting jobs."""
+    """``workers`` threads and room for ``queue_limit`` waiting jobs.
 
-    def __init__(self, workers: int, queue_limit: int, retry_after: int = 1):
+    Parameters
+    ----------
+    workers, queue_limit
+        Threads, and jobs that may wait beyond the busy threads.
+    retry_after
+        Seconds, the Retry-After of the 429 when full.
+    name
+        The pool's name: its metrics label (``pool="default"``) and its threads' prefix.
+    busy
+        The detail of the 429, formatted with ``capacity`` (workers + queue slots).
+    """
+
+    def __init__(
+        self,
+        workers: int,
+        queue_limit: int,
+        retry_after: int = 1,
+        *,
+        name: str = "default",
+        busy: str = "the service is busy ({capacity} jobs running or queued)",
+    ):
         self.workers = workers
         self.capacity = workers + queue_limit
         self.retry_after = retry_after
-        self._executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="grasp-pool")
+        self.name = name
+        self.busy = busy
+        self._executor = ThreadPoolExecutor(
+            max_workers=workers, thread_name_prefix=f"grasp-pool-{name}"
+        )
         self._slots = threading.BoundedSemaphore(self.capacity)
         self._lock = threading.Lock()
         self._pending = 0
@@ -54,8 +82,7 @@ class WorkerPool:
             with self._lock:
                 self.rejected += 1
             raise PoolFull(
-                f"the service is busy ({self.capacity} jobs running or queued); retry later",
-                self.retry_after,
+                self.busy.format(capacity=self.capacity) + "; retry later", self.retry_after
             )
         with self._lock:
             self._pending += 1
@@ -93,3 +120,12 @@ async def get_pool(request: Request) -> WorkerPool:
 
 
 PoolDep = Annotated[WorkerPool, Depends(get_pool)]
+
+
+async def get_plan_pool(request: Request) -> WorkerPool:
+    """The plan pool of the app serving the request: plans, their PNG and GLB (a FastAPI
+    dependency)."""
+    return request.app.state.plan_pool
+
+
+PlanPoolDep = Annotated[WorkerPool, Depends(get_plan_pool)]

@@ -43,6 +43,27 @@ class Settings(BaseSettings):
         max(1, min(4, os.cpu_count() or 1)), gt=0, description="threads for CPU-bound work"
     )
     queue_limit: int = Field(16, ge=0, description="jobs waiting beyond the busy workers")
+    plan_workers: int = Field(
+        1,
+        gt=0,
+        description="threads of the plan pool: plans (POST /v1/plans) and their render.png "
+        "and scene.glb, apart from the pool of evaluations, uploads and imports (WORKERS)",
+    )
+    plan_queue_limit: int = Field(
+        8, ge=0, description="plans waiting beyond the busy plan workers (then 429)"
+    )
+    plan_retention_days: float | None = Field(
+        None,
+        gt=0,
+        description="stored plans older than this are deleted (after each new plan and at "
+        "startup), days; unset: kept forever",
+    )
+    max_plans: int | None = Field(
+        None,
+        gt=0,
+        description="most stored plans; the oldest beyond it are deleted (after each new plan "
+        "and at startup); unset: no limit",
+    )
     retry_after: int = Field(1, gt=0, description="seconds, the Retry-After of a 429")
     job_workers: int = Field(
         1,

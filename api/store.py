@@ -5,6 +5,13 @@ hands (the full description, its summary and the import parameters; the model fi
 archive upload are kept in ``hands/<id>/`` of the storage directory) and plans (the request,
 the result and, once asked for, the rendered PNG and GLB of the best grasp) survive a restart.
 One connection guarded by a lock, usable from any thread.
+
+Plans can be deleted and are pruned (:meth:`Store.prune_plans`: the oldest beyond a count, those
+older than a retention); nothing else refers to a plan (a job records its items' results in
+``job_results`` itself), so a pruned plan leaves no dangling reference.
+
+The schema of an existing database is brought up to date on opening: ``SCHEMA`` creates what
+is missing, then the steps of :data:`MIGRATIONS` beyond ``PRAGMA user_version`` run, in order.
 """
 
 from __future__ import annotations
@@ -83,6 +90,13 @@ CREATE TABLE IF NOT EXISTS job_results (
 CREATE INDEX IF NOT EXISTS job_results_order ON job_results (job_id, seq);
 """
 
+MIGRATIONS = (
+    # 1: plans listed newest first and pruned by creation time
+    "CREATE INDEX IF NOT EXISTS plans_created ON plans (created, id);",
+)
+"""Schema steps; step ``i`` (from 1) brings ``PRAGMA user_version`` ``i - 1`` to ``i``. Each
+must also work on a database that older code has written since (``IF NOT EXISTS``)."""
+
 JOB_STATES = ("queued", "running", "done", "cancelled", "failed")
 JOB_ACTIVE = ("queued", "running")
 """States of a job the runner still has to take (or resume after a restart)."""
@@ -104,7 +118,22 @@ class Store:
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=NORMAL")
             self._db.executescript(SCHEMA)
+            self._migrate()
             self._db.commit()
+
+    def _migrate(self) -> None:
+        """Run the steps of :data:`MIGRATIONS` the database has not had (lock held)."""
+        version = self._db.execute("PRAGMA user_version").fetchone()[0]
+        for number, step in enumerate(MIGRATIONS[version:], start=version + 1):
+            self._db.executescript(
+                f"BEGIN IMMEDIATE; {step} PRAGMA user_version = {number}; COMMIT;"
+            )
+
+    @property
+    def schema_version(self) -> int:
+        """``PRAGMA user_version``: the migrations applied."""
+        with self._lock:
+            return self._db.execute("PRAGMA user_version").fetchone()[0]
 
     def close(self) -> None:
         with self._lock:
@@ -249,8 +278,17 @@ class Store:
 
     # plans ----------------------------------------------------------------------------------
 
-    def put_plan(self, plan_id: str, request: dict[str, Any], result: dict[str, Any]) -> None:
-        """Store a plan: the request as given (defaults filled in) and ``PlanResult.to_dict()``."""
+    def put_plan(
+        self,
+        plan_id: str,
+        request: dict[str, Any],
+        result: dict[str, Any],
+        *,
+        created: float | None = None,
+    ) -> None:
+        """Store a plan: the request as given (defaults filled in) and ``PlanResult.to_dict()``.
+
+        ``created`` is the creation time (Unix seconds; default: now)."""
         with self._lock, self._db:
             self._db.execute(
                 "INSERT INTO plans (id, request, result, created) VALUES (?, ?, ?, ?)",
@@ -258,9 +296,62 @@ class Store:
                     plan_id,
                     json.dumps(request, allow_nan=False),
                     json.dumps(result, allow_nan=False),
-                    time.time(),
+                    time.time() if created is None else created,
                 ),
             )
+
+    def delete_plan(self, plan_id: str) -> bool:
+        """Delete a plan and its artifacts; False when there was no such plan."""
+        with self._lock, self._db:
+            cursor = self._db.execute("DELETE FROM plans WHERE id = ?", (plan_id,))
+            return cursor.rowcount == 1
+
+    def prune_plans(
+        self,
+        max_plans: int | None = None,
+        retention_days: float | None = None,
+        *,
+        now: float | None = None,
+    ) -> int:
+        """Delete the plans older than ``retention_days`` and the oldest beyond the newest
+        ``max_plans`` (None: no such limit); the number deleted.
+
+        Parameters
+        ----------
+        max_plans
+            Plans kept at most, the newest by creation time (ties: by id).
+        retention_days
+            Age in days beyond which a plan is deleted.
+        now
+            The present, Unix seconds (default: the clock).
+        """
+        deleted = 0
+        with self._lock, self._db:
+            if retention_days is not None:
+                cutoff = (time.time() if now is None else now) - retention_days * 86400.0
+                deleted += self._db.execute(
+                    "DELETE FROM plans WHERE created < ?", (cutoff,)
+                ).rowcount
+            if max_plans is not None:
+                deleted += self._db.execute(
+                    "DELETE FROM plans WHERE id IN (SELECT id FROM plans "
+                    "ORDER BY created DESC, id DESC LIMIT -1 OFFSET ?)",
+                    (max_plans,),
+                ).rowcount
+        return deleted
+
+    def list_plans(self, offset: int, limit: int) -> list[dict[str, Any]]:
+        """``{id, created, mesh, hand, task, pm}`` of the stored plans, newest first (``pm``:
+        the best grasp's, None when the plan found none)."""
+        with self._lock:
+            rows = self._db.execute(
+                "SELECT id, created, json_extract(result, '$.mesh') AS mesh, "
+                "json_extract(result, '$.hand') AS hand, json_extract(result, '$.task') AS task, "
+                "json_extract(result, '$.grasp.pm') AS pm "
+                "FROM plans ORDER BY created DESC, id DESC LIMIT ? OFFSET ?",
+                (limit, offset),
+            ).fetchall()
+        return [dict(row) for row in rows]
 
     def get_plan(self, plan_id: str) -> dict[str, Any] | None:
         """``{id, request, result, created}`` or None."""

@@ -47,6 +47,7 @@ def _evaluate(args: argparse.Namespace) -> None:
     result = evaluate_grasp(_read_json(args.file))
     if not args.with_matrices:
         result.pop("G", None)
+        result.pop("J_h", None)
     _print_json(result)
 
 
@@ -342,7 +343,9 @@ def _serve(args: argparse.Namespace) -> None:
             f"serve needs the service dependencies ({error.name} is missing): "
             "reinstall grasp-planner (pip install grasp-planner)"
         ) from None
-    serve(args.host, args.port, workers=args.workers)
+    if args.processes < 1:
+        raise UsageError(f"--processes: at least 1, got {args.processes}")
+    serve(args.host, args.port, workers=args.workers, processes=args.processes)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -385,7 +388,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     evaluate = sub.add_parser("evaluate", help="measures of one grasp given as JSON")
     evaluate.add_argument("file", help="a JSON file, or - for standard input")
-    evaluate.add_argument("--with-matrices", action="store_true", help="include G in the output")
+    evaluate.add_argument(
+        "--with-matrices",
+        action="store_true",
+        help="include G (and the J_h of a posture) in the output",
+    )
     evaluate.set_defaults(run=_evaluate)
 
     reproduce = sub.add_parser("reproduce", help="reproduce a figure of the paper")
@@ -487,6 +494,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         help="threads of the pool for CPU-bound work (default: GRASP_PLANNER_WORKERS)",
+    )
+    serve.add_argument(
+        "--processes",
+        type=int,
+        default=1,
+        help="server processes sharing the port and the store (default 1; one per core "
+        "serves the most evaluations: they are mostly Python and hold the GIL)",
     )
     serve.set_defaults(run=_serve)
     return parser

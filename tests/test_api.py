@@ -19,11 +19,14 @@ from api.app import create_app
 from api.routers.evaluations import jsonable
 from api.settings import Settings
 from planner.evaluate import evaluate_grasp
+from planner.hands.description import hand_to_dict, load_hand
 from planner.tasks import task_library
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE_3_8 = json.loads((ROOT / "docs/examples/example_3_8.json").read_text())
 SPHERE = json.loads((ROOT / "docs/examples/sphere_three_fingers.json").read_text())
+POSTURE = json.loads((ROOT / "docs/examples/posture_three_finger.json").read_text())
+THREE_FINGER = json.loads(json.dumps(jsonable(hand_to_dict(load_hand("three-finger")))))
 BOX_STL = (ROOT / "meshes/box.stl").read_bytes()
 PROBLEM = "application/problem+json"
 
@@ -158,6 +161,86 @@ def test_bad_evaluations_are_422_naming_the_field(client, body, detail):
     assert_problem(client.post("/v1/evaluations", json=body), 422, detail)
 
 
+def test_posture_evaluation_equals_the_library(client):
+    response = client.post("/v1/evaluations", json=POSTURE)
+    assert response.status_code == 200, response.text
+    served = response.json()
+    assert close(served, as_served(json.loads(json.dumps(jsonable(evaluate_grasp(POSTURE))))))
+    assert len(served["J_h"]) == 9 and served["tip_residual"] < 1e-7
+    assert served["joint_limit_violation"] == 0.0
+
+
+def test_openapi_posture_example_is_the_docs_file(client):
+    spec = client.get("/openapi.json").json()
+    request = spec["components"]["schemas"]["EvaluationRequest"]
+    assert POSTURE in request["examples"]
+    posture = spec["components"]["schemas"]["Posture"]
+    assert set(posture["required"]) == {"hand", "q", "X_PO"} and posture["description"]
+    result = spec["components"]["schemas"]["EvaluationResult"]["properties"]
+    assert {"J_h", "tip_residual", "joint_limit_violation"} <= set(result)
+
+
+def test_posture_with_an_uploaded_or_inline_hand(client):
+    expected = client.post("/v1/evaluations", json=POSTURE).json()["J_h"]
+    uploaded = client.post("/v1/hands", json=THREE_FINGER | {"name": "my-three"})
+    assert uploaded.status_code == 201, uploaded.text
+    for hand in (uploaded.json()["id"], THREE_FINGER | {"name": "inline-three"}):
+        body = POSTURE | {"posture": POSTURE["posture"] | {"hand": hand}}
+        response = client.post("/v1/evaluations", json=body)
+        assert response.status_code == 200, response.text
+        assert response.json()["J_h"] == expected
+
+
+def _posture(**changes) -> dict:
+    return POSTURE | {"posture": POSTURE["posture"] | changes}
+
+
+@pytest.mark.parametrize(
+    ("body", "status", "detail"),
+    [
+        (POSTURE | {"J_h": [[1.0] * 9] * 9}, 422, "posture: give either posture or J_h, not both"),
+        (POSTURE | {"posture": [1]}, 422, "posture: Input should be a valid dictionary"),
+        (_posture(colour="red"), 422, "posture.colour: Extra inputs are not permitted"),
+        (_posture(hand="six-finger"), 422, "posture.hand: unknown hand 'six-finger'"),
+        (_posture(hand="../hand.yaml"), 422, "posture.hand: Value error"),
+        (_posture(hand=3), 422, "posture.hand: expected a reference (a string) or an inline"),
+        (_posture(hand={"name": "x", "fingers": []}), 422, "posture.hand: fingers"),
+        (_posture(hand=THREE_FINGER | {"source": {"urdf": "/etc/x.urdf"}}), 422,
+         "posture.hand: source: a description that imports"),
+        (_posture(hand="planar-two-finger"), 422, "posture.hand: the hand 'planar-two-finger'"),
+        (POSTURE | {"contacts": POSTURE["contacts"][:2]}, 422, "has 3 fingers, got 2 contacts"),
+        (_posture(q=[0.1] * 8), 422, "posture.q: expected 9 values"),
+        (_posture(q={"wrist": 0.1}), 422, "posture.q: unknown joint 'wrist'"),
+        (_posture(q={"finger1_1": 0.1}), 422, "posture.q: missing joint 'finger1_2'"),
+        (_posture(q="open"), 422, "posture.q"),
+        (_posture(q=[True] * 9), 422, "posture.q"),
+        (_posture(X_PO=[[1, 0, 0], [0, 1, 0], [0, 0, 1]]), 422, "posture.X_PO: expected shape"),
+        (_posture(X_PO=[[1, 0, 0, 0]] * 2), 422, "posture.X_PO: List should have at least 3"),
+        (_posture(X_PO=[[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]), 422,
+         "posture.X_PO: the block X_PO[:3, :3] must be a rotation matrix"),
+        (_posture(X_PO="identity"), 422, "posture.X_PO"),
+        ({k: v for k, v in POSTURE.items() if k != "posture"} | {"posture": {"hand": "x"}},
+         422, "posture.q: Field required"),
+    ],
+)  # fmt: skip
+def test_bad_postures_are_problems_naming_the_field(client, body, status, detail):
+    assert_problem(client.post("/v1/evaluations", json=body), status, detail)
+
+
+@pytest.mark.parametrize("number", [b"NaN", b"Infinity", b"-1e999"])
+def test_non_finite_posture_numbers_are_422(client, number):
+    body = json.dumps(POSTURE).replace("0.7662681878777203", "%s").encode() % number
+    response = client.post(
+        "/v1/evaluations", content=body, headers={"content-type": "application/json"}
+    )
+    assert_problem(response, 422, "posture.q: joint values must be finite")
+    body = json.dumps(POSTURE).replace("0.09288994888555047", "%s").encode() % number
+    response = client.post(
+        "/v1/evaluations", content=body, headers={"content-type": "application/json"}
+    )
+    assert_problem(response, 422, "posture.X_PO: values must be finite")
+
+
 @pytest.mark.parametrize("number", [b"NaN", b"Infinity", b"-1e999", b"1e400"])
 def test_non_finite_numbers_are_422(client, number):
     # JSON has no NaN; Python's parser reads these tokens anyway: the planner refuses them
@@ -246,8 +329,8 @@ def test_pool_full_is_429_with_retry_after(tmp_path):
             assert_problem(response, 429, "busy")
             assert response.headers["retry-after"] == "7"
             metrics = c.get("/metrics").text
-            assert "grasp_planner_pool_running 1" in metrics
-            assert "grasp_planner_pool_rejected_total 1" in metrics
+            assert 'grasp_planner_pool_running{pool="default"} 1' in metrics
+            assert 'grasp_planner_pool_rejected_total{pool="default"} 1' in metrics
         finally:
             release.set()
             blocker.result(timeout=10)
@@ -407,6 +490,26 @@ def test_api_key(tmp_path):
         assert c.get("/v1/tasks").status_code == 200
 
 
+def test_openapi_declares_the_401_of_every_v1_operation(tmp_path):
+    """Each /v1 operation declares the key's 401 as problem+json, the probes do not; and each
+    operation really answers 401 without the key (a GET or a POST with an empty body)."""
+    with make_client(tmp_path, api_key="s3cret") as c:
+        spec = c.get("/openapi.json").json()
+        checked = 0
+        for path, operations in spec["paths"].items():
+            for method, operation in operations.items():
+                declared = operation["responses"].get("401")
+                if not path.startswith("/v1/"):
+                    assert declared is None, (method, path)
+                    continue
+                assert list(declared["content"]) == ["application/problem+json"], (method, path)
+                concrete = path.replace("{", "").replace("}", "")  # any id: the key comes first
+                response = c.request(method.upper(), concrete)
+                assert_problem(response, 401, "X-API-Key")
+                checked += 1
+        assert checked >= 15
+
+
 def test_unexpected_errors_are_a_problem_500(tmp_path):
     settings = Settings(storage_dir=tmp_path / "store")
     app = create_app(settings)
@@ -429,7 +532,7 @@ def test_metrics(client):
         in text
     )
     assert "# TYPE grasp_planner_request_duration_seconds histogram" in text
-    assert "grasp_planner_pool_queue_depth 0" in text
+    assert 'grasp_planner_pool_queue_depth{pool="default"} 0' in text
 
 
 def test_readiness_fails_when_the_store_is_gone(tmp_path):
@@ -437,3 +540,106 @@ def test_readiness_fails_when_the_store_is_gone(tmp_path):
         c.app.state.store.close()
         assert_problem(c.get("/readyz"), 503, "store")
         assert c.get("/healthz").status_code == 200
+
+
+# the plan pool -------------------------------------------------------------------------------
+
+QUICK_PLAN = {
+    "mesh": "sample:box",
+    "hand": "three-finger",
+    "task": "lift_and_place",
+    "options": {"candidates": 96, "refine": 0, "seed": 3},
+}
+
+
+class Held:
+    """Jobs that hold slots of a worker pool until :meth:`release` (use in a finally)."""
+
+    def __init__(self, pool, n: int = 1):
+        self._release = threading.Event()
+        self._started = threading.Semaphore(0)
+        self.futures = [pool.submit(self._hold) for _ in range(n)]
+
+    def _hold(self) -> None:
+        self._started.release()
+        self._release.wait(10)
+
+    def wait_started(self, n: int = 1) -> None:
+        """Until ``n`` of the jobs run (the pool counts them as running before they start)."""
+        for _ in range(n):
+            assert self._started.acquire(timeout=10)
+
+    def release(self) -> None:
+        self._release.set()
+        for future in self.futures:
+            future.result(timeout=10)
+
+
+def pool_metric(text: str, name: str, pool: str) -> float:
+    """The sample ``grasp_planner_pool_<name>{pool="<pool>"}`` of /metrics."""
+    prefix = f'grasp_planner_pool_{name}{{pool="{pool}"}} '
+    (line,) = [line for line in text.splitlines() if line.startswith(prefix)]
+    return float(line.removeprefix(prefix))
+
+
+def test_full_plan_pool_is_429_while_evaluations_answer(tmp_path):
+    with make_client(tmp_path, plan_workers=1, plan_queue_limit=0, retry_after=5) as c:
+        held = Held(c.app.state.plan_pool)
+        try:
+            held.wait_started()
+            response = c.post("/v1/plans", json=QUICK_PLAN)
+            assert_problem(response, 429, "the planner is busy (1 plans running or queued)")
+            assert response.headers["retry-after"] == "5"
+            assert c.post("/v1/evaluations", json=EXAMPLE_3_8).status_code == 200
+            text = c.get("/metrics").text
+            assert pool_metric(text, "rejected_total", "plans") == 1
+            assert pool_metric(text, "rejected_total", "default") == 0
+        finally:
+            held.release()
+
+
+def test_full_default_pool_says_the_service_is_busy(tmp_path):
+    with make_client(tmp_path, workers=1, queue_limit=0) as c:
+        held = Held(c.app.state.pool)
+        try:
+            response = c.post("/v1/evaluations", json=EXAMPLE_3_8)
+            assert_problem(response, 429, "the service is busy (1 jobs running or queued)")
+        finally:
+            held.release()
+
+
+def test_metrics_report_both_pools(tmp_path):
+    settings = {"workers": 2, "queue_limit": 3, "plan_workers": 1, "plan_queue_limit": 2}
+    with make_client(tmp_path, **settings) as c:
+        held = Held(c.app.state.plan_pool, 2)  # one runs, one waits
+        try:
+            held.wait_started()
+            text = c.get("/metrics").text
+        finally:
+            held.release()
+        expected = {
+            ("running", "default"): 0,
+            ("queue_depth", "default"): 0,
+            ("capacity", "default"): 5,
+            ("rejected_total", "default"): 0,
+            ("running", "plans"): 1,
+            ("queue_depth", "plans"): 1,
+            ("capacity", "plans"): 3,
+            ("rejected_total", "plans"): 0,
+        }
+        for (name, pool), value in expected.items():
+            assert pool_metric(text, name, pool) == value, (name, pool)
+        for name in ("running", "queue_depth", "capacity", "rejected_total"):
+            assert text.count(f"# TYPE grasp_planner_pool_{name} ") == 1
+        after = c.get("/metrics").text
+        assert pool_metric(after, "running", "plans") == 0
+        assert pool_metric(after, "queue_depth", "plans") == 0
+
+
+def test_plan_pool_settings_from_the_environment(monkeypatch):
+    monkeypatch.setenv("GRASP_PLANNER_PLAN_WORKERS", "3")
+    monkeypatch.setenv("GRASP_PLANNER_PLAN_QUEUE_LIMIT", "0")
+    settings = Settings()
+    assert (settings.plan_workers, settings.plan_queue_limit) == (3, 0)
+    assert Settings.model_fields["plan_workers"].description
+    assert Settings.model_fields["plan_queue_limit"].description

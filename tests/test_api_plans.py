@@ -8,7 +8,9 @@ from __future__ import annotations
 import base64
 import io
 import json
+import sqlite3
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -19,12 +21,13 @@ pytest.importorskip("httpx")
 import trimesh
 
 from api.routers.meshes import mesh_id
+from api.store import MIGRATIONS, Store
 from planner.geometry.samples import sample_stl_bytes
 from planner.hands.description import hand_to_dict, load_hand
 from planner.plan import PlanOptions, plan
 from planner.serialize import jsonable
 from planner.tasks import get_task
-from tests.test_api import BOX_STL, CUSTOM_TASK, assert_problem, make_client
+from tests.test_api import BOX_STL, CUSTOM_TASK, EXAMPLE_3_8, assert_problem, make_client
 
 FAST = {"candidates": 96, "refine": 0, "seed": 3}
 BOX_PLAN = {"mesh": "sample:box", "hand": "three-finger", "task": "lift_and_place", "options": FAST}
@@ -181,13 +184,32 @@ def test_unknown_plan_id_is_404(client):
 
 
 def test_plan_pool_full_is_429(tmp_path):
-    with make_client(tmp_path, workers=1, queue_limit=0, retry_after=3) as c:
+    with make_client(tmp_path, plan_workers=1, plan_queue_limit=0, retry_after=3) as c:
+        release = threading.Event()
+        blocker = c.app.state.plan_pool.submit(release.wait, 10)
+        try:
+            response = c.post("/v1/plans", json=BOX_PLAN)
+            assert_problem(response, 429, "the planner is busy (1 plans running or queued)")
+            assert response.headers["retry-after"] == "3"
+            for suffix in ("/render.png", "/scene.glb"):  # drawn in the plan pool too
+                stored = c.app.state.store
+                stored.put_plan("p" * 32, BOX_PLAN, {"found": True, "reason": None})
+                assert_problem(c.get(f"/v1/plans/{'p' * 32}{suffix}"), 429, "planner is busy")
+                stored.delete_plan("p" * 32)
+        finally:
+            release.set()
+            blocker.result(timeout=10)
+
+
+def test_plans_run_while_the_default_pool_is_full(tmp_path):
+    with make_client(tmp_path, workers=1, queue_limit=0) as c:
         release = threading.Event()
         blocker = c.app.state.pool.submit(release.wait, 10)
         try:
-            response = c.post("/v1/plans", json=BOX_PLAN)
-            assert_problem(response, 429, "busy")
-            assert response.headers["retry-after"] == "3"
+            evaluation = c.post("/v1/evaluations", json=EXAMPLE_3_8)
+            assert_problem(evaluation, 429, "the service is busy")
+            served = post_plan(c, BOX_PLAN)
+            assert c.get(f"/v1/plans/{served['id']}/scene.glb").status_code == 200
         finally:
             release.set()
             blocker.result(timeout=10)
@@ -364,3 +386,203 @@ def test_openapi_types_the_inline_forms(client):
         "glb",
     ]
     assert "413" in spec["paths"]["/v1/plans"]["post"]["responses"]
+
+
+# deletion, retention and the listing --------------------------------------------------------
+
+DAY = 86400.0
+
+
+def fake_result(pm: float | None = 1.5, hand: str = "three-finger") -> dict:
+    """Enough of a stored ``PlanResult.to_dict()`` for GET, the listing and pruning."""
+    grasp = None if pm is None else {"pm": pm}
+    return {
+        "found": pm is not None,
+        "reason": None,
+        "grasp": grasp,
+        "hand": hand,
+        "task": "lift_and_place",
+        "mesh": "sample:box",
+    }
+
+
+def put_fake(store: Store, plan_id: str, created: float, **result) -> None:
+    store.put_plan(plan_id, BOX_PLAN, fake_result(**result), created=created)
+
+
+def ids_of(client, **params) -> list[str]:
+    response = client.get("/v1/plans", params=params)
+    assert response.status_code == 200, response.text
+    return [line["id"] for line in response.json()["plans"]]
+
+
+def test_delete_plan_removes_it_and_its_artifacts(client):
+    served = post_plan(client, BOX_PLAN)
+    plan_id = served["id"]
+    assert client.get(f"/v1/plans/{plan_id}/render.png").status_code == 200
+    assert client.get(f"/v1/plans/{plan_id}/scene.glb").status_code == 200
+    store = client.app.state.store
+    assert store.get_plan_artifact(plan_id, "render_png") is not None
+
+    response = client.delete(f"/v1/plans/{plan_id}")
+    assert response.status_code == 204 and response.content == b""
+    for suffix in ("", "/render.png", "/scene.glb"):
+        assert_problem(client.get(f"/v1/plans/{plan_id}{suffix}"), 404, "unknown plan id")
+    assert store.get_plan_artifact(plan_id, "render_png") is None
+    assert store.get_plan_artifact(plan_id, "scene_glb") is None
+    assert_problem(client.delete(f"/v1/plans/{plan_id}"), 404, "unknown plan id")
+
+
+def test_delete_unknown_plan_is_404(client):
+    assert_problem(client.delete(f"/v1/plans/{'0' * 32}"), 404, "unknown plan id")
+
+
+def test_store_prunes_by_count_and_by_age(tmp_path):
+    store = Store(tmp_path / "store")
+    try:
+        for i, name in enumerate("abcd"):
+            put_fake(store, name, created=1000.0 + i * DAY)
+        assert store.prune_plans() == 0
+        # 1000 + 3 days is now: "a" is 3 days old, "b" 2, "c" 1, "d" 0
+        assert store.prune_plans(retention_days=2.5, now=1000.0 + 3 * DAY) == 1
+        assert store.get_plan("a") is None and store.get_plan("b") is not None
+        assert store.prune_plans(max_plans=2) == 1
+        assert store.get_plan("b") is None
+        assert [p["id"] for p in store.list_plans(0, 100)] == ["d", "c"]
+    finally:
+        store.close()
+
+
+def test_max_plans_prunes_the_oldest_after_a_new_plan(tmp_path):
+    with make_client(tmp_path, max_plans=2) as c:
+        now = time.time()
+        put_fake(c.app.state.store, "oldest", created=now - 20)
+        put_fake(c.app.state.store, "older", created=now - 10)
+        served = post_plan(c, BOX_PLAN)  # the third: the oldest goes
+        assert_problem(c.get("/v1/plans/oldest"), 404, "unknown plan id")
+        assert c.get("/v1/plans/older").status_code == 200
+        assert ids_of(c) == [served["id"], "older"]
+
+
+def test_retention_prunes_old_plans_after_a_new_plan(tmp_path):
+    with make_client(tmp_path, plan_retention_days=1.0) as c:
+        now = time.time()
+        put_fake(c.app.state.store, "stale", created=now - 2 * DAY)
+        put_fake(c.app.state.store, "recent", created=now - 0.5 * DAY)
+        assert c.get("/v1/plans/stale").status_code == 200  # pruned only when a plan is stored
+        served = post_plan(c, BOX_PLAN)
+        assert_problem(c.get("/v1/plans/stale"), 404, "unknown plan id")
+        assert ids_of(c) == [served["id"], "recent"]
+
+
+def test_plans_are_kept_without_retention_settings(tmp_path):
+    with make_client(tmp_path) as c:
+        put_fake(c.app.state.store, "ancient", created=0.0)
+        post_plan(c, BOX_PLAN)
+        assert c.get("/v1/plans/ancient").status_code == 200
+
+
+def test_pruning_at_startup(tmp_path):
+    store = Store(tmp_path / "store")
+    now = time.time()
+    for name, age in (("a", 30 * DAY), ("b", 3), ("c", 2), ("d", 1)):
+        put_fake(store, name, created=now - age)
+    store.close()
+    with make_client(tmp_path, max_plans=3, plan_retention_days=7) as c:
+        assert ids_of(c) == ["d", "c", "b"]
+    with make_client(tmp_path, max_plans=2) as c:
+        assert ids_of(c) == ["d", "c"]
+
+
+def test_plan_retention_settings_are_checked():
+    from pydantic import ValidationError
+
+    from api.settings import Settings
+
+    for bad in ({"max_plans": 0}, {"plan_retention_days": 0}, {"plan_retention_days": -1}):
+        with pytest.raises(ValidationError):
+            Settings(**bad)
+    assert Settings().max_plans is None and Settings().plan_retention_days is None
+
+
+OLD_PLANS_TABLE = """
+CREATE TABLE plans (
+    id TEXT PRIMARY KEY,
+    request TEXT NOT NULL,
+    result TEXT NOT NULL,
+    render_png BLOB,
+    scene_glb BLOB,
+    created REAL NOT NULL
+);
+"""
+"""The plans table as the first versions of the service created it (no index, version 0)."""
+
+
+def test_old_database_opens_and_is_migrated(tmp_path):
+    folder = tmp_path / "store"
+    folder.mkdir()
+    db = sqlite3.connect(folder / "grasp-planner.sqlite3")
+    db.executescript(OLD_PLANS_TABLE)
+    db.execute(
+        "INSERT INTO plans (id, request, result, render_png, created) VALUES (?, ?, ?, ?, ?)",
+        ("old", json.dumps(BOX_PLAN), json.dumps(fake_result()), b"png", 1000.0),
+    )
+    db.commit()
+    db.close()
+
+    with make_client(tmp_path, max_plans=5) as c:
+        assert c.app.state.store.schema_version == len(MIGRATIONS)
+        assert c.get("/v1/plans/old").json()["hand"] == "three-finger"
+        assert c.app.state.store.get_plan_artifact("old", "render_png") == b"png"
+        assert ids_of(c) == ["old"]
+        assert c.delete("/v1/plans/old").status_code == 204
+    db = sqlite3.connect(folder / "grasp-planner.sqlite3")
+    try:
+        rows = db.execute("SELECT name FROM sqlite_master WHERE type = 'index'")
+        indexes = {row[0] for row in rows}
+        assert "plans_created" in indexes
+        plan = db.execute("EXPLAIN QUERY PLAN SELECT id FROM plans ORDER BY created DESC")
+        assert "plans_created" in " ".join(str(row) for row in plan)
+        assert db.execute("PRAGMA user_version").fetchone()[0] == len(MIGRATIONS)
+    finally:
+        db.close()
+    Store(folder).close()  # opening a migrated database again changes nothing
+
+
+def test_list_plans_newest_first_and_paged(client):
+    store = client.app.state.store
+    put_fake(store, "first", created=1.0, pm=0.25)
+    put_fake(store, "second", created=2.0, pm=None, hand="two-finger")
+    put_fake(store, "third", created=3.0)
+    response = client.get("/v1/plans", params={"limit": 2})
+    assert response.status_code == 200
+    common = {"mesh": "sample:box", "task": "lift_and_place"}
+    assert response.json() == {
+        "plans": [
+            {"id": "third", "created": 3.0, "hand": "three-finger", "pm": 1.5, **common},
+            {"id": "second", "created": 2.0, "hand": "two-finger", "pm": None, **common},
+        ]
+    }
+    assert ids_of(client, offset=2) == ["first"]
+    assert ids_of(client, offset=3) == []
+    assert_problem(client.get("/v1/plans", params={"limit": 101}), 422, "limit")
+    assert_problem(client.get("/v1/plans", params={"limit": 0}), 422, "limit")
+    assert_problem(client.get("/v1/plans", params={"offset": -1}), 422, "offset")
+
+
+def test_list_names_a_served_plan(client):
+    served = post_plan(client, BOX_PLAN)
+    (line,) = client.get("/v1/plans").json()["plans"]
+    assert line["id"] == served["id"] and line["pm"] == served["grasp"]["pm"]
+    assert line["hand"] == served["hand"] == "three-finger"
+    assert (line["mesh"], line["task"]) == ("sample:box", "lift_and_place")
+
+
+def test_openapi_lists_delete_and_list(client):
+    spec = client.get("/openapi.json").json()
+    delete = spec["paths"]["/v1/plans/{plan_id}"]["delete"]
+    assert delete["operationId"] == "delete_plan"
+    assert {"204", "404"} <= set(delete["responses"])
+    assert "application/problem+json" in delete["responses"]["404"]["content"]
+    listing = spec["paths"]["/v1/plans"]["get"]
+    assert listing["operationId"] == "list_plans"

@@ -1,6 +1,7 @@
 """Liveness, readiness and metrics (not under /v1; no API key): ``/healthz``, ``/readyz``
-and ``/metrics`` with its collector (request counts, latency histograms, pool gauges in the
-Prometheus text format) and the ASGI middleware that feeds it."""
+and ``/metrics`` with its collector (request counts, latency histograms, the gauges of both
+worker pools labelled ``pool="default"`` and ``pool="plans"``, in the Prometheus text format)
+and the ASGI middleware that feeds it."""
 
 from __future__ import annotations
 
@@ -47,7 +48,8 @@ class Metrics:
             self.sums[key] += seconds
             self.counts[key] += 1
 
-    def render(self, pool: WorkerPool) -> str:
+    def render(self, *pools: WorkerPool) -> str:
+        """The Prometheus text: requests, latencies and the gauges of ``pools`` (by name)."""
         lines = [
             "# HELP grasp_planner_requests_total HTTP requests by method, route and status.",
             "# TYPE grasp_planner_requests_total counter",
@@ -74,21 +76,27 @@ class Metrics:
                     f"{self.sums[(method, route)]:.6f}",
                     f"grasp_planner_request_duration_seconds_count{{{labels}}} {total}",
                 ]
-        lines += [
-            "# HELP grasp_planner_pool_running Jobs running in the worker pool.",
-            "# TYPE grasp_planner_pool_running gauge",
-            f"grasp_planner_pool_running {pool.running}",
-            "# HELP grasp_planner_pool_queue_depth Jobs waiting in the worker pool.",
-            "# TYPE grasp_planner_pool_queue_depth gauge",
-            f"grasp_planner_pool_queue_depth {pool.queued}",
-            "# HELP grasp_planner_pool_capacity Workers plus queue slots.",
-            "# TYPE grasp_planner_pool_capacity gauge",
-            f"grasp_planner_pool_capacity {pool.capacity}",
-            "# HELP grasp_planner_pool_rejected_total Jobs refused with 429.",
-            "# TYPE grasp_planner_pool_rejected_total counter",
-            f"grasp_planner_pool_rejected_total {pool.rejected}",
-        ]
+        lines += _pool_lines(pools)
         return "\n".join(lines) + "\n"
+
+
+POOL_METRICS = (
+    ("running", "gauge", "Jobs running, by worker pool.", lambda p: p.running),
+    ("queue_depth", "gauge", "Jobs waiting, by worker pool.", lambda p: p.queued),
+    ("capacity", "gauge", "Workers plus queue slots, by worker pool.", lambda p: p.capacity),
+    ("rejected_total", "counter", "Jobs refused with 429, by worker pool.", lambda p: p.rejected),
+)
+"""``grasp_planner_pool_<name>``: type, help and value of each pool metric."""
+
+
+def _pool_lines(pools: tuple[WorkerPool, ...]) -> list[str]:
+    """Each pool metric once (HELP, TYPE), then one sample per pool, labelled by its name."""
+    lines = []
+    for name, kind, text, value in POOL_METRICS:
+        metric = f"grasp_planner_pool_{name}"
+        lines += [f"# HELP {metric} {text}", f"# TYPE {metric} {kind}"]
+        lines += [f'{metric}{{pool="{_label(p.name)}"}} {value(p)}' for p in pools]
+    return lines
 
 
 def route_template(scope: Scope) -> str:
@@ -150,5 +158,6 @@ def readyz(request: Request, store: StoreDep):
     response_class=PlainTextResponse,
 )
 def metrics(request: Request) -> PlainTextResponse:
-    text = request.app.state.metrics.render(request.app.state.pool)
+    state = request.app.state
+    text = state.metrics.render(state.pool, state.plan_pool)
     return PlainTextResponse(text, media_type="text/plain; version=0.0.4; charset=utf-8")

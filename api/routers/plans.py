@@ -1,6 +1,9 @@
-"""Plans: ``POST /v1/plans`` runs ``planner.plan.plan`` in the worker pool and stores the
-request and ``PlanResult.to_dict()``; the best grasp is drawn (PNG) or exported (GLB) on
-request by ``planner.render``, from the stored grasp, and the bytes are cached in the store.
+"""Plans: ``POST /v1/plans`` runs ``planner.plan.plan`` in the plan pool (its own, apart from
+the pool of evaluations: :mod:`api.pool`) and stores the request and ``PlanResult.to_dict()``;
+the best grasp is drawn (PNG) or exported (GLB) on request by ``planner.render``, from the
+stored grasp, in the plan pool too, and the bytes are cached in the store. ``GET /v1/plans``
+lists the stored plans, newest first; ``DELETE /v1/plans/{id}`` deletes one with its drawings;
+the settings ``max_plans`` and ``plan_retention_days`` prune them (:func:`prune_plans`).
 
 Only references or inline data reach the planner: an uploaded mesh id, ``sample:<name>`` or
 ``ycb:<id>``, or an inline mesh file (base64), which is stored as an upload would be
@@ -20,21 +23,20 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter
+from fastapi import APIRouter, Query
 from fastapi import Path as PathParam
 from fastapi.responses import JSONResponse, Response
+from pydantic import BaseModel, Field
 
 from api.errors import Conflict, NotFound, PayloadTooLarge
 from api.models import InlineMesh, PlanRecord, PlanRequest, Problem
-from api.pool import PoolDep
-from api.routers.hands import description_hand
+from api.pool import PlanPoolDep
+from api.resolve import resolve_hand
 from api.routers.meshes import store_mesh
 from api.settings import Settings, SettingsDep
 from api.store import Store, StoreDep
 from planner.geometry.body import body_frame, mesh_in_body_frame
 from planner.geometry.mesh import MeshError, ObjectMesh, load_mesh, mesh_from_bytes
-from planner.hands.description import HandError, builtin_hands, hand_from_dict, load_hand
-from planner.hands.model import Hand
 from planner.plan import PlanOptions, plan
 from planner.render import grasp_scene, render_png, write_scene
 from planner.tasks import Task, TaskError, task_from_dict, task_library
@@ -65,22 +67,6 @@ def resolve_mesh(store: Store, settings: Settings, reference: str) -> ObjectMesh
     return mesh_from_bytes(
         content, record["format"], reference, scale=record["scale"], max_faces=settings.max_faces
     )
-
-
-def resolve_hand(store: Store, reference: str | dict[str, Any]) -> Hand:
-    """A built-in hand by name, an uploaded hand by id, or an inline description (never one
-    that imports a file)."""
-    if isinstance(reference, dict):
-        return description_hand(reference, "hand")[0]
-    if reference in builtin_hands():
-        return load_hand(reference)
-    description = store.get_hand_description(reference)
-    if description is None:
-        raise HandError(
-            f"hand: unknown hand {reference!r}; built-in: {', '.join(builtin_hands())}; "
-            "GET /v1/hands lists the uploaded ones"
-        )
-    return hand_from_dict(description, f"hand {reference}")
 
 
 def resolve_task(store: Store, reference: str | dict[str, Any] | None) -> Task | None:
@@ -171,7 +157,16 @@ def make_plan(
     result["mesh"] = data["mesh"]
     plan_id = uuid.uuid4().hex
     store.put_plan(plan_id, data, result)
+    prune_plans(store, settings)
     return {"id": plan_id, "request": data, **result}
+
+
+def prune_plans(store: Store, settings: Settings) -> int:
+    """Delete the stored plans beyond ``max_plans`` and older than ``plan_retention_days``
+    (after each stored plan and at startup); the number deleted."""
+    if settings.max_plans is None and settings.plan_retention_days is None:
+        return 0
+    return store.prune_plans(settings.max_plans, settings.plan_retention_days)
 
 
 def _drawing_args(store: Store, settings: Settings, record: dict[str, Any]) -> tuple:
@@ -240,12 +235,45 @@ def _stored(store: Store, plan_id: str) -> dict[str, Any]:
     responses={413: {"model": Problem}, 422: {"model": Problem}, 429: {"model": Problem}},
 )
 async def create_plan(
-    body: PlanRequest, pool: PoolDep, store: StoreDep, settings: SettingsDep
+    body: PlanRequest, pool: PlanPoolDep, store: StoreDep, settings: SettingsDep
 ) -> Any:
     check_limits(body, settings)
     content = decode_inline_mesh(body.mesh, settings) if isinstance(body.mesh, InlineMesh) else None
     record = await pool.run(make_plan, store, settings, body, content)
     return JSONResponse(record, status_code=201)
+
+
+class PlanSummary(BaseModel):
+    """One line of ``GET /v1/plans``."""
+
+    id: str = Field(description="the id POST /v1/plans gave")
+    created: float = Field(description="when the plan was made, Unix seconds")
+    mesh: str | None = Field(None, description="the mesh reference planned for")
+    hand: str = Field(description="the hand's name")
+    task: str | None = None
+    pm: float | None = Field(None, description="the best grasp's measure; null: none found")
+
+
+class PlanList(BaseModel):
+    plans: list[PlanSummary] = Field(description="newest first")
+
+
+MAX_PAGE = 100
+"""Plans in one page of ``GET /v1/plans`` at most."""
+
+
+@router.get(
+    "",
+    operation_id="list_plans",
+    summary="the stored plans, newest first (paged)",
+    response_model=PlanList,
+)
+def list_plans(
+    store: StoreDep,
+    offset: Annotated[int, Query(ge=0, le=2**62, description="plans to skip")] = 0,
+    limit: Annotated[int, Query(ge=1, le=MAX_PAGE, description="plans at most")] = 20,
+) -> Any:
+    return {"plans": store.list_plans(offset, limit)}
 
 
 @router.get(
@@ -260,8 +288,25 @@ def get_plan(plan_id: PlanId, store: StoreDep) -> Any:
     return JSONResponse({"id": record["id"], "request": record["request"], **record["result"]})
 
 
+@router.delete(
+    "/{plan_id}",
+    operation_id="delete_plan",
+    summary="delete a stored plan and its PNG and GLB",
+    status_code=204,
+    response_class=Response,
+    responses={
+        204: {"description": "deleted, with its PNG and GLB"},
+        404: {"model": Problem, "description": "unknown plan id"},
+    },
+)
+def delete_plan(plan_id: PlanId, store: StoreDep) -> Response:
+    if not store.delete_plan(plan_id):
+        raise NotFound(f"unknown plan id {plan_id!r}")
+    return Response(status_code=204)
+
+
 async def _artifact(
-    plan_id: str, kind: str, pool: PoolDep, store: StoreDep, settings: SettingsDep
+    plan_id: str, kind: str, pool: PlanPoolDep, store: StoreDep, settings: SettingsDep
 ) -> Response:
     record = _stored(store, plan_id)
     media_type, _ = ARTIFACTS[kind]
@@ -297,7 +342,7 @@ ARTIFACT_RESPONSES: dict[int | str, dict[str, Any]] = {
     },
 )
 async def get_plan_render(
-    plan_id: PlanId, pool: PoolDep, store: StoreDep, settings: SettingsDep
+    plan_id: PlanId, pool: PlanPoolDep, store: StoreDep, settings: SettingsDep
 ) -> Response:
     return await _artifact(plan_id, "render_png", pool, store, settings)
 
@@ -316,6 +361,6 @@ async def get_plan_render(
     },
 )
 async def get_plan_scene(
-    plan_id: PlanId, pool: PoolDep, store: StoreDep, settings: SettingsDep
+    plan_id: PlanId, pool: PlanPoolDep, store: StoreDep, settings: SettingsDep
 ) -> Response:
     return await _artifact(plan_id, "scene_glb", pool, store, settings)

@@ -11,6 +11,7 @@ from typing import Any
 from fastapi import APIRouter, Depends, FastAPI
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from api.affinity import available_cores, claim_core, pin_thread
 from api.errors import PROBLEM_JSON, install_error_handlers, require_api_key
 from api.jobs import JobRunner
 from api.pool import WorkerPool
@@ -20,7 +21,7 @@ from api.routers.plans import prune_plans
 from api.settings import Settings
 from api.store import Store
 
-__all__ = ["create_app", "serve"]
+__all__ = ["create_app"]
 
 
 class BodyLimitMiddleware:
@@ -131,12 +132,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # the retention settings may have changed since the last run
         await asyncio.to_thread(prune_plans, app.state.store, settings)
         # the job runner: resumes the jobs a stopped (or killed) server left queued or running
-        app.state.jobs.start()
+        app.state.jobs.start()  # before the pinning below: its thread keeps every core
+        claim = claim_core(settings.storage_dir, everywhere) if settings.pin_cpu else None
+        if claim is not None:
+            app.state.cores = frozenset({claim[0]})
+            pin_thread(app.state.cores)  # the event loop; the default pool's threads follow
         yield
         await asyncio.to_thread(app.state.jobs.stop)  # the running items are recorded first
         app.state.pool.shutdown()
         app.state.plan_pool.shutdown()
         app.state.store.close()
+        if claim is not None:
+            claim[1].close()
 
     app = FastAPI(
         title="grasp-planner",
@@ -146,13 +153,21 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.store = Store(settings.storage_dir)
-    app.state.pool = WorkerPool(settings.workers, settings.queue_limit, settings.retry_after)
+    everywhere = available_cores()
+    app.state.cores = everywhere  # one core once the lifespan claims it (api.affinity)
+    app.state.pool = WorkerPool(
+        settings.workers,
+        settings.queue_limit,
+        settings.retry_after,
+        initializer=lambda: pin_thread(app.state.cores),
+    )
     app.state.plan_pool = WorkerPool(
         settings.plan_workers,
         settings.plan_queue_limit,
         settings.retry_after,
         name="plans",
         busy="the planner is busy ({capacity} plans running or queued)",
+        initializer=lambda: pin_thread(everywhere),  # started from the pinned event loop
     )
     app.state.metrics = Metrics()
     app.state.jobs = JobRunner(app.state.store, settings)
@@ -186,27 +201,3 @@ def __getattr__(name: str) -> Any:
         app = create_app()
         return app
     raise AttributeError(name)
-
-
-def serve(
-    host: str = "127.0.0.1", port: int = 8000, workers: int | None = None, processes: int = 1
-) -> None:
-    """Run the service with uvicorn until interrupted (``grasp-planner serve``).
-
-    ``workers`` sets the threads of the default pool for CPU-bound calls (default: the
-    setting ``GRASP_PLANNER_WORKERS``). ``processes`` > 1 runs that many uvicorn worker
-    processes (each with its own two pools; they share the port and the SQLite store in WAL
-    mode): the evaluations are mostly Python and hold the GIL, so only processes use more
-    than one core (BENCHMARKS.md, "Service load").
-    """
-    import os
-
-    import uvicorn
-
-    if processes > 1:
-        if workers is not None:
-            os.environ["GRASP_PLANNER_WORKERS"] = str(workers)
-        uvicorn.run("api.app:create_app", factory=True, host=host, port=port, workers=processes)
-        return
-    overrides = {} if workers is None else {"workers": workers}
-    uvicorn.run(create_app(Settings(**overrides)), host=host, port=port)

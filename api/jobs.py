@@ -37,7 +37,7 @@ from pydantic import ValidationError
 from api.errors import PayloadTooLarge
 from api.models import JobOptionsModel
 from api.settings import Settings
-from api.store import Store
+from api.store import Store, try_lock
 from planner.batch import ManifestError, ProcessExecutor, load_manifest, run_batch
 
 __all__ = ["JobRunner", "ServiceProcessExecutor", "job_view", "resolve_manifest"]
@@ -283,21 +283,6 @@ def ServiceProcessExecutor(workers: int) -> ProcessExecutor:
     return ProcessExecutor(workers, initializer=_worker_init)
 
 
-def _try_lock(path: Path):
-    """An open file holding an exclusive flock on ``path``, or None when another holds it."""
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX: one process is assumed
-        return open(path, "a")
-    handle = open(path, "a")
-    try:
-        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        handle.close()
-        return None
-    return handle
-
-
 class JobRunner:
     """The one thread that runs jobs (module docstring)."""
 
@@ -346,7 +331,7 @@ class JobRunner:
             while not self._stop.is_set():
                 try:
                     if lock is None:
-                        lock = _try_lock(self.store.directory / "jobs.lock")
+                        lock = try_lock(self.store.directory / "jobs.lock")
                         if lock is None:  # another process of this service runs the jobs
                             self._stop.wait(POLL_SECONDS)
                             continue

@@ -38,6 +38,8 @@ class WorkerPool:
         The pool's name: its metrics label (``pool="default"``) and its threads' prefix.
     busy
         The detail of the 429, formatted with ``capacity`` (workers + queue slots).
+    initializer
+        Called in each thread as it starts (:mod:`api.affinity` pins it to a core).
     """
 
     def __init__(
@@ -48,6 +50,7 @@ class WorkerPool:
         *,
         name: str = "default",
         busy: str = "the service is busy ({capacity} jobs running or queued)",
+        initializer: Callable[[], None] | None = None,
     ):
         self.workers = workers
         self.capacity = workers + queue_limit
@@ -55,7 +58,7 @@ class WorkerPool:
         self.name = name
         self.busy = busy
         self._executor = ThreadPoolExecutor(
-            max_workers=workers, thread_name_prefix=f"grasp-pool-{name}"
+            max_workers=workers, thread_name_prefix=f"grasp-pool-{name}", initializer=initializer
         )
         self._slots = threading.BoundedSemaphore(self.capacity)
         self._lock = threading.Lock()

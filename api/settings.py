@@ -65,6 +65,12 @@ class Settings(BaseSettings):
         "and at startup); unset: no limit",
     )
     retry_after: int = Field(1, gt=0, description="seconds, the Retry-After of a 429")
+    pin_cpu: bool = Field(
+        True,
+        description="run each server process's event loop and default pool on a core of its "
+        "own (Linux; api.affinity): threads handing requests across cores cost up to half "
+        "the throughput on small VMs",
+    )
     job_workers: int = Field(
         1,
         gt=0,

@@ -25,7 +25,7 @@ from typing import Annotated, Any
 
 from fastapi import Depends, Request
 
-__all__ = ["JOB_ACTIVE", "JOB_STATES", "Store", "StoreDep", "get_store"]
+__all__ = ["JOB_ACTIVE", "JOB_STATES", "Store", "StoreDep", "get_store", "try_lock"]
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meshes (
@@ -542,3 +542,19 @@ async def get_store(request: Request) -> Store:
 
 
 StoreDep = Annotated[Store, Depends(get_store)]
+
+
+def try_lock(path: Path):
+    """An open file holding an exclusive flock on ``path`` (released by the kernel when the
+    process dies), or None when another open file holds it."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: one process is assumed
+        return open(path, "a")
+    handle = open(path, "a")
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        return None
+    return handle

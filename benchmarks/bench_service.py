@@ -5,8 +5,9 @@ What it does, in one run:
 1. **Baseline**, in this process: the same work done directly, one call after another, for
    ``--direct-seconds`` (``planner.evaluate.evaluate_grasp`` of the posted grasp, or
    ``planner.plan.plan`` of the posted plan request): calls per second.
-2. **Service**: ``uvicorn api.app:create_app --factory`` started in a subprocess on a free
-   loopback port (as ``tests/test_api_e2e.py`` does) with ``--processes`` worker processes,
+2. **Service**: ``grasp-planner serve`` (``python -m planner.cli serve``, without access log
+   unless ``--access-log``) started in a subprocess on a free loopback port (as
+   ``tests/test_api_e2e.py`` does) with ``--processes`` server processes,
    ``--pool-workers`` threads per process and ``--queue-limit``; ``--clients`` concurrent
    clients post the same request over keep-alive connections for ``--seconds``. A 429 or 503
    is counted and that client waits its ``Retry-After`` (as a well-behaved client does)
@@ -126,7 +127,14 @@ def direct_rate(call: Callable[[], object], seconds: float) -> tuple[float, floa
 class Server:
     """The service in a subprocess; stopped on exit."""
 
-    def __init__(self, storage: Path, processes: int, pool_workers: int, queue_limit: int):
+    def __init__(
+        self,
+        storage: Path,
+        processes: int,
+        pool_workers: int,
+        queue_limit: int,
+        access_log: bool = False,
+    ):
         self.port = free_port()
         self.url = f"http://{HOST}:{self.port}"
         env = os.environ | {
@@ -137,9 +145,9 @@ class Server:
             "GRASP_PLANNER_PLAN_QUEUE_LIMIT": str(queue_limit),
         }
         env.pop("GRASP_PLANNER_API_KEY", None)
-        command = [sys.executable, "-m", "uvicorn", "api.app:create_app", "--factory"]
-        command += ["--host", HOST, "--port", str(self.port), "--log-level", "warning"]
-        command += ["--no-access-log", "--workers", str(processes)]
+        command = [sys.executable, "-m", "planner.cli", "serve", "--host", HOST]
+        command += ["--port", str(self.port), "--processes", str(processes)]
+        command += [] if access_log else ["--no-access-log"]
         self.log = (storage / "server.log").open("ab")
         self.process = subprocess.Popen(
             command, cwd=ROOT, env=env, stdout=self.log, stderr=subprocess.STDOUT
@@ -313,6 +321,9 @@ def main() -> int:
     parser.add_argument("--processes", type=int, default=2, help="uvicorn worker processes")
     parser.add_argument("--pool-workers", type=int, default=1, help="threads per pool")
     parser.add_argument("--queue-limit", type=int, default=32, help="waiting jobs per pool")
+    parser.add_argument(
+        "--access-log", action="store_true", help="the server logs a line per request"
+    )
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
@@ -326,7 +337,9 @@ def main() -> int:
         expected_pm = evaluate_grasp(body)["pm"]
         rate, median = direct_rate(lambda: evaluate_grasp(body), args.direct_seconds)
     with tempfile.TemporaryDirectory(prefix="bench-service-") as folder:
-        with Server(Path(folder), args.processes, args.pool_workers, args.queue_limit) as server:
+        with Server(
+            Path(folder), args.processes, args.pool_workers, args.queue_limit, args.access_log
+        ) as server:
             result = asyncio.run(
                 load(server.url, server.port, args.endpoint, body, args, expected_pm)
             )

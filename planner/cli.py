@@ -337,7 +337,7 @@ def _batch(args: argparse.Namespace) -> int:
 
 def _serve(args: argparse.Namespace) -> None:
     try:  # the web layer is imported here only: planner/ never imports it at module level
-        from api.app import serve
+        from api.server import serve
     except ImportError as error:
         raise UsageError(
             f"serve needs the service dependencies ({error.name} is missing): "
@@ -345,7 +345,16 @@ def _serve(args: argparse.Namespace) -> None:
         ) from None
     if args.processes < 1:
         raise UsageError(f"--processes: at least 1, got {args.processes}")
-    serve(args.host, args.port, workers=args.workers, processes=args.processes)
+    try:
+        serve(
+            args.host,
+            args.port,
+            workers=args.workers,
+            processes=args.processes,
+            access_log=not args.no_access_log,
+        )
+    except OSError as error:  # the address: in use, not this machine's, a privileged port
+        raise UsageError(f"cannot listen on {args.host}:{args.port}: {error.strerror}") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -502,6 +511,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="server processes sharing the port and the store (default 1; one per core "
         "serves the most evaluations: they are mostly Python and hold the GIL)",
     )
+    serve.add_argument("--no-access-log", action="store_true", help="no line per request on stderr")
     serve.set_defaults(run=_serve)
     return parser
 

@@ -52,8 +52,8 @@ class Server:
         env = os.environ | {"GRASP_PLANNER_STORAGE_DIR": str(storage), "GRASP_PLANNER_WORKERS": "1"}
         env.pop("GRASP_PLANNER_API_KEY", None)
         self.log = log.open("ab")
-        if via_serve:  # api.app.serve, what ``grasp-planner serve`` calls
-            code = f"from api.app import serve; serve({HOST!r}, {self.port}, workers=1)"
+        if via_serve:  # api.server.serve, what ``grasp-planner serve`` calls
+            code = f"from api.server import serve; serve({HOST!r}, {self.port}, workers=1)"
             command = [sys.executable, "-c", code]
         else:
             command = [*UVICORN, "--host", HOST, "--port", str(self.port), "--log-level", "warning"]

@@ -1,0 +1,144 @@
+"""Running the service: ``grasp-planner serve`` (one uvicorn process, or one per core).
+
+Several processes share the port with ``SO_REUSEPORT``: each binds its own listening socket
+and the kernel spreads new connections over them by their addresses. (uvicorn's own
+``--workers`` shares one socket, and whichever process wakes first accepts: a burst of
+keep-alive clients can land on one process while the other idles, which halves the
+throughput of a 2-core machine; BENCHMARKS.md, "Service load".) The parent only supervises:
+it restarts a process that dies and stops them all on SIGINT or SIGTERM. Where the platform
+has no ``SO_REUSEPORT`` the processes fall back to uvicorn's shared socket.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import socket
+import threading
+import time
+
+__all__ = ["serve"]
+
+RESTART_PAUSE = 1.0
+"""Seconds before a process that died is started again (no restart storm)."""
+
+
+def serve(
+    host: str = "127.0.0.1",
+    port: int = 8000,
+    workers: int | None = None,
+    processes: int = 1,
+    access_log: bool = True,
+) -> None:
+    """Run the service until interrupted.
+
+    Parameters
+    ----------
+    host, port
+        Where to listen.
+    workers
+        Threads of each process's default pool (default: the setting
+        ``GRASP_PLANNER_WORKERS``).
+    processes
+        Server processes. The evaluations are mostly Python and hold the GIL, so only
+        processes use more than one core; they share the port and the SQLite store (WAL), and
+        each runs its event loop on a core of its own (:mod:`api.affinity`).
+    access_log
+        uvicorn's line per request on stderr.
+    """
+    if workers is not None:  # read by Settings() in every process
+        os.environ["GRASP_PLANNER_WORKERS"] = str(workers)
+    if processes <= 1:
+        _run(host, port, access_log, None)
+    elif not hasattr(socket, "SO_REUSEPORT"):  # pragma: no cover - not Linux or BSD
+        import uvicorn
+
+        uvicorn.run(
+            "api.app:create_app",
+            factory=True,
+            host=host,
+            port=port,
+            workers=processes,
+            access_log=access_log,
+        )
+    else:
+        _supervise(host, port, processes, access_log)
+
+
+def _shared_socket(host: str, port: int, listen: bool = True) -> socket.socket:
+    """A TCP socket bound to (host, port) that other processes may bind too; listening
+    unless ``listen`` is false (a bound socket that does not listen is given no
+    connections)."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+    sock.bind((host, port))
+    if listen:
+        sock.listen(2048)
+    return sock
+
+
+def _run(host: str, port: int, access_log: bool, sock: socket.socket | None) -> None:
+    """One uvicorn server of the app, on its own socket when given one."""
+    import uvicorn
+
+    from api.app import create_app
+
+    config = uvicorn.Config(create_app(), host=host, port=port, access_log=access_log)
+    server = uvicorn.Server(config)
+    server.run(sockets=None if sock is None else [sock])
+
+
+def _child(host: str, port: int, access_log: bool) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops us with SIGTERM
+    threading.Thread(target=_orphan_watch, args=(os.getppid(),), daemon=True).start()
+    _run(host, port, access_log, _shared_socket(host, port))
+
+
+def _orphan_watch(parent: int) -> None:
+    """Stop this server (gracefully, SIGTERM) once its supervisor is gone, even killed."""
+    while os.getppid() == parent:
+        time.sleep(1.0)
+    os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _supervise(host: str, port: int, processes: int, access_log: bool) -> None:
+    """Start ``processes`` servers, keep them running, stop them on SIGINT or SIGTERM."""
+    # bound (not listening) here first: a port in use fails at once, in the parent
+    probe = _shared_socket(host, port, listen=False)
+    context = multiprocessing.get_context("spawn")
+    stopping = False
+
+    def stop(*_: object) -> None:
+        nonlocal stopping
+        stopping = True
+
+    def started() -> multiprocessing.process.BaseProcess:
+        # not a daemon: a server has job processes of its own
+        child = context.Process(target=_child, args=(host, port, access_log))
+        child.start()
+        return child
+
+    previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    children: list[multiprocessing.process.BaseProcess] = []
+    try:
+        children = [started() for _ in range(processes)]
+        while not stopping:
+            for i, child in enumerate(children):
+                if not child.is_alive() and not stopping:
+                    time.sleep(RESTART_PAUSE)
+                    children[i] = started()
+            time.sleep(0.2)
+    finally:
+        probe.close()
+        for child in children:
+            if child.is_alive():
+                child.terminate()  # uvicorn shuts down gracefully on SIGTERM
+        for child in children:
+            child.join(timeout=30)
+            if child.is_alive():
+                child.kill()
+        for s, handler in previous.items():
+            signal.signal(s, handler)

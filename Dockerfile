@@ -1,5 +1,6 @@
 # The grasp-planner service image: `grasp-planner serve` on port 8000, storage in /data.
 # Build: docker build -t grasp-planner .   Run: docker run -p 8000:8000 -v gp-data:/data grasp-planner
+# One server process per core: docker run ... grasp-planner serve --host 0.0.0.0 --port 8000 --processes 2
 FROM python:3.11-slim AS build
 WORKDIR /src
 COPY pyproject.toml README.md ./

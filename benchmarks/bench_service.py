@@ -360,7 +360,7 @@ def main() -> int:
         print(f"Machine: {info}")
         print(
             f"config: {what}, {args.clients} {args.client} clients, {args.seconds:g} s, "
-            f"{args.processes} uvicorn process(es) x {args.pool_workers} pool thread(s), "
+            f"{args.processes} server process(es) x {args.pool_workers} pool thread(s), "
             f"queue limit {args.queue_limit}"
         )
         print(f"direct: {rate:.2f} calls/s (median {median * 1e3:.2f} ms), one thread")

@@ -432,6 +432,17 @@ HandChoice = _choice(InlineHand)
 TaskChoice = _choice(InlineTask, nullable=True)
 
 
+def hand_reference(value: Any) -> Any:
+    """A hand field's check: a string must be a built-in name or an uploaded id, never a
+    path (inline descriptions pass)."""
+    if isinstance(value, str) and not re.fullmatch(HAND_REFERENCE, value):
+        raise ValueError(
+            "expected a built-in hand's name or an uploaded hand's id (GET /v1/hands), "
+            "or an inline hand description; file paths are not accepted"
+        )
+    return value
+
+
 class Posture(BaseModel):
     """A hand posture touching the contacts: contact i is on finger i (as many contacts as
     the hand has fingers). J_h (2.2-10) is computed from it in the contact frames of G; the
@@ -455,15 +466,7 @@ class Posture(BaseModel):
         description="the object's pose in the palm frame, 4x4 (planar hands: also SE(2) 3x3)",
     )
 
-    @field_validator("hand")
-    @classmethod
-    def _hand_reference(cls, value: Any) -> Any:
-        if isinstance(value, str) and not re.fullmatch(HAND_REFERENCE, value):
-            raise ValueError(
-                "expected a built-in hand's name or an uploaded hand's id (GET /v1/hands), "
-                "or an inline hand description; file paths are not accepted"
-            )
-        return value
+    _hand_reference = field_validator("hand")(hand_reference)
 
 
 EvaluationRequest.model_rebuild()
@@ -500,15 +503,7 @@ class PlanRequest(BaseModel):
             )
         return value
 
-    @field_validator("hand")
-    @classmethod
-    def _hand_reference(cls, value: Any) -> Any:
-        if isinstance(value, str) and not re.fullmatch(HAND_REFERENCE, value):
-            raise ValueError(
-                "expected a built-in hand's name or an uploaded hand's id (GET /v1/hands), "
-                "or an inline hand description; file paths are not accepted"
-            )
-        return value
+    _hand_reference = field_validator("hand")(hand_reference)
 
     @field_validator("task")
     @classmethod

@@ -132,7 +132,7 @@ PLAN = {
 }
 
 
-def _wait_ready(process: subprocess.Popen, url: str) -> None:
+def wait_ready(process: subprocess.Popen, url: str) -> None:
     deadline = time.monotonic() + START_TIMEOUT
     while time.monotonic() < deadline:
         if process.poll() is not None:
@@ -176,7 +176,7 @@ def cli_server(storage: Path, log: Path, port: int):
         )
         try:
             url = f"http://{HOST}:{port}"
-            _wait_ready(process, url)
+            wait_ready(process, url)
             yield url
         finally:
             _stop_group(process)

@@ -17,6 +17,7 @@ import pytest
 from api.affinity import available_cores, claim_core
 from api.settings import Settings
 from api.store import try_lock
+from tests.test_api_e2e import wait_ready
 
 httpx = pytest.importorskip("httpx")
 fastapi_testclient = pytest.importorskip("fastapi.testclient")
@@ -43,19 +44,6 @@ def start(storage: Path, port: int, processes: int) -> subprocess.Popen:
     return subprocess.Popen(
         command, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT
     )
-
-
-def wait_ready(process: subprocess.Popen, url: str, timeout: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        assert process.poll() is None, process.stdout.read().decode()
-        try:
-            if httpx.get(url + "/readyz", timeout=1.0).status_code == 200:
-                return
-        except httpx.TransportError:
-            pass
-        time.sleep(0.1)
-    raise TimeoutError(f"not ready after {timeout} s")
 
 
 def children(pid: int) -> set[int]:

@@ -272,10 +272,13 @@ def wrench_hull(W: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
 def _hull(
     points: np.ndarray, first: str | None = None, incremental: bool = False
 ) -> ConvexHull | None:
-    """qhull of (P, d) points; None when they do not span d dimensions. ``first``: options
-    tried before the defaults (a QhullError falls through to them). Nearly degenerate
-    input that defeats qhull's exact merging is retried allowing wide merges ("Q12") and,
-    failing that, joggled ("QJ"). ``incremental``: a hull that takes ``add_points``."""
+    """qhull of (P, d) points; None when they do not span d dimensions.
+
+    Tried in turn, a QhullError falling through to the next: ``first``; unmerged facets
+    verified by qhull ("Q0 Tv": in 6-D about 4x faster than the default exact pre-merges,
+    and any hull that passes the check is right); the defaults; wide merges ("Q12") and,
+    failing that, joggled input ("QJ") for nearly degenerate points that defeat the exact
+    merging. ``incremental``: a hull that takes ``add_points`` (the defaults first)."""
     if (
         len(points) <= points.shape[1]
         or np.linalg.matrix_rank(
@@ -284,7 +287,8 @@ def _hull(
         < points.shape[1]
     ):
         return None
-    for options in ((first,) if first else ()) + (None, "Qx Q12", "QJ"):
+    verified = () if incremental else ("Q0 Tv",)
+    for options in ((first,) if first else ()) + verified + (None, "Qx Q12", "QJ"):
         try:
             return ConvexHull(points, incremental=incremental, qhull_options=options)
         except QhullError:
@@ -335,7 +339,7 @@ def _separated(W: np.ndarray, iterations: int = 64, rtol: float = 1e-9) -> np.nd
 
 
 def _epsilon(W: np.ndarray) -> float:
-    hull = _hull(np.asarray(W, dtype=float).T, first="Q0 Tv")  # unmerged, qhull-verified
+    hull = _hull(np.asarray(W, dtype=float).T)
     if hull is None:
         return 0.0
     b = float(-hull.equations[:, -1].max())

@@ -5,7 +5,8 @@ and the kernel spreads new connections over them by their addresses. (uvicorn's 
 ``--workers`` shares one socket, and whichever process wakes first accepts: a burst of
 keep-alive clients can land on one process while the other idles, which halves the
 throughput of a 2-core machine; BENCHMARKS.md, "Service load".) The parent only supervises:
-it restarts a process that dies and stops them all on SIGINT or SIGTERM. Where the platform
+it restarts a process that dies (unless it died while starting: then it stops them all and
+exits with status 1) and stops them all on SIGINT or SIGTERM. Where the platform
 has no ``SO_REUSEPORT`` the processes fall back to uvicorn's shared socket.
 """
 
@@ -22,6 +23,8 @@ __all__ = ["serve"]
 
 RESTART_PAUSE = 1.0
 """Seconds before a process that died is started again (no restart storm)."""
+STARTUP_GRACE = 20.0
+"""A process that dies sooner after its start stops the service instead of restarting."""
 
 
 def serve(
@@ -49,6 +52,7 @@ def serve(
     """
     if workers is not None:  # read by Settings() in every process
         os.environ["GRASP_PLANNER_WORKERS"] = str(workers)
+    _check_settings()
     if processes <= 1:
         _run(host, port, access_log, None)
     elif not hasattr(socket, "SO_REUSEPORT"):  # pragma: no cover - not Linux or BSD
@@ -64,6 +68,23 @@ def serve(
         )
     else:
         _supervise(host, port, processes, access_log)
+
+
+def _check_settings() -> None:
+    """Read the settings once here, so that a bad one stops ``serve`` at once with a message
+    (ValueError) instead of failing in every server process."""
+    from pydantic import ValidationError
+
+    from api.settings import Settings
+
+    try:
+        Settings()
+    except ValidationError as error:
+        problems = "; ".join(
+            f"GRASP_PLANNER_{'_'.join(str(p) for p in e['loc']).upper()}: {e['msg']}"
+            for e in error.errors()
+        )
+        raise ValueError(f"settings: {problems}") from None
 
 
 def _shared_socket(host: str, port: int, listen: bool = True) -> socket.socket:
@@ -125,11 +146,19 @@ def _supervise(host: str, port: int, processes: int, access_log: bool) -> None:
     children: list[multiprocessing.process.BaseProcess] = []
     try:
         children = [started() for _ in range(processes)]
+        births = [time.monotonic()] * processes
         while not stopping:
             for i, child in enumerate(children):
-                if not child.is_alive() and not stopping:
-                    time.sleep(RESTART_PAUSE)
-                    children[i] = started()
+                if child.is_alive() or stopping:
+                    continue
+                lived = time.monotonic() - births[i]
+                if lived < STARTUP_GRACE:  # it cannot start: restarting would only repeat it
+                    raise SystemExit(
+                        f"grasp-planner serve: a server process exited {lived:.1f} s after it "
+                        f"started (exit code {child.exitcode}); its error is above"
+                    )
+                time.sleep(RESTART_PAUSE)
+                children[i], births[i] = started(), time.monotonic()
             time.sleep(0.2)
     finally:
         probe.close()

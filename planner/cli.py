@@ -355,6 +355,8 @@ def _serve(args: argparse.Namespace) -> None:
         )
     except OSError as error:  # the address: in use, not this machine's, a privileged port
         raise UsageError(f"cannot listen on {args.host}:{args.port}: {error.strerror}") from None
+    except ValueError as error:  # a bad GRASP_PLANNER_* setting
+        raise UsageError(str(error)) from None
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -36,8 +36,9 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start(storage: Path, port: int, processes: int) -> subprocess.Popen:
+def start(storage: Path, port: int, processes: int, **settings: str) -> subprocess.Popen:
     env = os.environ | {"GRASP_PLANNER_STORAGE_DIR": str(storage), "GRASP_PLANNER_WORKERS": "1"}
+    env |= {f"GRASP_PLANNER_{name.upper()}": value for name, value in settings.items()}
     env.pop("GRASP_PLANNER_API_KEY", None)
     command = [sys.executable, "-m", "planner.cli", "serve", "--port", str(port)]
     command += ["--processes", str(processes), "--no-access-log"]
@@ -139,6 +140,26 @@ def test_a_port_in_use_is_a_clear_error(tmp_path):
         out, _ = process.communicate(timeout=60)
     assert process.returncode == 2
     assert f"cannot listen on {HOST}:{port}" in out.decode()
+
+
+@pytest.mark.parametrize("processes", [1, 2])
+def test_a_bad_setting_stops_serve_at_once_with_its_name(tmp_path, processes):
+    process = start(tmp_path / "store", free_port(), processes, queue_limit="-1")
+    out, _ = process.communicate(timeout=60)
+    assert process.returncode == 2
+    assert "GRASP_PLANNER_QUEUE_LIMIT: Input should be greater than or equal to 0" in out.decode()
+
+
+@pytest.mark.skipif(not hasattr(socket, "SO_REUSEPORT"), reason="no SO_REUSEPORT")
+def test_servers_that_cannot_start_stop_the_supervisor(tmp_path):
+    """A storage path that is a file: every server fails as it starts; the supervisor stops
+    them and exits with status 1 instead of restarting them forever."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    process = start(blocker, free_port(), processes=2)
+    out, _ = process.communicate(timeout=120)
+    assert process.returncode == 1
+    assert "a server process exited" in out.decode()
 
 
 def test_processes_must_be_positive(tmp_path):

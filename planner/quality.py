@@ -405,16 +405,22 @@ def epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> float:
     d = W_contacts[0].shape[0]
     tol = rtol * max(sum(float(np.abs(W).max(initial=0.0)) for W in W_contacts), ABS_ZERO)
 
-    def support(u: np.ndarray) -> tuple[float, np.ndarray]:
-        values = [u @ W for W in W_contacts]
-        best = [int(np.argmax(v)) for v in values]
-        active = [i for i, v in enumerate(values) if v[best[i]] > 0]
-        point = sum((W_contacts[i][:, best[i]] for i in active), np.zeros(d))
-        return float(sum(values[i][best[i]] for i in active)), point
+    def support(U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """h(u) and a maximiser (a vertex of P) for each row u of U (m, d): every finger
+        pushes its best primitive wrench when that helps, nothing otherwise."""
+        h, points = np.zeros(len(U)), np.zeros((len(U), d))
+        for W in W_contacts:
+            values = U @ W  # (m, P_i)
+            best = values.argmax(axis=1)
+            top = values[np.arange(len(U)), best]
+            helps = top > 0
+            h += np.where(helps, top, 0.0)
+            points += np.where(helps[:, None], W[:, best].T, 0.0)
+        return h, points
 
     directions = np.vstack([np.eye(d), -np.eye(d), _spread_directions(d)])
     for count in (2 * d, len(directions)):
-        points = np.unique(np.array([support(u)[1] for u in directions[:count]]), axis=0)
+        points = np.unique(support(directions[:count])[1], axis=0)
         hull = _hull(points, incremental=True)
         if hull is not None:
             break
@@ -422,14 +428,14 @@ def epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> float:
         return 0.0
     while True:
         a, b = hull.equations[:, :-1], -hull.equations[:, -1]
+        # the nearest facet decides; the support points of a few more of the nearest are
+        # vertices of P all the same, and expand the inner hull faster
         nearest = np.argsort(b)[:EXPAND_FACETS]
-        h, point = support(a[nearest[0]])
-        if h <= tol:  # P lies in the half-space a . w <= 0: the origin is not inside
+        h, new = support(a[nearest])
+        if h[0] <= tol:  # P lies in the half-space a . w <= 0: the origin is not inside
             return 0.0
-        if h - b[nearest[0]] <= tol:
+        if h[0] - b[nearest[0]] <= tol:
             return max(0.0, float(b[nearest[0]]))
-        # the support points of a few more of the nearest facets: vertices of P all the same
-        new = np.array([point] + [support(a[j])[1] for j in nearest[1:]])
         hull = _expanded(hull, new)
 
 

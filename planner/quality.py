@@ -269,16 +269,14 @@ def wrench_hull(W: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     return None if hull is None else (hull.equations[:, :-1], -hull.equations[:, -1])
 
 
-def _hull(
-    points: np.ndarray, first: str | None = None, incremental: bool = False
-) -> ConvexHull | None:
+def _hull(points: np.ndarray, first: str | None = None) -> ConvexHull | None:
     """qhull of (P, d) points; None when they do not span d dimensions.
 
     Tried in turn, a QhullError falling through to the next: ``first``; unmerged facets
     verified by qhull ("Q0 Tv": in 6-D about 4x faster than the default exact pre-merges,
     and any hull that passes the check is right); the defaults; wide merges ("Q12") and,
     failing that, joggled input ("QJ") for nearly degenerate points that defeat the exact
-    merging. ``incremental``: a hull that takes ``add_points`` (the defaults first)."""
+    merging."""
     if (
         len(points) <= points.shape[1]
         or np.linalg.matrix_rank(
@@ -287,10 +285,9 @@ def _hull(
         < points.shape[1]
     ):
         return None
-    verified = () if incremental else ("Q0 Tv",)
-    for options in ((first,) if first else ()) + verified + (None, "Qx Q12", "QJ"):
+    for options in ((first,) if first else ()) + ("Q0 Tv", None, "Qx Q12", "QJ"):
         try:
-            return ConvexHull(points, incremental=incremental, qhull_options=options)
+            return ConvexHull(points, qhull_options=options)
         except QhullError:
             continue
     return None
@@ -421,12 +418,13 @@ def epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> float:
     directions = np.vstack([np.eye(d), -np.eye(d), _spread_directions(d)])
     for count in (2 * d, len(directions)):
         points = np.unique(support(directions[:count])[1], axis=0)
-        hull = _hull(points, incremental=True)
+        hull = _hull(points)
         if hull is not None:
             break
     else:  # P is not full-dimensional: the origin is on its boundary
         return 0.0
-    while True:
+    previous = None
+    for _ in range(MAX_EXPANSIONS):
         a, b = hull.equations[:, :-1], -hull.equations[:, -1]
         # the nearest facet decides; the support points of a few more of the nearest are
         # vertices of P all the same, and expand the inner hull faster
@@ -434,26 +432,28 @@ def epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> float:
         h, new = support(a[nearest])
         if h[0] <= tol:  # P lies in the half-space a . w <= 0: the origin is not inside
             return 0.0
-        if h[0] - b[nearest[0]] <= tol:
+        facet = hull.equations[nearest[0]]
+        # done when the bracket closes, or when qhull kept the facet whose support point was
+        # just added outside it: the point lies within qhull's own precision of the facet,
+        # which bounds the bracket instead of tol
+        if h[0] - b[nearest[0]] <= tol or (
+            previous is not None and np.array_equal(facet, previous)
+        ):
             return max(0.0, float(b[nearest[0]]))
-        hull = _expanded(hull, new)
+        previous = facet.copy()
+        # rebuilt, not qhull's incremental mode: its hulls drifted on some YCB grasps (the
+        # nearest facet moved inwards), and a rebuilt hull is verified (Tv) like every other
+        points = np.vstack([points, new])
+        hull = _hull(points)
+    raise RuntimeError(  # pragma: no cover - each step removes the nearest facet
+        f"epsilon_linf: no convergence in {MAX_EXPANSIONS} expansions"
+    )
 
 
 EXPAND_FACETS = 4
 """Support points added per expansion of :func:`epsilon_linf`'s inner polytope."""
-
-
-def _expanded(hull: ConvexHull, points: np.ndarray) -> ConvexHull:
-    """The incremental hull with ``points`` added; rebuilt from scratch (with
-    :func:`_hull`'s fallbacks) if qhull refuses the incremental step."""
-    try:
-        hull.add_points(points)
-        return hull
-    except QhullError:
-        rebuilt = _hull(np.vstack([hull.points, points]), incremental=True)
-        if rebuilt is None:
-            raise
-        return rebuilt
+MAX_EXPANSIONS = 10_000
+"""A bound on :func:`epsilon_linf`'s expansions (each adds a vertex of P; never reached)."""
 
 
 def _spread_directions(d: int, count: int = 64) -> np.ndarray:

@@ -2,6 +2,7 @@
 against brute force, batched against single-grasp paths, invariances."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -243,6 +244,17 @@ def minkowski_epsilon(W_contacts):
         points = (points[:, None, :] + options[None, :, :]).reshape(-1, d)
     hull = ConvexHull(points, qhull_options="Qx Q12")
     return max(0.0, float((-hull.equations[:, -1]).min()))
+
+
+def test_epsilon_linf_on_a_ycb_grasp_where_incremental_qhull_drifted():
+    """The primitive wrenches (3 contacts x 8 edges, 6-D, torques scaled) of a planned grasp
+    of YCB 070-b_colored_wood_blocks (task hand_over) on which qhull's incremental mode let
+    the nearest facet move inwards and the expansion stopped at 0.0086: the answer must be
+    the enumerated Minkowski sum's, within the L1 bounds."""
+    W = list(np.load(Path(__file__).parent / "data" / "epsilon_linf_ycb_grasp.npy"))
+    einf, e1 = epsilon_linf(W), float(epsilon_l1(np.hstack(W)))
+    assert np.isclose(einf, minkowski_epsilon(W), rtol=1e-9)
+    assert e1 <= einf <= 3 * e1
 
 
 def test_epsilon_linf_against_the_enumerated_minkowski_sum(rng):

@@ -22,7 +22,7 @@ pytest.importorskip("uvicorn")
 ROOT = Path(__file__).resolve().parents[1]
 BOX_STL = (ROOT / "meshes/box.stl").read_bytes()
 HOST = "127.0.0.1"
-START_TIMEOUT = 30.0
+START_TIMEOUT = 60.0
 UVICORN = [sys.executable, "-m", "uvicorn", "api.app:create_app", "--factory"]
 TASK = {
     "id": "e2e_task",
@@ -77,17 +77,7 @@ class Server:
         self.stop()
 
     def wait_ready(self) -> None:
-        deadline = time.monotonic() + START_TIMEOUT
-        while time.monotonic() < deadline:
-            if self.process.poll() is not None:
-                raise RuntimeError(f"server exited with {self.process.returncode}")
-            try:
-                if httpx.get(self.url + "/readyz", timeout=1.0).status_code == 200:
-                    return
-            except httpx.TransportError:
-                pass
-            time.sleep(0.1)
-        raise TimeoutError(f"server not ready after {START_TIMEOUT} s")
+        wait_ready(self.process, self.url)
 
     def stop(self) -> None:
         if self.process.poll() is None:

@@ -28,6 +28,7 @@ from planner.batch import load_manifest, run_item  # noqa: E402
 from planner.hands.description import hand_to_dict, load_hand  # noqa: E402
 from planner.serialize import jsonable  # noqa: E402
 from tests.test_api import BOX_STL, assert_problem  # noqa: E402
+from tests.test_api_e2e import wait_ready  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 FAST = {"candidates": 24, "refine": 0, "pool_size": 64, "top_k": 1}
@@ -363,17 +364,11 @@ class Server:
                 stderr=subprocess.STDOUT,
                 start_new_session=True,
             )
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            assert self.process.poll() is None, f"server exited: {log.read_text()[-2000:]}"
-            try:
-                if httpx.get(self.url + "/readyz", timeout=1.0).status_code == 200:
-                    return
-            except httpx.TransportError:
-                pass
-            time.sleep(0.1)
-        self.kill()
-        raise TimeoutError("server not ready")
+        try:
+            wait_ready(self.process, self.url)
+        except (RuntimeError, TimeoutError):
+            self.kill()
+            raise AssertionError(f"server not ready: {log.read_text()[-2000:]}") from None
 
     def kill(self) -> None:
         """SIGKILL the whole process group (the server and its pool's workers)."""

@@ -268,19 +268,18 @@ def _no_penetration(problem: Problem, grasp: Grasp, X_OP_sym, frames_sym):
         return []
     q = grasp.q[None]
     points_P = _sample_points(hand, q, samples)[0]
-    excluded = _excluded(hand, q, points_P[None], samples, None)[0]
     X_OP = np.linalg.inv(grasp.X_PO)
+    contacts_P = grasp.points_O @ grasp.X_PO[:3, :3].T + grasp.X_PO[:3, 3]
+    excluded = _excluded(hand, points_P, contacts_P, samples)
     points_O = points_P @ X_OP[:3, :3].T + X_OP[:3, 3]
     closest, _, dist = closest_surface_points(mesh_O, points_O)
-    radius = np.array([c.radius for _, c in samples.capsules])[samples.owner]
+    radius = samples.radius
     active = np.flatnonzero(~excluded & (dist - radius < ACTIVE_DISTANCE) & (dist > 1e-9))
     out = []
     for s in active:
-        finger, capsule = samples.capsules[samples.owner[s]]
-        t = samples.t[s]
-        local = (1 - t) * np.asarray(capsule.a) + t * np.asarray(capsule.b)
-        X = ca.SX.eye(4) if finger < 0 else frames_sym[finger][capsule.joint]
-        x_P = ca.mtimes(X[:3, :3], ca.DM(local)) + X[:3, 3]
+        finger, joint = samples.pieces[samples.owner[s]]
+        X = ca.SX.eye(4) if finger < 0 else frames_sym[finger][joint]
+        x_P = ca.mtimes(X[:3, :3], ca.DM(samples.local[s])) + X[:3, 3]
         x_O = ca.mtimes(X_OP_sym[:3, :3], x_P) + X_OP_sym[:3, 3]
         normal = (points_O[s] - closest[s]) / dist[s]
         out.append(ca.dot(ca.DM(normal), x_O - ca.DM(closest[s])) - radius[s])

@@ -628,7 +628,9 @@ def make_grasp(
     tips_O = (tips @ X_OP[:3, :3].T + X_OP[:3, 3])[:, :dim]
     measures["ik_residual"] = float(np.linalg.norm(tips_O - centres[:, :dim], axis=-1).max())
     if problem.model is not None:
-        link, tip = posture_clearances(problem.hand, q[None], X_PO[None], problem.mesh_O, fine=True)
+        link, tip = posture_clearances(
+            problem.hand, q[None], X_PO[None], problem.mesh_O, contacts_O=points_O[None], fine=True
+        )
         measures["link_clearance"] = float(link[0])
         measures["tip_clearance"] = float(tip[0])
     body = None if problem.model is None else problem.model.body
@@ -723,7 +725,7 @@ def _surviving(problem: Problem, points, normals, faces, q, X_PO, mu, mu_t, eps,
     if problem.model is not None and len(q):
         clearance = problem.options.clearance
         link, tip = posture_clearances(
-            problem.hand, q, X_PO, problem.mesh_O, cutoff=clearance + 1e-3
+            problem.hand, q, X_PO, problem.mesh_O, contacts_O=points, cutoff=clearance + 1e-3
         )
         free = (link >= clearance) & (tip >= -TIP_TOLERANCE)
     else:

@@ -69,6 +69,7 @@ from planner.hands.collision import fingertip_clearances, link_clearances
 from planner.hands.ik import joint_limits
 from planner.hands.kinematics import forward_kinematics, hand_jacobian_from_object
 from planner.hands.model import Hand
+from planner.hands.shapes import SCREEN_SHAPE_SPACING
 from planner.quality import (
     epsilon_l1,
     performance_measure,
@@ -705,19 +706,25 @@ def posture_clearances(
     X_PO: np.ndarray,
     mesh_O: Any,
     *,
+    contacts_O: np.ndarray | None = None,
     fine: bool = False,
     cutoff: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The smallest link/palm clearance (B,) and the deepest fingertip clearance (B,), m.
 
-    Exact signed distances (:mod:`planner.hands.collision`) at axis samples no farther apart
-    than the thinnest capsule's radius, exact below ``cutoff`` (see
-    :func:`planner.hands.collision.link_clearances`) (``fine``: the default of
-    :func:`planner.hands.collision.link_clearances`, half of each radius); ``+inf`` for a
-    hand without collision capsules.
+    Signed distances (:mod:`planner.hands.collision`) at capsule axis samples no farther
+    apart than the thinnest capsule's radius and shape surface samples
+    :data:`planner.hands.shapes.SCREEN_SHAPE_SPACING` apart, exact below ``cutoff`` (see
+    :func:`planner.hands.collision.link_clearances`) (``fine``: the defaults of
+    :func:`planner.hands.collision.link_clearances`); the patches of ``contacts_O`` (B, k, 3)
+    are exempt; ``+inf`` for a hand without collision geometry.
     """
     spacing = None if fine else min((c.radius for _, c in _capsules(hand)), default=None)
-    links = link_clearances(hand, q, mesh_O, X_PO, spacing=spacing, cutoff=cutoff)
+    shape_spacing = None if fine else SCREEN_SHAPE_SPACING
+    links = link_clearances(
+        hand, q, mesh_O, X_PO, contacts_O=contacts_O, spacing=spacing,
+        shape_spacing=shape_spacing, cutoff=cutoff,
+    )  # fmt: skip
     tips = fingertip_clearances(hand, q, mesh_O, X_PO)
     link_min = links.min(axis=-1) if links.shape[-1] else np.full(len(q), np.inf)
     return link_min, tips.min(axis=-1)

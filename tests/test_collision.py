@@ -63,7 +63,10 @@ def test_fingertips_touching_their_contacts_are_not_collisions(hand):
     tips = forward_kinematics(hand, result.q)[:, :3, 3] - X_PO[:3, 3]
     assert np.allclose(np.linalg.norm(tips, axis=-1), radius + 0.009)  # touching
     assert not in_collision(hand, result.q, sphere, X_PO, tip_tolerance=1e-4)
-    assert np.all(link_clearances(hand, result.q, sphere, X_PO, tip_margin=0.0) > 0)
+    assert np.all(link_clearances(hand, result.q, sphere, X_PO) > 0)
+    # only the contact patch is exempt: with contacts far away every sample counts, still clear
+    far = np.full((3, 3), 10.0)
+    assert np.all(link_clearances(hand, result.q, sphere, X_PO, contacts_O=far) > 0)
     # the mesh's facets lie inside the true sphere by at most ~0.3 mm: tips just touch it
     assert np.all(np.abs(fingertip_clearances(hand, result.q, sphere, X_PO)) < 3e-4)
     # a 5 mm larger object: the fingertips sit 5 mm deep; only the fingertip check sees it

@@ -91,19 +91,20 @@ def mug_plan():
     return obj, plan(obj, "three-finger", "pour", PlanOptions(candidates=256, seed=3))
 
 
-def _capsule_samples_outside(hand, q, X_PO, mesh_O):
-    """Trimesh signed distances (not the planner's libigl) of every capsule's axis samples,
-    minus the radius, skipping each finger's fingertip region (collision module docstring)."""
+def _link_samples_outside(hand, q, X_PO, mesh_O, points_O):
+    """Trimesh signed distances (not the planner's libigl) of every link sample, minus its
+    radius, skipping only the samples that reach into their finger's contact patch
+    (collision module docstring)."""
     from planner.hands.collision import _excluded, _sample_points, _samples
 
     samples = _samples(hand, None)
     points_P = _sample_points(hand, q[None], samples)[0]
-    skip = _excluded(hand, q[None], points_P[None], samples, None)[0]
+    contacts_P = points_O @ X_PO[:3, :3].T + X_PO[:3, 3]
+    skip = _excluded(hand, points_P, contacts_P, samples)
     X_OP = np.linalg.inv(X_PO)
     points_O = points_P @ X_OP[:3, :3].T + X_OP[:3, 3]
     outside = -trimesh.proximity.signed_distance(mesh_O, points_O)
-    radius = np.array([c.radius for _, c in samples.capsules])[samples.owner]
-    return (outside - radius)[~skip]
+    return (outside - samples.radius)[~skip]
 
 
 def test_planned_grasp_rechecked_independently(mug_plan):
@@ -123,7 +124,7 @@ def test_planned_grasp_rechecked_independently(mug_plan):
     np.testing.assert_allclose(tips_O, g.points_O + radii[:, None] * g.normals_O, atol=1e-4)
     # no link inside the object
     mesh_O = result.object_model.mesh_O
-    assert _capsule_samples_outside(hand, g.q, g.X_PO, mesh_O).min() > -1e-6
+    assert _link_samples_outside(hand, g.q, g.X_PO, mesh_O, g.points_O).min() > -1e-6
     # PM recomputed by the independent JSON evaluator
     task = get_task("pour")
     R_OT = X_MO[:3, :3].T if task.frame == "mesh_at_com" else np.eye(3)

@@ -34,7 +34,7 @@ from planner.evaluate import evaluate_grasp
 from planner.geometry import ycb
 from planner.geometry.mesh import load_mesh
 from planner.hands import vendor
-from planner.hands.collision import _all_capsules, _excluded, _sample_points, _samples
+from planner.hands.collision import _excluded, _sample_points, _samples
 from planner.hands.description import load_hand
 from planner.hands.kinematics import forward_kinematics
 from planner.hands.mjcf import hand_from_mjcf
@@ -143,19 +143,19 @@ def recheck_grasp(result, grasp, obj, hand) -> list[str]:
     if tip_error > TIP_TOL:
         problems.append(f"fingertip {tip_error:.2e} m from its contact")
     # no link inside the object (trimesh's signed distance: positive inside)
-    if _all_capsules(hand):
+    if hand.has_link_geometry:
         samples = _samples(hand, None)
         points_P = _sample_points(hand, q, samples)
         points_SO = points_P @ X_OP[:3, :3].T + X_OP[:3, 3]
         inside = trimesh.proximity.signed_distance(mesh_O, points_SO)
-        radius = np.array([c.radius for _, c in samples.capsules])[samples.owner]
-        clearance = -inside - radius
-        skip = _excluded(hand, q, points_P, samples, None)
+        clearance = -inside - samples.radius
+        contacts_P = grasp.points_O @ grasp.X_PO[:3, :3].T + grasp.X_PO[:3, 3]
+        skip = _excluded(hand, points_P, contacts_P, samples)
         clearance = np.where(skip, np.inf, clearance)
         if clearance.min() < -LINK_TOL:
             worst = int(np.argmin(clearance))
             problems.append(
-                f"capsule {samples.owner[worst]} is {-clearance[worst]:.2e} m inside the object"
+                f"piece {samples.owner[worst]} is {-clearance[worst]:.2e} m inside the object"
             )
     depth = trimesh.proximity.signed_distance(mesh_O, tips_O) - radii  # > 0: sunk in
     if depth.max() > TIP_DEPTH_TOL:

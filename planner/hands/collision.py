@@ -1,21 +1,21 @@
 r"""Collisions of the hand's links and palm with the object.
 
-Every link (and the palm) is a union of capsules (:class:`planner.hands.model.Capsule`). The
-**clearance** of a capsule is the smallest distance from its surface to the object: points
-are sampled along its axis segment (no more than ``spacing`` apart, by default half the
-capsule radius, both ends included), the object's signed distance at each is taken
-(:func:`planner.geometry.distance.signed_distance`, positive outside), and the
-capsule radius is subtracted. Negative clearance is penetration depth along the axis samples.
+Every link (and the palm) is a union of capsules (:class:`planner.hands.model.Capsule`) and
+shapes (:class:`planner.hands.model.Shape`: boxes, cylinders, ellipsoids, convex meshes), the
+collision geometry of the hand's file. Each piece is covered by swept-sphere samples
+(:func:`planner.hands.shapes.swept_samples`): capsule axis points with the capsule radius,
+surface points of the other shapes with radius 0. The **clearance** of a piece is the
+smallest, over its samples, of the object's signed distance (positive outside,
+:func:`planner.geometry.distance.signed_distance`) minus the sample's radius. Negative
+clearance is penetration depth (up to the sampling bound of :mod:`planner.hands.shapes`).
 
-**The fingertip contact is not a collision.** The fingertip sphere is the contact body: it
-is meant to touch the object and is not checked. The part of a finger's links that overlaps
-its fingertip ball is treated as part of the fingertip: axis samples of finger i's capsules
-within ``r_i + margin`` of the fingertip centre (``r_i`` the fingertip radius, ``margin`` by
-default that capsule's radius, i.e. the capsule ball at the sample overlaps the fingertip
-ball) are skipped. Give ``tip_margin=0`` to skip only samples inside the fingertip sphere.
-A capsule with every sample skipped has clearance ``+inf``. How deep a fingertip itself sits
-in the object is :func:`fingertip_clearances` (0 when it just touches); :func:`in_collision`
-checks it only when given ``tip_tolerance`` (then a fingertip deeper than that collides).
+**Only the contact patch is exempt.** A fingertip is meant to touch the object at its
+contact. The samples of finger i's pieces whose ball reaches within the contact patch of
+contact i, ``|s - p_i| < rho_s + a_i`` (``rho_s`` the sample's radius, ``a_i`` the fingertip's
+patch radius), are not counted; every other sample is, including those of the distal link
+and of a tip capsule next to the fingertip. Without the contact points, ``p_i`` is the point
+of the object closest to fingertip i's centre. How deep a fingertip sphere itself sits in
+the object is :func:`fingertip_clearances` (0 when it just touches).
 
 The mesh must be in the object frame O of ``X_PO`` (for the body frame of
 :mod:`planner.geometry.body`, use :func:`planner.geometry.body.mesh_in_body_frame`).
@@ -23,32 +23,44 @@ The mesh must be in the object frame O of ``X_PO`` (for the body frame of
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import trimesh
 
-from planner.geometry.distance import signed_distance
+from planner.geometry.distance import closest_surface_points, signed_distance
 from planner.geometry.mesh import ObjectMesh
 from planner.hands.kinematics import forward_kinematics, joint_frames
 from planner.hands.model import Capsule, Hand
+from planner.hands.shapes import swept_samples
 from planner.transforms import se3_inverse
 
-__all__ = ["capsule_names", "fingertip_clearances", "in_collision", "link_clearances"]
+__all__ = [
+    "capsule_names",
+    "fingertip_clearances",
+    "in_collision",
+    "link_clearances",
+    "piece_names",
+]
 
 
 @dataclass(frozen=True)
 class _Samples:
-    """Axis samples of every capsule: ``t`` parameters (S,), ``owner`` capsule index (S,),
-    ``starts`` (n_capsules,) the first sample of each capsule, and per capsule its finger
-    (-1 for the palm), joint index and radius."""
+    """Swept-sphere samples of every piece: ``local`` points (S, 3) in their joint's moving
+    frame, ``radius`` (S,), ``owner`` piece index (S,), ``starts`` (n_pieces,) the first sample
+    of each piece, and per piece ``(finger, joint)`` (finger -1 for the palm)."""
 
-    t: np.ndarray
+    local: np.ndarray
+    radius: np.ndarray
     owner: np.ndarray
     starts: np.ndarray
-    capsules: tuple[tuple[int, Capsule], ...]
+    pieces: tuple[tuple[int, int], ...]
+
+    @property
+    def finger(self) -> np.ndarray:
+        """The finger of each sample (-1: palm), (S,)."""
+        return np.array([f for f, _ in self.pieces], dtype=int)[self.owner]
 
 
 def _all_capsules(hand: Hand) -> tuple[tuple[int, Capsule], ...]:
@@ -56,63 +68,101 @@ def _all_capsules(hand: Hand) -> tuple[tuple[int, Capsule], ...]:
     return palm + tuple((i, c) for i, f in enumerate(hand.fingers) for c in f.capsules)
 
 
+def _parts(hand: Hand):
+    """``(finger, capsules, shapes)`` for the palm (finger -1), then each finger."""
+    yield -1, hand.palm_capsules, hand.palm_shapes
+    for i, f in enumerate(hand.fingers):
+        yield i, f.capsules, f.shapes
+
+
 def capsule_names(hand: Hand) -> list[str]:
-    """Labels of the capsules, in the order of :func:`link_clearances`' last axis:
-    ``palm[j]`` and ``<finger>.<joint>[j]`` (the joint whose moving frame carries it)."""
-    names, count = [], {}
-    for i, c in _all_capsules(hand):
-        base = "palm" if i < 0 else f"{hand.fingers[i].name}.{hand.fingers[i].joints[c.joint].name}"
-        names.append(f"{base}[{count.get(base, 0)}]")
-        count[base] = count.get(base, 0) + 1
-    return names
+    """Labels of the capsules: ``palm[j]`` and ``<finger>.<joint>[j]`` (the joint whose
+    moving frame carries it), palm capsules first."""
+    return [n for n, kind in _labels(hand) if kind == "capsule"]
 
 
-def _samples(hand: Hand, spacing: float | None) -> _Samples:
-    capsules = _all_capsules(hand)
-    ts, owners, starts = [], [], []
-    for index, (_, c) in enumerate(capsules):
-        step = 0.5 * c.radius if spacing is None else spacing
-        length = float(np.linalg.norm(np.asarray(c.b) - np.asarray(c.a)))
-        n = max(2, math.ceil(length / step) + 1) if length > 0 else 1
-        starts.append(sum(len(t) for t in ts))
-        ts.append(np.linspace(0.0, 1.0, n))
-        owners.append(np.full(n, index))
-    if not capsules:  # a hand without collision geometry: nothing to sample
-        return _Samples(np.zeros(0), np.zeros(0, dtype=int), np.zeros(0, dtype=int), ())
-    return _Samples(np.concatenate(ts), np.concatenate(owners), np.array(starts), capsules)
+def piece_names(hand: Hand) -> list[str]:
+    """Labels of every collision piece, in the order of :func:`link_clearances`' last axis:
+    per part (palm, then each finger) its capsules then its shapes, as ``palm[j]``,
+    ``palm.box[j]``, ``<finger>.<joint>[j]``, ``<finger>.<joint>.mesh[j]``."""
+    return [n for n, _ in _labels(hand)]
+
+
+def _labels(hand: Hand) -> list[tuple[str, str]]:
+    out, count = [], {}
+    for i, capsules, shapes in _parts(hand):
+        for piece in (*capsules, *shapes):
+            base = (
+                "palm"
+                if i < 0
+                else f"{hand.fingers[i].name}.{hand.fingers[i].joints[piece.joint].name}"
+            )
+            kind = "capsule" if isinstance(piece, Capsule) else piece.kind
+            base = base if kind == "capsule" else f"{base}.{kind}"
+            out.append((f"{base}[{count.get(base, 0)}]", kind))
+            count[base] = count.get(base, 0) + 1
+    return out
+
+
+def _samples(hand: Hand, spacing: float | None, shape_spacing: float | None = None) -> _Samples:
+    local, radius, owner, starts, pieces = [], [], [], [], []
+    for finger, capsules, shapes in _parts(hand):
+        for _, joint, points, radii in swept_samples(capsules, shapes, spacing, shape_spacing):
+            starts.append(sum(len(p) for p in local))
+            owner.append(np.full(len(points), len(pieces)))
+            pieces.append((finger, joint))
+            local.append(points)
+            radius.append(radii)
+    if not pieces:  # a hand without collision geometry: nothing to sample
+        empty = np.zeros(0, dtype=int)
+        return _Samples(np.zeros((0, 3)), np.zeros(0), empty, empty, ())
+    return _Samples(
+        np.concatenate(local),
+        np.concatenate(radius),
+        np.concatenate(owner),
+        np.array(starts),
+        tuple(pieces),
+    )
 
 
 def _sample_points(hand: Hand, q: np.ndarray, samples: _Samples) -> np.ndarray:
-    """Axis sample points in the palm frame, (..., S, 3)."""
+    """Sample points in the palm frame, (..., S, 3)."""
     frames = joint_frames(hand, q)
     batch = q.shape[:-1]
-    ends = []
-    for finger, c in samples.capsules:
-        X = (
-            np.broadcast_to(np.eye(4), (*batch, 4, 4))
-            if finger < 0
-            else frames[finger][..., c.joint, :, :]
-        )
-        a = np.einsum("...ij,j->...i", X[..., :3, :3], c.a) + X[..., :3, 3]
-        b = np.einsum("...ij,j->...i", X[..., :3, :3], c.b) + X[..., :3, 3]
-        ends.append((a, b))
-    a = np.stack([e[0] for e in ends], axis=-2)[..., samples.owner, :]
-    b = np.stack([e[1] for e in ends], axis=-2)[..., samples.owner, :]
-    t = samples.t[:, None]
-    return (1.0 - t) * a + t * b
+    X = np.empty((*batch, len(samples.pieces), 4, 4))
+    for index, (finger, joint) in enumerate(samples.pieces):
+        X[..., index, :, :] = np.eye(4) if finger < 0 else frames[finger][..., joint, :, :]
+    X = X[..., samples.owner, :, :]
+    return np.einsum("...sij,sj->...si", X[..., :3, :3], samples.local) + X[..., :3, 3]
+
+
+def _contacts_P(hand: Hand, q: np.ndarray, mesh: trimesh.Trimesh, X_PO: np.ndarray,
+                contacts_O: np.ndarray | None) -> np.ndarray:  # fmt: skip
+    """Contact points (..., k, 3) in the palm frame: the given ones, else the object's points
+    closest to each fingertip centre."""
+    X_PO = np.broadcast_to(X_PO, (*q.shape[:-1], 4, 4))
+    if contacts_O is None:
+        centres_P = forward_kinematics(hand, q)[..., :3, 3]
+        X_OP = se3_inverse(X_PO)
+        centres_O = np.einsum("...ij,...kj->...ki", X_OP[..., :3, :3], centres_P)
+        centres_O = centres_O + X_OP[..., None, :3, 3]
+        contacts_O, _, _ = closest_surface_points(mesh, centres_O.reshape(-1, 3))
+        contacts_O = contacts_O.reshape(centres_O.shape)
+    contacts_O = np.broadcast_to(
+        np.asarray(contacts_O, dtype=float), (*q.shape[:-1], len(hand.fingers), 3)
+    )
+    return np.einsum("...ij,...kj->...ki", X_PO[..., :3, :3], contacts_O) + X_PO[..., None, :3, 3]
 
 
 def _excluded(
-    hand: Hand, q: np.ndarray, points: np.ndarray, samples: _Samples, tip_margin: float | None
+    hand: Hand, points: np.ndarray, contacts_P: np.ndarray, samples: _Samples
 ) -> np.ndarray:
-    """Samples in a finger's fingertip region (see the module docstring), (..., S) bool."""
-    tips = forward_kinematics(hand, q)[..., :3, 3]  # (..., k, 3)
-    finger = np.array([f for f, _ in samples.capsules])[samples.owner]
-    radius = np.array([c.radius for _, c in samples.capsules])[samples.owner]
-    tip_r = np.array([hand.fingers[f].fingertip.radius if f >= 0 else 0.0 for f in finger])
-    reach = tip_r + (radius if tip_margin is None else tip_margin)
-    near = np.linalg.norm(points - tips[..., np.maximum(finger, 0), :], axis=-1) < reach
-    return near & (finger >= 0)
+    """Samples whose ball reaches into their finger's contact patch (module docstring),
+    (..., S) bool."""
+    finger = samples.finger
+    patch = np.array([hand.fingers[f].fingertip.patch_radius if f >= 0 else 0.0 for f in finger])
+    near = np.linalg.norm(points - contacts_P[..., np.maximum(finger, 0), :], axis=-1)
+    return (near < samples.radius + patch) & (finger >= 0)
 
 
 def _trimesh(mesh: Any) -> trimesh.Trimesh:
@@ -129,11 +179,12 @@ def link_clearances(
     mesh: Any,
     X_PO: Any,
     *,
+    contacts_O: Any = None,
     spacing: float | None = None,
-    tip_margin: float | None = None,
+    shape_spacing: float | None = None,
     cutoff: float | None = None,
 ) -> np.ndarray:
-    """Clearance (m) of every link capsule and palm capsule from the object.
+    """Clearance (m) of every collision piece of the links and the palm from the object.
 
     Parameters
     ----------
@@ -143,43 +194,46 @@ def link_clearances(
         The object, in its frame O.
     X_PO : array_like, shape (4, 4) or (..., 4, 4)
         The object pose in the palm frame.
-    spacing : float, optional
-        Largest distance between axis samples (m); default half of each capsule's radius.
-    tip_margin : float, optional
-        The fingertip region's margin (m); default each capsule's radius (module docstring).
+    contacts_O : array_like, shape (..., k, 3), optional
+        The contact points in O, whose patches are exempt (module docstring); default the
+        object's points closest to the fingertip centres.
+    spacing, shape_spacing : float, optional
+        Largest distance between capsule axis samples (m), default half of each capsule's
+        radius, and between the other shapes' surface samples, default
+        :data:`planner.hands.shapes.DEFAULT_SHAPE_SPACING`.
     cutoff : float, optional
         When given, samples whose distance to the object's bounding box already exceeds
         their radius plus ``cutoff`` are not queried: their clearance is reported as that
-        lower bound (still >= cutoff). For screening: which capsules come closer than
+        lower bound (still >= cutoff). For screening: which pieces come closer than
         ``cutoff`` is unchanged, and so is every clearance below it.
 
     Returns
     -------
-    clearance : ndarray, shape (..., n_capsules)
-        Positive: free by that much; negative: penetrating. Order: :func:`capsule_names`
-        (palm capsules first, then each finger's). ``+inf`` for a capsule wholly in its
-        fingertip region.
+    clearance : ndarray, shape (..., n_pieces)
+        Positive: free by that much; negative: penetrating. Order: :func:`piece_names`.
+        ``+inf`` for a piece wholly inside its finger's contact patch.
     """
     q = np.asarray(q, dtype=float)
     X_PO = np.asarray(X_PO, dtype=float)
     batch = np.broadcast_shapes(q.shape[:-1], X_PO.shape[:-2])
     q = np.broadcast_to(q, (*batch, q.shape[-1]))
-    samples = _samples(hand, spacing)
+    samples = _samples(hand, spacing, shape_spacing)
     if samples.starts.size == 0:
         return np.zeros((*batch, 0))
     points_P = _sample_points(hand, q, samples)
     X_OP = np.broadcast_to(se3_inverse(X_PO), (*batch, 4, 4))
     points_O = np.einsum("...ij,...sj->...si", X_OP[..., :3, :3], points_P) + X_OP[..., None, :3, 3]
-    radius = np.array([c.radius for _, c in samples.capsules])[samples.owner]
     flat = points_O.reshape(-1, 3)
-    outside = _box_distance(_trimesh(mesh), flat)
+    tri = _trimesh(mesh)
+    outside = _box_distance(tri, flat)
     if cutoff is None:
         near = np.ones(len(flat), dtype=bool)
     else:
-        near = outside - np.broadcast_to(radius, points_O.shape[:-1]).ravel() < cutoff
-    outside[near] = signed_distance(_trimesh(mesh), flat[near])
-    per_sample = outside.reshape(points_O.shape[:-1]) - radius
-    per_sample = np.where(_excluded(hand, q, points_P, samples, tip_margin), np.inf, per_sample)
+        near = outside - np.broadcast_to(samples.radius, points_O.shape[:-1]).ravel() < cutoff
+    outside[near] = signed_distance(tri, flat[near])
+    per_sample = outside.reshape(points_O.shape[:-1]) - samples.radius
+    contacts_P = _contacts_P(hand, q, tri, X_PO, contacts_O)
+    per_sample = np.where(_excluded(hand, points_P, contacts_P, samples), np.inf, per_sample)
     return np.minimum.reduceat(per_sample, samples.starts, axis=-1)
 
 
@@ -216,17 +270,17 @@ def in_collision(
     X_PO: Any,
     clearance: float = 0.0,
     *,
+    contacts_O: Any = None,
     spacing: float | None = None,
-    tip_margin: float | None = None,
     tip_tolerance: float | None = None,
 ) -> np.ndarray:
-    """Whether any link or palm capsule comes closer to the object than ``clearance`` (m).
+    """Whether any link or palm piece comes closer to the object than ``clearance`` (m).
 
-    The fingertips touching their contacts do not count (module docstring). With
-    ``tip_tolerance`` (m), a fingertip sphere sitting deeper than that in the object counts
-    too. Shapes and other parameters as :func:`link_clearances`; returns bool (...).
+    The contact patches do not count (module docstring). With ``tip_tolerance`` (m), a
+    fingertip sphere sitting deeper than that in the object counts too. Shapes and other
+    parameters as :func:`link_clearances`; returns bool (...).
     """
-    gaps = link_clearances(hand, q, mesh, X_PO, spacing=spacing, tip_margin=tip_margin)
+    gaps = link_clearances(hand, q, mesh, X_PO, contacts_O=contacts_O, spacing=spacing)
     hit = np.any(gaps < clearance, axis=-1)
     if tip_tolerance is not None:
         hit = hit | np.any(fingertip_clearances(hand, q, mesh, X_PO) < -tip_tolerance, axis=-1)

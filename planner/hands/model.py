@@ -22,13 +22,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Capsule", "Finger", "Fingertip", "Hand", "Inertial", "Joint"]
+__all__ = ["SHAPE_KINDS", "Capsule", "Finger", "Fingertip", "Hand", "Inertial", "Joint", "Shape"]
+
+SHAPE_KINDS = ("box", "cylinder", "ellipsoid", "mesh")
+"""Kinds of :class:`Shape` (spheres and capsules are :class:`Capsule`)."""
 
 
 @dataclass(frozen=True)
 class Joint:
     """One joint of a finger chain. ``type`` is "revolute", "prismatic" or "fixed";
-    ``origin`` (4, 4); ``axis`` (3,) unit; ``lower`` <= ``upper`` limits (rad or m)."""
+    ``origin`` (4, 4); ``axis`` (3,) unit; ``lower`` <= ``upper`` limits (rad or m);
+    ``effort`` the largest actuator torque (N m) or force (N), ``inf`` when unknown; ``kp``
+    the gain of its position actuator (N m/rad or N/m), None when the file gives none."""
 
     name: str
     type: str
@@ -36,6 +41,8 @@ class Joint:
     axis: np.ndarray
     lower: float = -np.pi
     upper: float = np.pi
+    effort: float = np.inf
+    kp: float | None = None
 
 
 @dataclass(frozen=True)
@@ -48,6 +55,39 @@ class Capsule:
     a: np.ndarray
     b: np.ndarray
     radius: float
+
+
+@dataclass(frozen=True, eq=False)
+class Shape:
+    r"""Collision geometry of a link other than a capsule or sphere, in MuJoCo's conventions.
+
+    ``pose`` (4, 4) is the shape frame S in the moving frame of joint ``joint`` (an index
+    into the finger's joints; -1 for the palm). ``size`` (3,) by ``kind``:
+
+    - ``box``: half-extents along the axes of S;
+    - ``cylinder``: (radius, half-length, 0), axis along S's z, centred at S's origin;
+    - ``ellipsoid``: semi-axes along the axes of S;
+    - ``mesh``: (1, 1, 1); ``vertices`` (V, 3) in S (already scaled) and ``faces`` (F, 3).
+      Collision queries use the convex hull of the vertices, as MuJoCo does.
+
+    ``name`` is the geom's or collision element's name in the source file, if any.
+    """
+
+    joint: int
+    kind: str
+    pose: np.ndarray
+    size: np.ndarray
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
+    name: str = ""
+
+    def __post_init__(self):
+        if self.kind not in SHAPE_KINDS:
+            raise ValueError(
+                f"Shape.kind: unknown {self.kind!r}; allowed: {', '.join(SHAPE_KINDS)}"
+            )
+        if self.kind == "mesh" and (self.vertices is None or len(self.vertices) < 4):
+            raise ValueError("Shape: a mesh shape needs at least 4 vertices")
 
 
 @dataclass(frozen=True)
@@ -81,6 +121,7 @@ class Finger:
     fingertip: Fingertip
     capsules: tuple[Capsule, ...] = ()
     inertials: tuple[Inertial, ...] = ()
+    shapes: tuple[Shape, ...] = ()
 
     @property
     def moving_joints(self) -> tuple[Joint, ...]:
@@ -103,9 +144,19 @@ class Hand:
     mu_torsion: float = 0.0
     planar: bool = False
     palm_capsules: tuple[Capsule, ...] = ()
+    palm_shapes: tuple[Shape, ...] = ()
     source: str | None = None
     description: str = ""
     extra: dict = field(default_factory=dict)
+
+    @property
+    def has_link_geometry(self) -> bool:
+        """Whether any link or the palm carries collision geometry (capsules or shapes)."""
+        return bool(
+            self.palm_capsules
+            or self.palm_shapes
+            or any(f.capsules or f.shapes for f in self.fingers)
+        )
 
     @property
     def dof(self) -> int:

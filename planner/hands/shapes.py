@@ -1,0 +1,195 @@
+r"""Collision shapes of a hand's links: volumes, surface samples and meshes.
+
+A link's collision geometry is a union of :class:`~planner.hands.model.Capsule` (spheres are
+capsules with ``a = b``) and :class:`~planner.hands.model.Shape` (box, cylinder, ellipsoid,
+convex mesh, in MuJoCo's conventions). For the planner's batched clearance queries every
+piece becomes **swept-sphere samples**: points in its joint's moving frame with a radius, so
+that the piece is covered by the balls (capsules: axis points with the capsule radius, exact
+as the spacing goes to 0) or by its surface points (radius 0, other shapes).
+
+For a surface sampled with covering radius :math:`\rho` (every surface point lies within
+:math:`\rho` of a sample), the signed distance of the object is 1-Lipschitz, so the smallest
+clearance over the samples exceeds the shape's true clearance by at most :math:`\rho`
+(:func:`covering_radius`). The planner's final check does not rely on this bound: it uses
+MuJoCo's exact distances (:mod:`planner.physics.scene`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import trimesh
+
+from planner.hands.model import Capsule, Shape
+
+DEFAULT_SHAPE_SPACING = 0.003
+"""Default surface sample spacing (m) of non-capsule shapes (covering radius 2.1 mm)."""
+SCREEN_SHAPE_SPACING = 0.006
+"""Surface sample spacing (m) of non-capsule shapes in the planner's screening."""
+
+__all__ = [
+    "DEFAULT_SHAPE_SPACING",
+    "SCREEN_SHAPE_SPACING",
+    "capsule_volume",
+    "covering_radius",
+    "shape_mesh",
+    "shape_surface_points",
+    "shape_volume",
+    "swept_samples",
+]
+
+
+def capsule_volume(capsule: Capsule) -> float:
+    """Volume (m^3) of a capsule: a cylinder of the segment's length and two half balls."""
+    length = float(np.linalg.norm(np.asarray(capsule.b) - np.asarray(capsule.a)))
+    r = float(capsule.radius)
+    return math.pi * r * r * length + 4.0 / 3.0 * math.pi * r**3
+
+
+def shape_volume(shape: Shape) -> float:
+    """Volume (m^3) of a shape (a mesh: of its convex hull, the solid MuJoCo collides)."""
+    a, b, c = (float(v) for v in shape.size)
+    if shape.kind == "box":
+        return 8.0 * a * b * c
+    if shape.kind == "cylinder":
+        return math.pi * a * a * 2.0 * b
+    if shape.kind == "ellipsoid":
+        return 4.0 / 3.0 * math.pi * a * b * c
+    return float(_hull(shape).volume)
+
+
+def _hull(shape: Shape) -> trimesh.Trimesh:
+    return trimesh.convex.convex_hull(np.asarray(shape.vertices, dtype=float))
+
+
+def shape_mesh(shape: Shape) -> trimesh.Trimesh:
+    """A triangle mesh of the shape in its joint's moving frame (for pictures and scenes)."""
+    a, b, c = (float(v) for v in shape.size)
+    if shape.kind == "box":
+        mesh = trimesh.creation.box(extents=(2 * a, 2 * b, 2 * c))
+    elif shape.kind == "cylinder":
+        mesh = trimesh.creation.cylinder(radius=a, height=2 * b, sections=24)
+    elif shape.kind == "ellipsoid":
+        mesh = trimesh.creation.icosphere(subdivisions=2)
+        mesh.apply_scale((a, b, c))
+    else:
+        mesh = _hull(shape)
+    mesh.apply_transform(np.asarray(shape.pose, dtype=float))
+    return mesh
+
+
+def _grid(extent: float, spacing: float) -> np.ndarray:
+    """Points from -extent to extent, at most ``spacing`` apart, both ends included."""
+    count = max(2, math.ceil(2.0 * extent / spacing) + 1) if extent > 0 else 1
+    return np.linspace(-extent, extent, count)
+
+
+def _box_points(half: np.ndarray, spacing: float) -> np.ndarray:
+    faces = []
+    for axis in range(3):
+        u, v = [i for i in range(3) if i != axis]
+        U, V = np.meshgrid(_grid(half[u], spacing), _grid(half[v], spacing), indexing="ij")
+        for sign in (-1.0, 1.0):
+            P = np.zeros((U.size, 3))
+            P[:, u], P[:, v], P[:, axis] = U.ravel(), V.ravel(), sign * half[axis]
+            faces.append(P)
+    return np.unique(np.round(np.concatenate(faces), 12), axis=0)
+
+
+def _cylinder_points(radius: float, half: float, spacing: float) -> np.ndarray:
+    around = max(8, math.ceil(2.0 * math.pi * radius / spacing))
+    angles = 2.0 * math.pi * np.arange(around) / around
+    ring = np.stack([radius * np.cos(angles), radius * np.sin(angles)], axis=1)
+    side = [np.column_stack([ring, np.full(around, z)]) for z in _grid(half, spacing)]
+    caps = []
+    for rho in np.linspace(0.0, radius, max(2, math.ceil(radius / spacing) + 1))[:-1]:
+        n = max(1, math.ceil(2.0 * math.pi * rho / spacing))
+        t = 2.0 * math.pi * np.arange(n) / n
+        disc = np.stack([rho * np.cos(t), rho * np.sin(t)], axis=1)
+        caps += [np.column_stack([disc, np.full(n, z)]) for z in (-half, half)]
+    return np.concatenate(side + caps)
+
+
+def _ellipsoid_points(axes: np.ndarray, spacing: float) -> np.ndarray:
+    """Fibonacci points of the unit sphere stretched to the semi-axes."""
+    area = 4.0 * math.pi * float(np.max(axes)) ** 2
+    n = max(32, math.ceil(2.0 * area / spacing**2))
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    phi = math.pi * (3.0 - math.sqrt(5.0)) * i
+    r = np.sqrt(1.0 - z * z)
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1) * axes
+
+
+def _mesh_points(shape: Shape, spacing: float) -> np.ndarray:
+    """Vertices of the convex hull and points on its faces, at most ``spacing`` apart along
+    each face's edges (barycentric grids)."""
+    hull = _hull(shape)
+    points = [np.asarray(hull.vertices)]
+    for tri in np.asarray(hull.triangles):
+        longest = max(np.linalg.norm(tri[1] - tri[0]), np.linalg.norm(tri[2] - tri[0]),
+                      np.linalg.norm(tri[2] - tri[1]))  # fmt: skip
+        n = math.ceil(longest / spacing)
+        if n < 2:
+            continue
+        i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+        keep = i + j <= n
+        u, v = i[keep] / n, j[keep] / n
+        points.append(tri[0] + u[:, None] * (tri[1] - tri[0]) + v[:, None] * (tri[2] - tri[0]))
+    return np.unique(np.round(np.concatenate(points), 12), axis=0)
+
+
+def shape_surface_points(shape: Shape, spacing: float) -> np.ndarray:
+    """Points (P, 3) on the shape's surface, in its joint's moving frame, at most about
+    ``spacing`` (m) apart (see :func:`covering_radius`)."""
+    if not spacing > 0:
+        raise ValueError(f"spacing: expected a length > 0 (m), got {spacing!r}")
+    size = np.asarray(shape.size, dtype=float)
+    if shape.kind == "box":
+        local = _box_points(size, spacing)
+    elif shape.kind == "cylinder":
+        local = _cylinder_points(size[0], size[1], spacing)
+    elif shape.kind == "ellipsoid":
+        local = _ellipsoid_points(size, spacing)
+    else:
+        return (
+            _mesh_points(shape, spacing) @ np.asarray(shape.pose)[:3, :3].T
+            + np.asarray(shape.pose)[:3, 3]
+        )
+    X = np.asarray(shape.pose, dtype=float)
+    return local @ X[:3, :3].T + X[:3, 3]
+
+
+def covering_radius(spacing: float) -> float:
+    """An upper bound of the distance from any surface point to the nearest sample of
+    :func:`shape_surface_points` with that spacing, for boxes, cylinders and meshes: a point
+    of a grid cell of side ``spacing`` is within ``spacing / sqrt(2)`` of a corner."""
+    return spacing / math.sqrt(2.0)
+
+
+def swept_samples(
+    capsules: tuple[Capsule, ...],
+    shapes: tuple[Shape, ...],
+    spacing: float | None = None,
+    shape_spacing: float | None = None,
+) -> list[tuple[int, int, np.ndarray, np.ndarray]]:
+    """Swept-sphere samples of a set of pieces, one entry per piece:
+    ``(kind, joint, local points (S, 3), radii (S,))`` with kind 0 for a capsule (axis points,
+    at most ``spacing`` apart, default half its radius) and 1 for a shape (surface points, at
+    most ``shape_spacing`` apart, default :data:`DEFAULT_SHAPE_SPACING`, radius 0)."""
+    out = []
+    for c in capsules:
+        step = 0.5 * c.radius if spacing is None else spacing
+        a, b = np.asarray(c.a, dtype=float), np.asarray(c.b, dtype=float)
+        length = float(np.linalg.norm(b - a))
+        n = max(2, math.ceil(length / step) + 1) if length > 0 else 1
+        t = np.linspace(0.0, 1.0, n)[:, None]
+        out.append((0, c.joint, (1.0 - t) * a + t * b, np.full(n, float(c.radius))))
+    for s in shapes:
+        step = DEFAULT_SHAPE_SPACING if shape_spacing is None else shape_spacing
+        points = shape_surface_points(s, step)
+        out.append((1, s.joint, points, np.zeros(len(points))))
+    return out
+
+

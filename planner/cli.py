@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -214,6 +215,12 @@ def _import_hand(args: argparse.Namespace) -> None:
     }
     if args.tip_radius is not None:
         block["tip_radius"] = args.tip_radius
+    for key in ("tip_offset", "pad_direction"):
+        value = getattr(args, key)
+        if value is not None:
+            block[key] = _vector_or_list(value, f"--{key.replace('_', '-')}")
+    if args.pad_cone is not None:
+        block["pad_cone"] = math.radians(args.pad_cone)
     description = {"name": args.name or source.stem, "source": block}
     out.write_text(yaml.safe_dump(description, sort_keys=False))
     try:
@@ -226,6 +233,20 @@ def _import_hand(args: argparse.Namespace) -> None:
         f"wrote {out}: {len(hand.fingers)} fingers, {hand.dof} joints "
         f"({', '.join(f['name'] for f in summary['fingers'])})"
     )
+
+
+def _vector_or_list(text: str, flag: str) -> list:
+    """``x,y,z`` (for every tip) or ``x,y,z;x,y,z;...`` (one per tip, ``-`` keeps the file's)."""
+    try:
+        parts = [None if p.strip() == "-" else [float(v) for v in p.split(",")]
+                 for p in text.split(";")]  # fmt: skip
+    except ValueError:
+        raise UsageError(
+            f"{flag}: expected x,y,z or x,y,z;x,y,z;... (numbers), got {text!r}"
+        ) from None
+    if any(p is not None and len(p) != 3 for p in parts):
+        raise UsageError(f"{flag}: every vector needs 3 numbers, got {text!r}")
+    return parts[0] if len(parts) == 1 else parts
 
 
 def _plan(args: argparse.Namespace) -> int:
@@ -487,6 +508,23 @@ def build_parser() -> argparse.ArgumentParser:
         "--tip-radius",
         type=float,
         help="import: fingertip sphere radius (m) where the file has none",
+    )
+    hands.add_argument(
+        "--tip-offset",
+        metavar="X,Y,Z[;X,Y,Z...]",
+        help="import: fingertip sphere centre (m) in the tip link's frame, for all tips or one "
+        "per tip ('-' keeps the file's); default the file's sphere, capsule end or mesh fit",
+    )
+    hands.add_argument(
+        "--pad-direction",
+        metavar="X,Y,Z[;X,Y,Z...]",
+        help="import: the fingertip's usable side, a direction in the fingertip frame",
+    )
+    hands.add_argument(
+        "--pad-cone",
+        type=float,
+        metavar="DEG",
+        help="import: half-angle (degrees) of the usable side around the pad direction",
     )
     hands.add_argument("--name", help="import: the hand's name (default: the file's stem)")
     hands.add_argument("--out", help="import: the hand description to write (YAML)")

@@ -231,9 +231,13 @@ def test_toy_urdf_structure(tmp_path):
     np.testing.assert_allclose(sorted([capsule.a[0], capsule.b[0]]), [-0.015, 0.015], atol=1e-12)
     assert sphere.joint == 2 and sphere.radius == 0.004
     np.testing.assert_allclose(sphere.a, [0, 0, -0.01])
-    (palm_capsule,) = hand.palm_capsules
-    assert palm_capsule.joint == -1
-    np.testing.assert_allclose([palm_capsule.a, palm_capsule.b], [[0, 0, -0.01], [0, 0, 0.03]])
+    # the palm's cylinder is imported exactly (radius, half-length), not as a capsule
+    assert hand.palm_capsules == ()
+    (palm_cylinder,) = hand.palm_shapes
+    assert palm_cylinder.kind == "cylinder" and palm_cylinder.joint == -1
+    np.testing.assert_allclose(palm_cylinder.size, [0.02, 0.02, 0.0])
+    np.testing.assert_allclose(palm_cylinder.pose[:3, 3], [0, 0, 0.01])
+    assert [j.effort for j in a.joints[:2]] == [1.0, 1.0]  # <limit effort>
     (inertial,) = a.inertials
     assert inertial.joint == 0 and inertial.mass == 0.1
     assert np.isclose(np.trace(inertial.inertia), 6e-5)
@@ -269,10 +273,14 @@ def test_toy_mjcf_structure(tmp_path):
     assert (a.joints[1].lower, a.joints[1].upper) == (-0.01, 0.02)
     assert a.fingertip.radius == 0.009  # the colliding sphere, not the visual one
     assert b.fingertip.radius == 0.006  # a site: tip_radius
-    # the cylinder is a capsule of the same radius between the face centres
-    (cylinder,) = a.capsules
-    assert cylinder.joint == 2 and cylinder.radius == 0.008
-    assert np.isclose(np.linalg.norm(cylinder.b - cylinder.a), 0.04)
+    # the cylinder is imported exactly: radius 8 mm, half-length 2 cm, on the hinge's frame
+    assert a.capsules == ()
+    (cylinder,) = a.shapes
+    assert cylinder.kind == "cylinder" and cylinder.joint == 2
+    np.testing.assert_allclose(cylinder.size, [0.008, 0.02, 0.0])
+    (box,) = b.shapes
+    assert box.kind == "box" and box.joint == 0
+    np.testing.assert_allclose(box.size, [0.01, 0.01, 0.02])
     assert len(hand.palm_capsules) == 1
     assert hand.extra["link_frames"]["a1"]["joint"] == 2
 

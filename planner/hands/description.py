@@ -15,6 +15,7 @@ fields, with their defaults)::
     extra?: {}                         # free-form mapping, kept as is
     palm?:
       capsules?: [capsule, ...]        # in the palm frame
+      shapes?: [shape, ...]
     fingers:                           # non-empty list
       - name: index                    # str, unique
         joints:                        # the serial chain palm -> tip (2.2-5), non-empty
@@ -25,6 +26,7 @@ fields, with their defaults)::
             limits: {lower: -1.0, upper: 1.0}              # moving joints: lower <= upper
             link?:                     # the link this joint moves
               capsules?: [capsule, ...]                    # in this joint's moving frame
+              shapes?: [shape, ...]
               inertial?: {mass: 1.0, com: [0, 0, 0],
                           inertia: {ixx: .., iyy: .., izz: .., ixy?: 0, ixz?: 0, iyz?: 0}}
         tip:
@@ -34,6 +36,16 @@ fields, with their defaults)::
           patch_radius: 0.004          # contact patch radius a of Appendix A, >= 0
 
     capsule: {a: [x, y, z], b: [x, y, z], radius: r}   # r > 0
+    shape: {kind: box | cylinder | ellipsoid | mesh, origin?: {xyz, rpy},
+            size: [..],             # box half-extents; cylinder [radius, half-length, 0];
+                                    # ellipsoid semi-axes (MuJoCo's sizes); not for a mesh
+            vertices: [[x, y, z], ..], faces: [[i, j, k], ..],   # mesh only (its convex hull
+                                    # is what collides)
+            name?: ""}
+
+Joints may give ``effort`` (the actuator's largest torque or force, > 0) and ``kp`` (its
+position gain, > 0); fingertips ``pad_direction`` (the usable side, a direction in the
+fingertip frame) and ``pad_cone`` (its half-angle in (0, pi] rad; default pi).
 
 Origins follow URDF: ``rpy`` are fixed-axis roll, pitch, yaw, ``R = Rz(yaw) Ry(pitch)
 Rx(roll)``, and ``xyz`` the translation, the pose of the joint frame in the previous frame.
@@ -42,7 +54,8 @@ A description written by the URDF/MJCF importer may carry, instead of ``fingers`
 ``palm``), a ``source`` block::
 
     source: {format: urdf, file: hand.urdf, palm: palm_link, tips: [a_tip, b_tip],
-             tip_radius?: 0.01, patch_radius?: .., tip_offset?: [..], root?: ..}
+             tip_radius?: 0.01, patch_radius?: .., tip_offset?: [..], pad_direction?: [..],
+             pad_cone?: .., root?: ..}
 
 ``file`` (and ``root``) are relative to the description's folder; the hand is then built by
 ``planner.hands.urdf.hand_from_urdf(file, palm=, tips=, ...)`` (or
@@ -66,7 +79,16 @@ import numpy as np
 import yaml
 
 from planner.contacts import ContactModel
-from planner.hands.model import Capsule, Finger, Fingertip, Hand, Inertial, Joint
+from planner.hands.model import (
+    SHAPE_KINDS,
+    Capsule,
+    Finger,
+    Fingertip,
+    Hand,
+    Inertial,
+    Joint,
+    Shape,
+)
 from planner.transforms import rotation_about, se3
 
 __all__ = [
@@ -121,9 +143,11 @@ _SOURCE_FIELDS = {
     "tip_radius": False,
     "patch_radius": False,
     "tip_offset": False,
+    "pad_direction": False,
+    "pad_cone": False,
     "root": False,
 }
-_PALM_FIELDS = {"capsules": False}
+_PALM_FIELDS = {"capsules": False, "shapes": False}
 _FINGER_FIELDS = {"name": True, "joints": True, "tip": True}
 _JOINT_FIELDS = {
     "name": True,
@@ -132,9 +156,13 @@ _JOINT_FIELDS = {
     "origin": False,
     "limits": False,
     "link": False,
+    "effort": False,
+    "kp": False,
 }
 _LIMIT_FIELDS = {"lower": True, "upper": True}
-_LINK_FIELDS = {"capsules": False, "inertial": False}
+_LINK_FIELDS = {"capsules": False, "shapes": False, "inertial": False}
+_SHAPE_FIELDS = {"kind": True, "size": False, "origin": False, "vertices": False,
+                 "faces": False, "name": False}  # fmt: skip
 _CAPSULE_FIELDS = {"a": True, "b": True, "radius": True}
 _INERTIAL_FIELDS = {"mass": True, "com": True, "inertia": True}
 _INERTIA_FIELDS = {
@@ -145,7 +173,14 @@ _INERTIA_FIELDS = {
     "ixz": False,
     "iyz": False,
 }
-_TIP_FIELDS = {"origin": False, "shape": True, "radius": False, "patch_radius": True}
+_TIP_FIELDS = {
+    "origin": False,
+    "shape": True,
+    "radius": False,
+    "patch_radius": True,
+    "pad_direction": False,
+    "pad_cone": False,
+}
 _ORIGIN_FIELDS = {"xyz": False, "rpy": False}
 
 
@@ -311,6 +346,47 @@ def _capsules(value: Any, path: str, ctx: _Ctx, joint: int) -> tuple[Capsule, ..
     return tuple(out)
 
 
+def _shapes(value: Any, path: str, ctx: _Ctx, joint: int) -> tuple[Shape, ...]:
+    out = []
+    for i, item in enumerate(_list(value, path, ctx)):
+        p = f"{path}[{i}]"
+        item = _mapping(item, p, ctx, _SHAPE_FIELDS)
+        kind = _choice(item["kind"], f"{p}.kind", ctx, SHAPE_KINDS)
+        pose = _origin(item.get("origin"), f"{p}.origin", ctx)
+        name = _string(item["name"], f"{p}.name", ctx) if "name" in item else ""
+        if kind == "mesh":
+            vertices = _rows(item.get("vertices"), f"{p}.vertices", ctx, 3, float)
+            faces = _rows(item.get("faces"), f"{p}.faces", ctx, 3, int)
+            if len(vertices) < 4:
+                raise ctx.error(f"{p}.vertices", "a mesh shape needs at least 4 vertices")
+            if faces.size and (faces.min() < 0 or faces.max() >= len(vertices)):
+                raise ctx.error(
+                    f"{p}.faces", f"vertex indices must lie in [0, {len(vertices) - 1}]"
+                )
+            out.append(Shape(joint, kind, pose, np.ones(3), vertices, faces, name=name))
+            continue
+        if "size" not in item:
+            raise ctx.error(f"{p}.size", f"missing (required for a {kind})")
+        size = _vector(item["size"], f"{p}.size", ctx)
+        needed = 2 if kind == "cylinder" else 3
+        if np.any(size[:needed] <= 0):
+            raise ctx.error(f"{p}.size", f"the first {needed} sizes of a {kind} must be > 0")
+        out.append(Shape(joint, kind, pose, size, name=name))
+    return tuple(out)
+
+
+def _rows(value: Any, path: str, ctx: _Ctx, width: int, kind: type) -> np.ndarray:
+    if not isinstance(value, list) or not value:
+        raise ctx.error(path, f"must be a non-empty list of [{width} numbers]")
+    rows = [_vector(row, f"{path}[{i}]", ctx, width) for i, row in enumerate(value)]
+    array = np.array(rows)
+    if kind is int:
+        if not np.all(array == np.round(array)):
+            raise ctx.error(path, "must hold integer vertex indices")
+        return array.astype(int)
+    return array
+
+
 def _inertial(value: Any, path: str, ctx: _Ctx, joint: int) -> Inertial:
     value = _mapping(value, path, ctx, _INERTIAL_FIELDS)
     mass = _positive(value["mass"], f"{path}.mass", ctx)
@@ -343,6 +419,11 @@ def _joint(value: Any, path: str, ctx: _Ctx) -> Joint:
         if "axis" in value:
             axis = _unit_axis(value["axis"], f"{path}.axis", ctx)
         return Joint(name, kind, origin, axis)
+    actuator = {}
+    if "effort" in value:
+        actuator["effort"] = _positive(value["effort"], f"{path}.effort", ctx)
+    if "kp" in value:
+        actuator["kp"] = _positive(value["kp"], f"{path}.kp", ctx)
     for key in ("axis", "limits"):
         if key not in value:
             raise ctx.error(f"{path}.{key}", f"missing (required for a {kind} joint)")
@@ -353,7 +434,7 @@ def _joint(value: Any, path: str, ctx: _Ctx) -> Joint:
     upper = _number(limits["upper"], f"{lp}.upper", ctx)
     if lower > upper:
         raise ctx.error(lp, f"lower ({lower:g}) must be <= upper ({upper:g})")
-    return Joint(name, kind, origin, axis, lower, upper)
+    return Joint(name, kind, origin, axis, lower, upper, **actuator)
 
 
 def _unit_axis(value: Any, path: str, ctx: _Ctx) -> np.ndarray:
@@ -377,23 +458,35 @@ def _tip(value: Any, path: str, ctx: _Ctx) -> tuple[np.ndarray, Fingertip]:
         radius = _number(value.get("radius", 0.0), f"{path}.radius", ctx)
         if radius != 0.0:
             raise ctx.error(f"{path}.radius", f"a pad is flat: radius must be 0, got {radius:g}")
-    return origin, Fingertip(shape, radius, patch)
+    direction = None
+    if "pad_direction" in value:
+        direction = tuple(float(v) for v in _unit_axis(value["pad_direction"],
+                                                       f"{path}.pad_direction", ctx))  # fmt: skip
+    cone = math.pi
+    if "pad_cone" in value:
+        cone = _number(value["pad_cone"], f"{path}.pad_cone", ctx)
+        if not 0 < cone <= math.pi:
+            raise ctx.error(f"{path}.pad_cone", f"must be an angle in (0, pi] rad, got {cone:g}")
+    return origin, Fingertip(shape, radius, patch, direction, cone)
 
 
 def _finger(value: Any, path: str, ctx: _Ctx) -> Finger:
     value = _mapping(value, path, ctx, _FINGER_FIELDS)
     name = _string(value["name"], f"{path}.name", ctx)
-    joints, capsules, inertials = [], [], []
+    joints, capsules, inertials, shapes = [], [], [], []
     for j, item in enumerate(_list(value["joints"], f"{path}.joints", ctx, nonempty=True)):
         jp = f"{path}.joints[{j}]"
         joints.append(_joint(item, jp, ctx))
         link = _mapping(item.get("link", {}), f"{jp}.link", ctx, _LINK_FIELDS)
         if "capsules" in link:
             capsules.extend(_capsules(link["capsules"], f"{jp}.link.capsules", ctx, j))
+        if "shapes" in link:
+            shapes.extend(_shapes(link["shapes"], f"{jp}.link.shapes", ctx, j))
         if "inertial" in link:
             inertials.append(_inertial(link["inertial"], f"{jp}.link.inertial", ctx, j))
     tip, fingertip = _tip(value["tip"], f"{path}.tip", ctx)
-    return Finger(name, tuple(joints), tip, fingertip, tuple(capsules), tuple(inertials))
+    return Finger(name, tuple(joints), tip, fingertip, tuple(capsules), tuple(inertials),
+                  tuple(shapes))  # fmt: skip
 
 
 def _check_unique_names(fingers: tuple[Finger, ...], ctx: _Ctx) -> None:
@@ -481,6 +574,7 @@ def hand_from_dict(
         _check_planar(fingers, common["contact_model"], ctx)
     palm = _mapping(data.get("palm", {}), "palm", ctx, _PALM_FIELDS)
     palm_capsules = _capsules(palm.get("capsules", []), "palm.capsules", ctx, -1)
+    palm_shapes = _shapes(palm.get("shapes", []), "palm.shapes", ctx, -1)
     imported = data.get("imported_from")
     if imported is not None:
         imported = _string(imported, "imported_from", ctx)
@@ -488,6 +582,7 @@ def hand_from_dict(
         fingers=fingers,
         planar=planar,
         palm_capsules=palm_capsules,
+        palm_shapes=palm_shapes,
         source=imported,
         **common,
     )
@@ -539,8 +634,9 @@ def _imported_hand(data: dict, ctx: _Ctx, base_dir: Path) -> Hand:
         kwargs["patch_radius"] = _number(
             src["patch_radius"], "source.patch_radius", ctx, minimum=0.0
         )
-    if "tip_offset" in src:
-        kwargs["tip_offset"] = src["tip_offset"]  # checked by the importer
+    for key in ("tip_offset", "pad_direction", "pad_cone"):
+        if key in src:
+            kwargs[key] = src[key]  # checked by the importer
     if "root" in src:
         root = Path(_string(src["root"], "source.root", ctx))
         kwargs["root"] = str(root if root.is_absolute() else base_dir / root)
@@ -638,6 +734,18 @@ def _capsule_dict(c: Capsule) -> dict:
     return {"a": c.a.tolist(), "b": c.b.tolist(), "radius": float(c.radius)}
 
 
+def _shape_dict(shape: Shape) -> dict:
+    out: dict[str, Any] = {"kind": shape.kind, "origin": _origin_dict(shape.pose)}
+    if shape.kind == "mesh":
+        out["vertices"] = np.asarray(shape.vertices, dtype=float).tolist()
+        out["faces"] = np.asarray(shape.faces, dtype=int).tolist()
+    else:
+        out["size"] = np.asarray(shape.size, dtype=float).tolist()
+    if shape.name:
+        out["name"] = shape.name
+    return out
+
+
 def _inertial_dict(inertial: Inertial) -> dict:
     inertia = inertial.inertia
     names = {
@@ -662,10 +770,17 @@ def _joint_dict(finger: Finger, j: int) -> dict:
     out["origin"] = _origin_dict(joint.origin)
     if joint.type != "fixed":
         out["limits"] = {"lower": float(joint.lower), "upper": float(joint.upper)}
+        if math.isfinite(joint.effort):
+            out["effort"] = float(joint.effort)
+        if joint.kp is not None:
+            out["kp"] = float(joint.kp)
     link: dict[str, Any] = {}
     capsules = [_capsule_dict(c) for c in finger.capsules if c.joint == j]
     if capsules:
         link["capsules"] = capsules
+    shapes = [_shape_dict(sh) for sh in finger.shapes if sh.joint == j]
+    if shapes:
+        link["shapes"] = shapes
     inertials = [i for i in finger.inertials if i.joint == j]
     if inertials:
         link["inertial"] = _inertial_dict(inertials[0])
@@ -697,6 +812,9 @@ def hand_to_dict(hand: Hand) -> dict:
             "radius": float(finger.fingertip.radius),
             "patch_radius": float(finger.fingertip.patch_radius),
         }
+        if finger.fingertip.pad_direction is not None:
+            tip["pad_direction"] = list(finger.fingertip.pad_direction)
+            tip["pad_cone"] = float(finger.fingertip.pad_cone)
         joints = [_joint_dict(finger, j) for j in range(len(finger.joints))]
         fingers.append({"name": finger.name, "joints": joints, "tip": tip})
     out: dict[str, Any] = {
@@ -711,8 +829,13 @@ def hand_to_dict(hand: Hand) -> dict:
         out["imported_from"] = str(hand.source)
     if hand.extra:
         out["extra"] = _jsonable(hand.extra)
+    palm: dict[str, Any] = {}
     if hand.palm_capsules:
-        out["palm"] = {"capsules": [_capsule_dict(c) for c in hand.palm_capsules]}
+        palm["capsules"] = [_capsule_dict(c) for c in hand.palm_capsules]
+    if hand.palm_shapes:
+        palm["shapes"] = [_shape_dict(sh) for sh in hand.palm_shapes]
+    if palm:
+        out["palm"] = palm
     out["fingers"] = fingers
     return out
 
@@ -743,6 +866,7 @@ def hand_summary(hand: Hand) -> dict:
                     "patch_radius": float(finger.fingertip.patch_radius),
                 },
                 "capsules": len(finger.capsules),
+                "shapes": len(finger.shapes),
             }
         )
     return {
@@ -756,5 +880,7 @@ def hand_summary(hand: Hand) -> dict:
         "mu_torsion": float(hand.mu_torsion),
         "source": hand.source,
         "palm_capsules": len(hand.palm_capsules),
+        "palm_shapes": len(hand.palm_shapes),
+        "link_geometry": hand.has_link_geometry,
         "fingers": fingers,
     }

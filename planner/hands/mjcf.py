@@ -52,11 +52,13 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from planner.hands.model import Capsule, Finger, Hand, Inertial, Joint
+from planner.hands.model import Capsule, Finger, Fingertip, Hand, Inertial, Joint, Shape
+from planner.hands.shapes import mesh_tip
 from planner.hands.urdf import (
     CONTINUOUS_LIMITS,
     DEFAULT_PATCH_RADIUS,
@@ -66,6 +68,7 @@ from planner.hands.urdf import (
     check_limits,
     check_model_file,
     check_names,
+    check_pads,
     check_tip_offsets,
     check_tip_radii,
     fingertip,
@@ -95,6 +98,8 @@ def hand_from_mjcf(
     name: str | None = None,
     root: str | os.PathLike | None = None,
     tip_offset: Sequence[float] | Sequence[Sequence[float] | None] | None = None,
+    pad_direction: Sequence[float] | Sequence[Sequence[float] | None] | None = None,
+    pad_cone: float | None = None,
 ) -> Hand:
     """Import a hand from a MuJoCo MJCF file: one finger per fingertip body or site.
 
@@ -119,7 +124,12 @@ def hand_from_mjcf(
     tip_offset : (3,) or sequence of (3,) or None, optional
         The fingertip sphere's centre (m) in the tip body's (or site's) frame, for all tips or
         one per tip (None entries keep the default); default the sphere geom's centre, else
-        the body's (site's) origin.
+        the far end of the tip body's capsule geom, else the body's (site's) origin.
+    pad_direction : (3,) or sequence of (3,) or None, optional
+        The usable side of each fingertip: a direction in the fingertip frame (for all tips or
+        one per tip); default the tip capsule's axis, none (the whole sphere) for a sphere.
+    pad_cone : float, optional
+        Half-angle (rad) of the usable side around ``pad_direction``; default pi / 2.
 
     Returns
     -------
@@ -139,26 +149,58 @@ def hand_from_mjcf(
     tips = check_names(tips, palm)
     radii = check_tip_radii(tip_radius, len(tips))
     offsets = check_tip_offsets(tip_offset, len(tips))
+    pads = check_pads(pad_direction, pad_cone, len(tips))
     patch = check_length(patch_radius, "patch_radius", optional=True) or DEFAULT_PATCH_RADIUS
     tree = _BodyTree(model)
     palm_id = tree.body_id(palm, "palm body")
     fingers, frames = [], {palm: _frame(-1, -1, np.eye(4))}
     for index, tip in enumerate(tips):
-        finger, finger_frames = _finger(tree, palm_id, tip, (radii[index], offsets[index]),
-                                        patch, index)  # fmt: skip
-        fingers.append(finger)
+        given = (radii[index], offsets[index], pads[index])
+        finger, finger_frames = _finger(tree, palm_id, tip, given, patch, index)
+        fingers.append(_with_actuators(tree, finger))
         for body, entry in finger_frames.items():
             frames.setdefault(body, entry)
     check_distinct_joints(fingers)
+    palm_capsules, palm_shapes = tree.pieces(palm_id, -1, np.eye(4), skip=None)
+    extra = {"format": "mjcf", "palm": palm, "tips": list(tips), "link_frames": frames}
+    if tree.skipped:
+        extra["skipped_geoms"] = list(tree.skipped)
     return Hand(
         name=name or tree.model_name or path.stem,
         fingers=tuple(fingers),
-        palm_capsules=tree.capsules(palm_id, -1, np.eye(4), skip=None),
+        palm_capsules=palm_capsules,
+        palm_shapes=palm_shapes,
         source=str(path),
         description=f"Imported from MJCF {path.name}: palm body {palm}, fingertips "
         f"{', '.join(tips)}.",
-        extra={"format": "mjcf", "palm": palm, "tips": list(tips), "link_frames": frames},
+        extra=extra,
     )
+
+
+def _with_actuators(tree: _BodyTree, finger: Finger) -> Finger:
+    """The finger with each joint's position-actuator gain ``kp`` (``gainprm[0]`` of a
+    position actuator on the joint) and ``effort`` (its force range, or the joint's
+    actuator force range) from the file."""
+    import mujoco
+
+    model, joints = tree.model, []
+    gains, efforts = {}, {}
+    for a in range(model.nu):
+        if int(model.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
+            continue
+        jid = int(model.actuator_trnid[a][0])
+        name = tree.name(mujoco.mjtObj.mjOBJ_JOINT, jid)
+        kp, bias = float(model.actuator_gainprm[a][0]), model.actuator_biasprm[a]
+        if kp > 0 and abs(float(bias[1]) + kp) < 1e-12 * kp:  # a position servo
+            gains[name] = kp
+        if model.actuator_forcelimited[a]:
+            efforts[name] = float(np.max(np.abs(model.actuator_forcerange[a])))
+        if model.jnt_actfrclimited[jid]:
+            efforts[name] = float(np.max(np.abs(model.jnt_actfrcrange[jid])))
+    for joint in finger.joints:
+        joints.append(replace(joint, kp=gains.get(joint.name, joint.kp),
+                              effort=efforts.get(joint.name, joint.effort)))  # fmt: skip
+    return replace(finger, joints=tuple(joints))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -230,6 +272,7 @@ class _BodyTree:
         self.bodies = [self.name(mujoco.mjtObj.mjOBJ_BODY, i) for i in range(model.nbody)]
         self.sites = [self.name(mujoco.mjtObj.mjOBJ_SITE, i) for i in range(model.nsite)]
         self.model_name = bytes(model.names).split(b"\0", 1)[0].decode(errors="replace")
+        self.skipped: list[str] = []
 
     def name(self, kind, index: int) -> str:
         return self.mujoco.mj_id2name(self.model, kind, index) or ""
@@ -301,27 +344,60 @@ class _BodyTree:
         spheres.sort(key=lambda g: not self.colliding(g))
         return spheres[0] if spheres else None
 
-    def capsules(self, body: int, joint: int, X: np.ndarray, skip: int | None) -> tuple:
-        """Capsules of the colliding geoms of ``body``, in the frame in which the body's frame
-        is ``X``."""
-        found = []
+    def capsule(self, body: int) -> int | None:
+        """The first colliding capsule geom of ``body``, or None."""
+        for g in self.geoms(body):
+            if self.colliding(g) and int(self.model.geom_type[g]) == int(
+                self.mujoco.mjtGeom.mjGEOM_CAPSULE
+            ):
+                return g
+        return None
+
+    def pieces(self, body: int, joint: int, X: np.ndarray, skip: int | None) -> tuple:
+        """(capsules, shapes) of the colliding geoms of ``body``, in the frame in which the
+        body's frame is ``X``; geoms of kinds with no solid (planes, height fields) are
+        listed in ``self.skipped``."""
+        capsules, shapes = [], []
         for geom in self.geoms(body):
             if geom == skip or not self.colliding(geom):
                 continue
-            capsule = self._capsule(geom, joint, X)
-            if capsule is not None:
-                found.append(capsule)
-        return tuple(found)
+            piece = self._piece(geom, joint, X)
+            if piece is None:
+                self.skipped.append(self.name(self.mujoco.mjtObj.mjOBJ_GEOM, geom) or f"geom{geom}")
+            elif isinstance(piece, Capsule):
+                capsules.append(piece)
+            else:
+                shapes.append(piece)
+        return tuple(capsules), tuple(shapes)
 
-    def _capsule(self, geom: int, joint: int, X: np.ndarray) -> Capsule | None:
+    def _piece(self, geom: int, joint: int, X: np.ndarray) -> Capsule | Shape | None:
+        """The model piece of one geom: spheres and capsules as :class:`Capsule`, boxes,
+        cylinders, ellipsoids and meshes as :class:`Shape` (MuJoCo's own sizes and, for a
+        mesh, its compiled vertices in the geom frame)."""
         kinds = self.mujoco.mjtGeom
         kind, size = int(self.model.geom_type[geom]), self.model.geom_size[geom]
         G = X @ self.pose(self.model.geom_pos[geom], self.model.geom_quat[geom])
+        name = self.name(self.mujoco.mjtObj.mjOBJ_GEOM, geom)
         if kind == int(kinds.mjGEOM_SPHERE):
             return Capsule(joint, G[:3, 3].copy(), G[:3, 3].copy(), float(size[0]))
-        if kind in (int(kinds.mjGEOM_CAPSULE), int(kinds.mjGEOM_CYLINDER)):
+        if kind == int(kinds.mjGEOM_CAPSULE):
             half = float(size[1]) * G[:3, 2]
             return Capsule(joint, G[:3, 3] - half, G[:3, 3] + half, float(size[0]))
+        simple = {
+            int(kinds.mjGEOM_BOX): ("box", size),
+            int(kinds.mjGEOM_CYLINDER): ("cylinder", [size[0], size[1], 0.0]),
+            int(kinds.mjGEOM_ELLIPSOID): ("ellipsoid", size),
+        }
+        if kind in simple:
+            shape_kind, dims = simple[kind]
+            return Shape(joint, shape_kind, G, np.array(dims, dtype=float), name=name)
+        if kind == int(kinds.mjGEOM_MESH):
+            mesh = int(self.model.geom_dataid[geom])
+            start, count = int(self.model.mesh_vertadr[mesh]), int(self.model.mesh_vertnum[mesh])
+            fstart, fcount = int(self.model.mesh_faceadr[mesh]), int(self.model.mesh_facenum[mesh])
+            vertices = np.array(self.model.mesh_vert[start : start + count], dtype=float)
+            faces = np.array(self.model.mesh_face[fstart : fstart + fcount], dtype=int)
+            return Shape(joint, "mesh", G, np.ones(3), vertices, faces, name=name)
         return None
 
     def inertial(self, body: int, joint: int, X: np.ndarray) -> Inertial | None:
@@ -346,13 +422,13 @@ def _frame(finger: int, joint: int, pose: np.ndarray) -> dict:
 def _finger(
     tree: _BodyTree, palm: int, tip: str, given: tuple, patch: float, index: int
 ) -> tuple[Finger, dict]:
-    """One finger: the chain from ``palm`` to ``tip``, its fingertip, capsules, inertials;
-    ``given`` is (tip_radius, tip_offset) for this tip."""
-    radius, offset = given
+    """One finger: the chain from ``palm`` to ``tip``, its fingertip, collision pieces,
+    inertials; ``given`` is (tip_radius, tip_offset, pad) for this tip."""
+    radius, offset, pad = given
     tip_body, site = tree.tip(tip)
-    joints, capsules, inertials, frames = [], [], [], {}
+    joints, capsules, shapes, inertials, frames = [], [], [], [], {}
     pending = np.eye(4)
-    sphere = _tip_sphere(tree, tip_body, site)
+    surface = _tip_surface(tree, tip_body, site)
     bodies = tree.path(palm, tip_body, tip)
     if not bodies:
         raise HandImportError(f"fingertip site {tip!r} is on the palm body itself")
@@ -361,21 +437,76 @@ def _finger(
         pending = _body_joints(tree, body, pending, joints)
         k = len(joints) - 1
         frames[tree.body_name(body)] = _frame(index, k, pending)
-        capsules.extend(tree.capsules(body, k, pending, skip=sphere))
+        found = tree.pieces(body, k, pending, skip=surface.sphere)
+        capsules.extend(found[0])
+        shapes.extend(found[1])
         inertial = tree.inertial(body, k, pending)
         if inertial is not None:
             inertials.append(inertial)
+    centre = surface.centre if offset is None else np.asarray(offset, dtype=float)
+    X_tip = surface.frame @ translation(centre)
+    made = fingertip(surface.radius, radius, tip, patch)
+    direction, cone = surface.pad
+    if pad is not None:
+        direction, cone = (direction if pad[0] is None else pad[0]), pad[1]
     finger = Finger(
         name=tip,
         joints=tuple(joints),
-        tip=pending @ _tip_offset(tree, tip_body, site, sphere, offset),
-        fingertip=fingertip(
-            None if sphere is None else float(tree.model.geom_size[sphere][0]), radius, tip, patch
-        ),
+        tip=pending @ X_tip,
+        fingertip=Fingertip(made.shape, made.radius, made.patch_radius,
+                            None if direction is None else tuple(float(v) for v in direction),
+                            float(cone)),
         capsules=tuple(capsules),
         inertials=tuple(inertials),
-    )
+        shapes=tuple(shapes),
+    )  # fmt: skip
     return finger, frames
+
+
+class _TipSurface:
+    """The fingertip surface found in the file, in the tip body's frame: ``frame`` (4, 4)
+    (the site's frame, else the identity), ``centre`` (3,) of the fingertip sphere in that
+    frame, its ``radius`` (None: not in the file), the sphere geom to leave out of the
+    collision pieces (``sphere``, None for a capsule tip, which stays a collision piece), and
+    ``pad`` = (direction in the fingertip frame or None, cone half-angle)."""
+
+    def __init__(self, frame, centre, radius, sphere, pad):
+        self.frame, self.centre, self.radius, self.sphere, self.pad = (
+            frame, centre, radius, sphere, pad,
+        )  # fmt: skip
+
+
+def _tip_surface(tree: _BodyTree, body: int, site: int | None) -> _TipSurface:
+    """The fingertip of a tip body or site (module docstring): its sphere geom, else (bodies
+    only) the far end of its capsule geom, with the capsule's axis as the pad direction and
+    a hemisphere (90 degrees) as the usable side."""
+    model = tree.model
+    if site is not None:
+        frame = tree.pose(model.site_pos[site], model.site_quat[site])
+        sphere = tree.sphere(body, centre=model.site_pos[site])
+        radius = None if sphere is None else float(model.geom_size[sphere][0])
+        return _TipSurface(frame, np.zeros(3), radius, sphere, (None, np.pi))
+    sphere = tree.sphere(body)
+    if sphere is not None:
+        centre = np.array(model.geom_pos[sphere], dtype=float)
+        return _TipSurface(np.eye(4), centre, float(model.geom_size[sphere][0]), sphere,
+                           (None, np.pi))  # fmt: skip
+    capsule = tree.capsule(body)
+    if capsule is None:
+        mesh = next((sh for sh in tree.pieces(body, 0, np.eye(4), None)[1] if sh.kind == "mesh"),
+                    None)  # fmt: skip
+        if mesh is None:
+            return _TipSurface(np.eye(4), np.zeros(3), None, None, (None, np.pi))
+        centre, radius, pad = mesh_tip(mesh.vertices @ mesh.pose[:3, :3].T + mesh.pose[:3, 3])
+        return _TipSurface(np.eye(4), centre, radius, None, (pad, np.pi / 2))
+    G = tree.pose(model.geom_pos[capsule], model.geom_quat[capsule])
+    half = float(model.geom_size[capsule][1]) * G[:3, 2]
+    ends = [G[:3, 3] - half, G[:3, 3] + half]
+    far = int(np.linalg.norm(ends[1]) >= np.linalg.norm(ends[0]))
+    axis = ends[far] - ends[1 - far]
+    direction = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 0 else None
+    return _TipSurface(np.eye(4), ends[far], float(model.geom_size[capsule][0]), None,
+                       (direction, np.pi / 2))  # fmt: skip
 
 
 def _body_joints(tree: _BodyTree, body: int, pending: np.ndarray, joints: list) -> np.ndarray:
@@ -424,21 +555,3 @@ def _limits(model, jid: int, name: str, hinge: bool) -> tuple[float, float]:
     if hinge:
         return CONTINUOUS_LIMITS
     raise HandImportError(f"slide joint {name!r} is unlimited; give it a range")
-
-
-def _tip_sphere(tree: _BodyTree, body: int, site: int | None) -> int | None:
-    if site is None:
-        return tree.sphere(body)
-    return tree.sphere(body, centre=tree.model.site_pos[site])
-
-
-def _tip_offset(tree: _BodyTree, body: int, site, sphere, offset) -> np.ndarray:
-    """The fingertip frame in the tip body's frame."""
-    moved = np.eye(4) if offset is None else translation(offset)
-    if site is not None:
-        return tree.pose(tree.model.site_pos[site], tree.model.site_quat[site]) @ moved
-    if offset is not None:
-        return moved
-    if sphere is not None:
-        return translation(tree.model.geom_pos[sphere])
-    return np.eye(4)

@@ -104,11 +104,18 @@ class Inertial:
 @dataclass(frozen=True)
 class Fingertip:
     """The fingertip surface: ``shape`` "sphere" (radius ``radius``, m) or "pad" (flat,
-    ``radius`` 0); ``patch_radius`` is the contact patch radius a of Appendix A (m)."""
+    ``radius`` 0); ``patch_radius`` is the contact patch radius a of Appendix A (m).
+
+    ``pad_direction`` is the unit outward direction (x, y, z), in the fingertip frame, of the
+    side of the fingertip meant to touch (the pad); a contact is usable when the direction
+    from the fingertip centre to the contact point lies within ``pad_cone`` (rad) of it.
+    None (the default) allows the whole sphere."""
 
     shape: str
     radius: float
     patch_radius: float
+    pad_direction: tuple[float, float, float] | None = None
+    pad_cone: float = float(np.pi)
 
 
 @dataclass(frozen=True)

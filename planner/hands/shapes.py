@@ -33,11 +33,46 @@ __all__ = [
     "SCREEN_SHAPE_SPACING",
     "capsule_volume",
     "covering_radius",
+    "mesh_tip",
     "shape_mesh",
     "shape_surface_points",
     "shape_volume",
     "swept_samples",
 ]
+
+
+def mesh_tip(vertices: np.ndarray) -> tuple[np.ndarray, float, np.ndarray | None]:
+    """The fingertip sphere of a tip mesh, in its link's frame (whose origin lies on the
+    finger's side): the least-squares sphere through the distal cap of the mesh's convex
+    hull, the hull vertices within one radius (of a first fit through all of them) of the
+    farthest one along the direction from the link origin to the hull's centroid.
+
+    Returns
+    -------
+    centre : (3,), radius : float, pad : (3,) unit direction from the origin to the centroid
+        (the usable side), None when the centroid is at the origin (then the sphere is
+        fitted through every hull vertex).
+    """
+    points = np.asarray(trimesh.convex.convex_hull(np.asarray(vertices, dtype=float)).vertices)
+    centroid = points.mean(axis=0)
+    norm = float(np.linalg.norm(centroid))
+    pad = centroid / norm if norm > 1e-9 else None
+    centre, radius = _sphere_fit(points)
+    if pad is not None:
+        along = points @ pad
+        cap = points[along >= along.max() - radius]
+        if len(cap) >= 4:
+            centre, radius = _sphere_fit(cap)
+    return centre, radius, pad
+
+
+def _sphere_fit(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Least-squares sphere (centre, radius): |p|^2 = 2 c.p + (r^2 - |c|^2), linear."""
+    A = np.column_stack([2.0 * points, np.ones(len(points))])
+    b = (points**2).sum(axis=1)
+    sol = np.linalg.lstsq(A, b, rcond=None)[0]
+    centre = sol[:3]
+    return centre, math.sqrt(max(sol[3] + centre @ centre, 0.0))
 
 
 def capsule_volume(capsule: Capsule) -> float:
@@ -191,5 +226,3 @@ def swept_samples(
         points = shape_surface_points(s, step)
         out.append((1, s.joint, points, np.zeros(len(points))))
     return out
-
-

@@ -51,7 +51,8 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.hands.model import Capsule, Finger, Fingertip, Hand, Inertial, Joint
+from planner.hands.model import Capsule, Finger, Fingertip, Hand, Inertial, Joint, Shape
+from planner.hands.shapes import mesh_tip
 
 __all__ = [
     "CONTINUOUS_LIMITS",
@@ -88,6 +89,8 @@ def hand_from_urdf(
     name: str | None = None,
     root: str | os.PathLike | None = None,
     tip_offset: Sequence[float] | Sequence[Sequence[float] | None] | None = None,
+    pad_direction: Sequence[float] | Sequence[Sequence[float] | None] | None = None,
+    pad_cone: float | None = None,
 ) -> Hand:
     """Import a hand from a URDF file: one finger per fingertip link.
 
@@ -110,8 +113,13 @@ def hand_from_urdf(
         The folder every referenced file must lie in (see :func:`resolve_model_file`).
     tip_offset : (3,) or sequence of (3,) or None, optional
         The fingertip sphere's centre (m) in the tip link's frame, for all tips or one per tip
-        (None entries keep the default); default the collision sphere's centre, else the link's
-        origin.
+        (None entries keep the default); default the collision sphere's centre, else the far
+        end of the tip link's collision capsule, else the link's origin.
+    pad_direction : (3,) or sequence of (3,) or None, optional
+        The usable side of each fingertip, a direction in the fingertip frame (for all tips or
+        one per tip); default the tip capsule's axis, none (the whole sphere) for a sphere.
+    pad_cone : float, optional
+        Half-angle (rad) of the usable side around ``pad_direction``; default pi / 2.
 
     Returns
     -------
@@ -126,19 +134,21 @@ def hand_from_urdf(
         outside the model's folders, or a fingertip has no radius.
     """
     path = check_model_file(path, "URDF")
-    robot = _load_robot(path)
+    robot, capsules = _load_robot(path)
     check_mesh_files(robot, path, root)
     tips = check_names(tips, palm)
     radii = check_tip_radii(tip_radius, len(tips))
     offsets = check_tip_offsets(tip_offset, len(tips))
+    pads = check_pads(pad_direction, pad_cone, len(tips))
     patch = check_length(patch_radius, "patch_radius", optional=True) or DEFAULT_PATCH_RADIUS
-    tree = _Tree(robot)
+    tree = _Tree(robot, capsules, _MeshLoader(path, model_root(path, root)))
     tree.check_link(palm, "palm")
     fingers, frames = [], {palm: _frame_entry(-1, -1, np.eye(4))}
     for index, tip in enumerate(tips):
         tree.check_link(tip, "fingertip")
         chain = tree.chain(palm, tip)
-        fingers.append(_finger(tree, chain, tip, radii[index], patch, offsets[index]))
+        given = (radii[index], offsets[index], pads[index])
+        fingers.append(_finger(tree, chain, tip, given, patch))
         for k, joint in enumerate(chain):
             frames.setdefault(joint.child, _frame_entry(index, k, np.eye(4)))
     check_distinct_joints(fingers)
@@ -146,7 +156,8 @@ def hand_from_urdf(
     return Hand(
         name=name or robot.name,
         fingers=tuple(fingers),
-        palm_capsules=_link_capsules(tree.links[palm], -1, skip=None),
+        palm_capsules=tree.pieces(palm, -1, skip=None)[0],
+        palm_shapes=tree.pieces(palm, -1, skip=None)[1],
         source=str(path),
         description=_description(path, palm, tips, mimic),
         extra={"format": "urdf", "palm": palm, "tips": list(tips), "link_frames": frames,
@@ -213,9 +224,9 @@ def check_tip_radii(value: float | Sequence[float] | None, count: int) -> list[f
     return [check_length(value, "tip_radius", optional=True)] * count
 
 
-def check_tip_offsets(value, count: int) -> list[np.ndarray | None]:
-    """``tip_offset`` as one (3,) vector (or None) per tip: a vector for all, or a list of
-    ``count`` vectors or None."""
+def check_tip_offsets(value, count: int, what: str = "tip_offset") -> list[np.ndarray | None]:
+    """``tip_offset`` (or another per-tip vector ``what``) as one (3,) vector (or None) per
+    tip: a vector for all, or a list of ``count`` vectors or None."""
     if value is None:
         return [None] * count
     try:
@@ -223,12 +234,34 @@ def check_tip_offsets(value, count: int) -> list[np.ndarray | None]:
     except (TypeError, ValueError):
         single = None
     if single is not None and single.shape == (3,):
-        return [_offset(single, "tip_offset")] * count
+        return [_offset(single, what)] * count
     if isinstance(value, str) or not isinstance(value, Sequence) or len(value) != count:
         raise HandImportError(
-            f"tip_offset must be (x, y, z) in m or a list of one per tip ({count}), got {value!r}"
+            f"{what} must be (x, y, z) or a list of one per tip ({count}), got {value!r}"
         )
-    return [None if v is None else _offset(v, f"tip_offset[{i}]") for i, v in enumerate(value)]
+    return [None if v is None else _offset(v, f"{what}[{i}]") for i, v in enumerate(value)]
+
+
+def check_pads(direction, cone, count: int) -> list[tuple[np.ndarray | None, float] | None]:
+    """``pad_direction`` and ``pad_cone`` as one (direction, cone) (or None: the file's) per
+    tip; a direction for all tips or a list of one per tip (None entries keep the file's)."""
+    if cone is not None:
+        cone = float(cone)
+        if not (math.isfinite(cone) and 0 < cone <= math.pi):
+            raise HandImportError(f"pad_cone must be an angle in (0, pi] rad, got {cone!r}")
+    if direction is None:
+        return [None if cone is None else (None, cone)] * count
+    vectors = check_tip_offsets(direction, count, "pad_direction")
+    out = []
+    for i, v in enumerate(vectors):
+        if v is None:
+            out.append(None if cone is None else (None, cone))
+            continue
+        norm = float(np.linalg.norm(v))
+        if norm < 1e-12:
+            raise HandImportError(f"pad_direction[{i}] must be a non-zero vector, got {v.tolist()}")
+        out.append((v / norm, math.pi / 2 if cone is None else cone))
+    return out
 
 
 def _offset(value, what: str) -> np.ndarray:
@@ -434,7 +467,11 @@ def _load_robot(path: Path):
     xml = tree.getroot()
     if xml.tag != "robot":
         raise HandImportError(f"{path.name}: not a URDF (root element <{xml.tag}>, not <robot>)")
+    capsules = set()
     for capsule in xml.iterfind("link/collision/geometry/capsule"):
+        collision = capsule.getparent().getparent()
+        link = collision.getparent()
+        capsules.add((link.get("name"), link.findall("collision").index(collision)))
         capsule.tag = "cylinder"
     try:
         model = yourdfpy.URDF.load(
@@ -442,13 +479,15 @@ def _load_robot(path: Path):
         )
     except (KeyError, AttributeError, ValueError, TypeError, IndexError) as exc:
         raise HandImportError(f"{path.name}: malformed URDF: {type(exc).__name__}: {exc}") from None
-    return model.robot
+    return model.robot, capsules
 
 
 class _Tree:
     """The URDF's kinematic tree: links by name, each link's parent joint, children."""
 
-    def __init__(self, robot):
+    def __init__(self, robot, capsules=frozenset(), meshes=None):
+        self.capsule_keys = capsules
+        self.meshes = meshes
         self.links = {link.name: link for link in robot.links}
         self.joints = {joint.name: joint for joint in robot.joints}
         self.parent: dict[str, object] = {}
@@ -461,6 +500,58 @@ class _Tree:
                 raise HandImportError(f"link {joint.child!r} is the child of two joints")
             self.parent[joint.child] = joint
             self.children.setdefault(joint.parent, []).append(joint.child)
+
+    def is_capsule(self, link, index: int) -> bool:
+        """Whether collision ``index`` of ``link`` was a ``<capsule>`` (read as a cylinder)."""
+        return (link.name, index) in self.capsule_keys
+
+    def pieces(self, name: str, joint: int, skip) -> tuple[tuple[Capsule, ...], tuple[Shape, ...]]:
+        """(capsules, shapes) of a link's collision elements (``skip`` excluded): spheres and
+        capsules as :class:`Capsule`, boxes, cylinders and meshes as :class:`Shape`."""
+        link = self.links[name]
+        capsules, shapes = [], []
+        for index, collision in enumerate(link.collisions):
+            geometry = collision.geometry
+            if collision is skip or geometry is None:
+                continue
+            X = np.eye(4) if collision.origin is None else np.asarray(collision.origin, float)
+            label = collision.name or ""
+            if geometry.sphere is not None:
+                centre = X[:3, 3].copy()
+                capsules.append(
+                    Capsule(joint, centre, centre.copy(), float(geometry.sphere.radius))
+                )
+            elif geometry.cylinder is not None and self.is_capsule(link, index):
+                half = 0.5 * float(geometry.cylinder.length) * X[:3, 2]
+                capsules.append(Capsule(joint, X[:3, 3] - half, X[:3, 3] + half,
+                                        float(geometry.cylinder.radius)))  # fmt: skip
+            elif geometry.cylinder is not None:
+                size = [float(geometry.cylinder.radius), 0.5 * float(geometry.cylinder.length), 0]
+                shapes.append(Shape(joint, "cylinder", X, np.array(size), name=label))
+            elif geometry.box is not None:
+                half = 0.5 * np.asarray(geometry.box.size, dtype=float)
+                shapes.append(Shape(joint, "box", X, half, name=label))
+            elif geometry.mesh is not None and self.meshes is not None:
+                vertices, faces = self.meshes.load(geometry.mesh, link.name)
+                shapes.append(Shape(joint, "mesh", X, np.ones(3), vertices, faces, name=label))
+        return tuple(capsules), tuple(shapes)
+
+    def tip_capsule(self, name: str):
+        """The first collision capsule of a link: (radius, far end, unit axis towards it) in
+        the link frame, or None. The far end is the one farther from the link's origin."""
+        link = self.links[name]
+        for index, collision in enumerate(link.collisions):
+            geometry = collision.geometry
+            if geometry is None or geometry.cylinder is None or not self.is_capsule(link, index):
+                continue
+            X = np.eye(4) if collision.origin is None else np.asarray(collision.origin, float)
+            half = 0.5 * float(geometry.cylinder.length) * X[:3, 2]
+            ends = [X[:3, 3] - half, X[:3, 3] + half]
+            far = int(np.linalg.norm(ends[1]) >= np.linalg.norm(ends[0]))
+            axis = ends[far] - ends[1 - far]
+            norm = float(np.linalg.norm(axis))
+            return float(geometry.cylinder.radius), ends[far], (axis / norm if norm > 0 else None)
+        return None
 
     def check_link(self, name: str, what: str) -> None:
         if name not in self.links:
@@ -511,36 +602,61 @@ def _joint(joint) -> Joint:
         upper = 0.0 if joint.limit.upper is None else float(joint.limit.upper)
     lower, upper = check_limits(joint.name, lower, upper)
     kind = "prismatic" if joint.type == "prismatic" else "revolute"
-    return Joint(joint.name, kind, origin, axis, lower, upper)
+    effort = np.inf
+    if joint.limit is not None and joint.limit.effort is not None and joint.limit.effort > 0:
+        effort = float(joint.limit.effort)
+    return Joint(joint.name, kind, origin, axis, lower, upper, effort=effort)
 
 
-def _finger(
-    tree: _Tree, chain: list, tip: str, radius: float | None, patch: float, offset
-) -> Finger:
-    """The finger of one chain: joints, fingertip, capsules and inertials."""
+def _finger(tree: _Tree, chain: list, tip: str, given: tuple, patch: float) -> Finger:
+    """The finger of one chain: joints, fingertip, collision pieces and inertials; ``given``
+    is (tip_radius, tip_offset, pad) for this tip."""
+    radius, offset, pad = given
     link = tree.links[tip]
     sphere = _tip_sphere(link)
-    centre = np.zeros(3) if sphere is None else sphere[1]
+    capsule = None if sphere is not None else tree.tip_capsule(tip)
+    if sphere is not None:
+        file_radius, centre, direction, cone = sphere[0], sphere[1], None, math.pi
+    elif capsule is not None:
+        file_radius, centre, direction, cone = capsule[0], capsule[1], capsule[2], math.pi / 2
+    elif (mesh := _tip_mesh(tree, tip)) is not None:
+        centre, file_radius, direction = mesh_tip(mesh.vertices)
+        file_radius, cone = (file_radius if radius is None else None), math.pi / 2
+        centre = mesh.pose[:3, :3] @ centre + mesh.pose[:3, 3]
+        direction = None if direction is None else mesh.pose[:3, :3] @ direction
+    else:
+        file_radius, centre, direction, cone = None, np.zeros(3), None, math.pi
+    if pad is not None:
+        direction, cone = (direction if pad[0] is None else pad[0]), pad[1]
     centre = centre if offset is None else offset
     skip = None if sphere is None else sphere[2]
-    capsules = [
-        capsule
-        for k, joint in enumerate(chain)
-        for capsule in _link_capsules(tree.links[joint.child], k, skip=skip)
-    ]
+    pieces = [tree.pieces(joint.child, k, skip=skip) for k, joint in enumerate(chain)]
     inertials = [
         inertial
         for k, joint in enumerate(chain)
         if (inertial := _inertial(tree.links[joint.child], k)) is not None
     ]
+    made = fingertip(file_radius, radius, tip, patch)
     return Finger(
         name=tip,
         joints=tuple(_joint(joint) for joint in chain),
         tip=translation(centre),
-        fingertip=fingertip(None if sphere is None else sphere[0], radius, tip, patch),
-        capsules=tuple(capsules),
+        fingertip=Fingertip(
+            made.shape,
+            made.radius,
+            made.patch_radius,
+            None if direction is None else tuple(float(v) for v in direction),
+            float(cone),
+        ),
+        capsules=tuple(c for found in pieces for c in found[0]),
         inertials=tuple(inertials),
+        shapes=tuple(sh for found in pieces for sh in found[1]),
     )
+
+
+def _tip_mesh(tree: _Tree, tip: str) -> Shape | None:
+    """The tip link's first collision mesh, or None."""
+    return next((sh for sh in tree.pieces(tip, 0, skip=None)[1] if sh.kind == "mesh"), None)
 
 
 def _tip_sphere(link) -> tuple[float, np.ndarray, object] | None:
@@ -555,22 +671,32 @@ def _tip_sphere(link) -> tuple[float, np.ndarray, object] | None:
     return None
 
 
-def _link_capsules(link, joint: int, skip) -> tuple[Capsule, ...]:
-    """Capsules of a link's collision spheres, cylinders and capsules (``skip`` excluded)."""
-    capsules = []
-    for collision in link.collisions:
-        geometry = collision.geometry
-        if collision is skip or geometry is None:
-            continue
-        X = np.eye(4) if collision.origin is None else np.asarray(collision.origin, dtype=float)
-        if geometry.sphere is not None:
-            centre = X[:3, 3].copy()
-            capsules.append(Capsule(joint, centre, centre.copy(), float(geometry.sphere.radius)))
-        elif geometry.cylinder is not None:
-            half = 0.5 * float(geometry.cylinder.length) * X[:3, 2]
-            a, b = X[:3, 3] - half, X[:3, 3] + half
-            capsules.append(Capsule(joint, a, b, float(geometry.cylinder.radius)))
-    return tuple(capsules)
+class _MeshLoader:
+    """Collision meshes of a URDF, read with trimesh (resolved inside the model's folders,
+    scaled by the element's ``scale``), cached by file."""
+
+    def __init__(self, path: Path, root: Path):
+        self.path, self.root, self.cache = path, root, {}
+
+    def load(self, mesh, link: str) -> tuple[np.ndarray, np.ndarray]:
+        import trimesh
+
+        target = resolve_model_file(mesh.filename, self.path, self.root)
+        if target not in self.cache:
+            try:
+                loaded = trimesh.load(str(target), force="mesh")
+            except Exception as exc:  # trimesh raises many kinds on a bad file
+                raise HandImportError(
+                    f"collision mesh {mesh.filename!r} of link {link!r} cannot be read: {exc}"
+                ) from None
+            if len(loaded.vertices) < 4:
+                raise HandImportError(
+                    f"collision mesh {mesh.filename!r} of link {link!r} has fewer than 4 vertices"
+                )
+            self.cache[target] = (np.asarray(loaded.vertices, float), np.asarray(loaded.faces, int))
+        vertices, faces = self.cache[target]
+        scale = 1.0 if mesh.scale is None else np.broadcast_to(np.asarray(mesh.scale, float), (3,))
+        return vertices * scale, faces.copy()
 
 
 def _inertial(link, joint: int) -> Inertial | None:

@@ -62,6 +62,7 @@ from planner.search import (
     grasp_matrices,
     grasp_measures,
     hand_geometry,
+    off_pad,
     posture_clearances,
     prepare_object,
     reachable_distances,
@@ -180,6 +181,9 @@ class PlanOptions:
         Fixed contact locations (no contact search).
     motion : ObjectMotion, optional
         A constrained object motion (needs ``contacts``).
+    fingertip_only : bool
+        Plan a hand whose links have no collision geometry (a fingertip-only study); refused
+        otherwise, and the result says so (``PlanResult.fingertip_only``).
     """
 
     measure: str = "task"
@@ -199,6 +203,7 @@ class PlanOptions:
     mass: float | None = None
     contacts: FixedContacts | None = None
     motion: ObjectMotion | None = None
+    fingertip_only: bool = False
 
 
 def _check_options(options: PlanOptions) -> None:
@@ -265,6 +270,10 @@ class Grasp:
         The PM that ranks grasps (the chosen measure family).
     stage : str
         "sampled" or "refined".
+    taking : dict, optional
+        How to take the grasp (:func:`planner.taking.taking`): the grasp forces for the
+        object's weight in six directions, the squeeze targets, the pre-grasp posture and the
+        approach, with their collision checks.
     """
 
     fingers: list[str]
@@ -284,6 +293,7 @@ class Grasp:
     measures: dict[str, float]
     pm: float
     stage: str
+    taking: dict[str, Any] | None = None
 
     def to_dict(self, joint_names: list[str], X_MO: np.ndarray | None) -> dict[str, Any]:
         """Plain JSON types; every pose and point names its frame."""
@@ -316,6 +326,8 @@ class Grasp:
         }
         if X_MO is not None:
             out["X_PM"] = self.X_PO @ np.linalg.inv(X_MO)
+        if self.taking is not None:
+            out["taking"] = self.taking
         return jsonable(out)
 
 
@@ -377,6 +389,7 @@ class PlanResult:
     budget_exhausted: bool
     best_sampled_pm: float
     joint_names: list[str] = field(default_factory=list)
+    fingertip_only: bool = False
     hand_model: Hand | None = field(default=None, repr=False)
     object_model: ObjectModel | None = field(default=None, repr=False)
 
@@ -436,6 +449,7 @@ class PlanResult:
                 "seed": self.seed,
                 "budget_exhausted": self.budget_exhausted,
                 "best_sampled_pm": self.best_sampled_pm,
+                "fingertip_only": self.fingertip_only,
                 "frames": {
                     "O": "object body frame: centre of mass, principal axes",
                     "M": "the mesh file's frame",
@@ -507,6 +521,13 @@ def _problem(mesh, hand, task, options: PlanOptions) -> Problem:
         )
     elif options.contacts is None:
         raise ValueError("mesh: needed unless the contacts are fixed (PlanOptions.contacts)")
+    if model is not None and not hand.has_link_geometry and not options.fingertip_only:
+        raise ValueError(
+            f"hand: {hand.name!r} has no collision geometry on its palm or links "
+            f"({', '.join(j.name for f in hand.fingers for j in f.joints)}), so nothing keeps "
+            "them out of the object; import a hand file whose links have collision shapes, "
+            "or plan a fingertip-only study explicitly (fingertip_only, --fingertip-only)"
+        )
     if hand.planar and options.contacts is None:
         raise ValueError(
             f"hand: {hand.name!r} is planar; planar hands plan with fixed contacts "
@@ -633,6 +654,7 @@ def make_grasp(
         )
         measures["link_clearance"] = float(link[0])
         measures["tip_clearance"] = float(tip[0])
+        measures["off_pad"] = bool(off_pad(problem.hand, q[None], X_PO[None], points_O[None])[0])
     body = None if problem.model is None else problem.model.body
     return Grasp(
         fingers=[f.name for f in problem.hand.fingers],
@@ -667,6 +689,8 @@ def is_valid(problem: Problem, grasp: Grasp) -> tuple[bool, str]:
             return False, f"a link or the palm is {-m['link_clearance']:.2e} m inside the object"
         if m["tip_clearance"] < -TIP_TOLERANCE:
             return False, f"a fingertip is {-m['tip_clearance']:.2e} m inside the object"
+        if m["off_pad"]:
+            return False, "a contact lies off its fingertip's usable side (pad_direction)"
     return True, "ok"
 
 
@@ -722,6 +746,8 @@ def _timed(timings: dict, key: str, start: float) -> float:
 def _surviving(problem: Problem, points, normals, faces, q, X_PO, mu, mu_t, eps, counts, timings):
     """Collision filter and scores of IK-feasible postures; returns Candidates."""
     t = time.perf_counter()
+    wrong_side = off_pad(problem.hand, q, X_PO, points) if len(q) else np.zeros(0, bool)
+    counts.off_pad += int(wrong_side.sum())
     if problem.model is not None and len(q):
         clearance = problem.options.clearance
         link, tip = posture_clearances(
@@ -730,7 +756,8 @@ def _surviving(problem: Problem, points, normals, faces, q, X_PO, mu, mu_t, eps,
         free = (link >= clearance) & (tip >= -TIP_TOLERANCE)
     else:
         free = np.ones(len(q), dtype=bool)
-    counts.collision += int((~free).sum())
+    counts.collision += int((~free & ~wrong_side).sum())
+    free &= ~wrong_side
     t = _timed(timings, "collision", t)
     keep = np.flatnonzero(free)
     pm = np.zeros(0)
@@ -1085,6 +1112,9 @@ def plan(
         t = _timed(timings, "refine", t)
     top.sort(key=lambda g: -g.pm)
     top = top[: options.top_k]
+    if problem.model is not None and not problem.planar:
+        top = [_with_taking(problem, g) for g in top]
+        t = _timed(timings, "taking", t)
     timings["total"] = time.perf_counter() - start
     reason = None
     if not top:
@@ -1115,9 +1145,23 @@ def plan(
         budget_exhausted=exhausted,
         best_sampled_pm=best_sampled,
         joint_names=problem.hand.joint_names,
+        fingertip_only=not problem.hand.has_link_geometry,
         hand_model=problem.hand,
         object_model=problem.model,
     )
+
+
+def _with_taking(problem: Problem, grasp: Grasp) -> Grasp:
+    """The grasp with its forces, squeeze, pre-grasp and approach (:mod:`planner.taking`)."""
+    from planner.taking import taking
+
+    return replace(
+        grasp,
+        taking=taking(
+            problem.hand, grasp, problem.mesh_O, problem.model.body.mass, problem.contact_model,
+            problem.mu_torsion0, problem.mu0,
+        ),
+    )  # fmt: skip
 
 
 def with_options(options: PlanOptions, **changes: Any) -> PlanOptions:

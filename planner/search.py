@@ -89,6 +89,7 @@ __all__ = [
     "grasp_measures",
     "hand_geometry",
     "kabsch_poses",
+    "off_pad",
     "prepare_object",
     "primitive_forces",
     "sample_contact_sets",
@@ -730,6 +731,25 @@ def posture_clearances(
     return link_min, tips.min(axis=-1)
 
 
+def off_pad(hand: Hand, q: np.ndarray, X_PO: np.ndarray, points_O: np.ndarray) -> np.ndarray:
+    """Whether some contact lies off its fingertip's usable side (B,) bool: the direction from
+    the fingertip centre to the contact point, in the fingertip frame, more than ``pad_cone``
+    from ``pad_direction`` (:class:`planner.hands.model.Fingertip`; fingertips without a pad
+    direction accept every side)."""
+    pads = [f.fingertip.pad_direction for f in hand.fingers]
+    if all(p is None for p in pads):
+        return np.zeros(len(q), dtype=bool)
+    X_PT = forward_kinematics(hand, q)  # (B, k, 4, 4)
+    p_P = np.einsum("bij,bkj->bki", X_PO[:, :3, :3], points_O) + X_PO[:, None, :3, 3]
+    toward = np.einsum("bkji,bkj->bki", X_PT[..., :3, :3], p_P - X_PT[..., :3, 3])
+    toward /= np.maximum(np.linalg.norm(toward, axis=-1, keepdims=True), 1e-12)
+    bad = np.zeros(len(q), dtype=bool)
+    for i, (pad, finger) in enumerate(zip(pads, hand.fingers, strict=True)):
+        if pad is not None:
+            bad |= toward[:, i] @ np.asarray(pad) < np.cos(finger.fingertip.pad_cone) - 1e-9
+    return bad
+
+
 # --------------------------------------------------------------------------------------------
 # bookkeeping
 # --------------------------------------------------------------------------------------------
@@ -741,8 +761,8 @@ class StageCounts:
 
     ``sampled`` contact sets (with their assignments ``tried``), ``unreachable`` (fingertip
     distances the hand cannot take), ``not_closure`` (not in force closure with mu_e),
-    ``ik_failed``, ``collision`` (link or palm too close, or a fingertip inside the object),
-    ``scored`` (the survivors).
+    ``ik_failed``, ``off_pad`` (a contact off its fingertip's usable side), ``collision``
+    (link or palm too close, or a fingertip inside the object), ``scored`` (the survivors).
     """
 
     sampled: int = 0
@@ -750,6 +770,7 @@ class StageCounts:
     unreachable: int = 0
     not_closure: int = 0
     ik_failed: int = 0
+    off_pad: int = 0
     collision: int = 0
     scored: int = 0
 
@@ -776,6 +797,11 @@ class StageCounts:
             )
         if self.ik_failed + self.not_closure + self.unreachable == self.tried:
             return "inverse kinematics reached no force-closure contact set"
+        if self.off_pad + self.ik_failed + self.not_closure + self.unreachable == self.tried:
+            return (
+                "every posture that reached a force-closure contact set touched it off a "
+                "fingertip's usable side (pad_direction, pad_cone of the hand)"
+            )
         return "every posture that reached a force-closure contact set collided with the object"
 
 

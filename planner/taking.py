@@ -1,0 +1,152 @@
+r"""Taking a grasp: the grasp forces, the squeeze, the pre-grasp posture and the approach.
+
+For a grasp found by the planner (contacts, posture ``q``, object pose ``X_PO``):
+
+1. **Forces** (:func:`planner.forces.grasp_forces`). The loads are the object's weight
+   :math:`mg` along :math:`\pm x, \pm y, \pm z` of the object frame O. One internal force
+   :math:`x_0 \in \eta(G)` (Section 2.2) is chosen, the least squeeze that keeps
+   :math:`x_0 - G^+ w` inside every contact's curvature-narrowed cone (mu_e of (a-9), with the
+   safety factor :data:`SAFETY`) for every load w; :math:`G x = -w` balances it and
+   :math:`\tau = J_h^T x` (2.2-14) gives the joint torques, checked against the hand's effort
+   limits.
+2. **Squeeze** (:func:`planner.forces.squeeze_targets`). A position-controlled hand produces
+   the squeeze torque :math:`J_h^T x_0` with the targets :math:`q + K_p^{-1} J_h^T x_0`, for
+   each joint's gain ``kp`` (the file's, else :data:`planner.physics.scene.DEFAULT_KP`).
+3. **Pre-grasp** posture: every fingertip backed off its contact along the outward normal by
+   :data:`PREGRASP_CLEARANCES`, by inverse kinematics started at ``q`` (the palm fixed).
+4. **Approach**: the palm's straight retreat along its own :math:`-z` (the fingers' rest
+   direction) by :data:`APPROACH_DISTANCE`, fingers at the pre-grasp posture.
+
+The path pre-grasp -> grasp (joint-space line) and the approach line are checked against the
+object with the planner's clearances (:func:`planner.search.posture_clearances`, contacts'
+patches exempt) at :data:`PATH_STEPS` points each; ``collision_free`` says whether they clear.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from planner.forces import grasp_forces, squeeze_targets, weight_loads
+from planner.hands.ik import solve_ik
+from planner.hands.model import Hand
+from planner.physics.scene import joint_gains
+
+__all__ = [
+    "APPROACH_DISTANCE",
+    "PATH_STEPS",
+    "PREGRASP_CLEARANCES",
+    "SAFETY",
+    "taking",
+]
+
+SAFETY = 0.8
+"""Forces stay inside cones narrowed to this share of mu_e."""
+PREGRASP_CLEARANCES = (0.015, 0.01, 0.005)
+"""How far (m) each fingertip backs off its contact in the pre-grasp posture: the first of
+these that the fingers can reach."""
+APPROACH_DISTANCE = 0.05
+"""How far (m) the palm retreats along its -z before the approach."""
+PATH_STEPS = 8
+"""Points checked along each straight path."""
+GRAVITY = 9.81
+
+
+def _efforts(hand: Hand) -> np.ndarray:
+    return np.array([float(j.effort) for f in hand.fingers for j in f.moving_joints])
+
+
+def _pregrasp(hand: Hand, grasp) -> tuple[np.ndarray, float]:
+    """The pre-grasp posture and the clearance it opens: the first of
+    :data:`PREGRASP_CLEARANCES` inverse kinematics reaches within the joint limits (0 and
+    the grasp posture itself when none is reached)."""
+    for clearance in PREGRASP_CLEARANCES:
+        points = grasp.points_O + clearance * grasp.normals_O
+        result = solve_ik(hand, grasp.X_PO, points, grasp.normals_O, q0=grasp.q, restarts=0)
+        if np.all(result.success):
+            return np.asarray(result.q), clearance
+    return np.asarray(grasp.q, dtype=float).copy(), 0.0
+
+
+def _path_clearance(hand: Hand, q_path, X_path, mesh_O, points_O) -> float:
+    from planner.search import posture_clearances
+
+    link, tip = posture_clearances(
+        hand,
+        q_path,
+        X_path,
+        mesh_O,
+        contacts_O=np.broadcast_to(points_O, (len(q_path), *points_O.shape)),
+    )
+    return float(min(link.min(), tip[:-1].min() if len(tip) > 1 else np.inf))
+
+
+def taking(
+    hand: Hand,
+    grasp: Any,
+    mesh_O: Any,
+    mass: float,
+    contact_model: str,
+    mu_torsion0: float,
+    mu0: float,
+) -> dict[str, Any]:
+    """Forces, squeeze targets, pre-grasp posture and approach of one grasp (module
+    docstring), as a JSON-ready mapping.
+
+    Parameters
+    ----------
+    hand : Hand
+    grasp : planner.plan.Grasp
+    mesh_O : trimesh.Trimesh or None
+        The object in O (None: no path checks).
+    mass : float
+        The object's mass (kg).
+    contact_model : str
+    mu_torsion0, mu0 : float
+        Nominal coefficients; the torsional one is narrowed like mu_e (a-9).
+    """
+    mu_t = np.asarray(grasp.mu_e) / mu0 * mu_torsion0 if mu0 > 0 else np.zeros(len(grasp.mu_e))
+    loads = weight_loads(mass, GRAVITY, planar=hand.planar)
+    forces = grasp_forces(grasp.G, grasp.J_h, grasp.mu_e, mu_t, contact_model, loads, safety=SAFETY)
+    kp = joint_gains(hand)
+    q = np.asarray(grasp.q, dtype=float)
+    q_squeeze = squeeze_targets(q, forces.squeeze_torques, kp) if forces.feasible else q.copy()
+    effort = _efforts(hand)
+    over = np.abs(forces.torques) > effort + 1e-12
+    out: dict[str, Any] = {
+        "forces": forces.to_dict(),
+        "load": f"the object's weight ({mass:.4g} kg x {GRAVITY} m/s^2) along -x, +x, -y, +y, "
+        "-z, +z of O",
+        "within_effort": bool(not over.any()),
+        "kp": kp,
+        "q_grasp": q,
+        "q_squeeze": q_squeeze,
+    }
+    if hand.planar or mesh_O is None:
+        return out
+    q_pre, opened = _pregrasp(hand, grasp)
+    s = np.linspace(0.0, 1.0, PATH_STEPS)[:, None]
+    closing = (1 - s) * q_pre + s * q
+    closing_clear = _path_clearance(
+        hand, closing, np.broadcast_to(grasp.X_PO, (PATH_STEPS, 4, 4)), mesh_O, grasp.points_O
+    )
+    X_path = np.broadcast_to(grasp.X_PO, (PATH_STEPS, 4, 4)).copy()
+    X_path[:, 2, 3] += (1 - s[:, 0]) * APPROACH_DISTANCE  # the object seen from a retreated palm
+    far = np.full_like(grasp.points_O, 1e3)  # no contact yet: nothing exempt
+    approach_clear = _path_clearance(
+        hand, np.broadcast_to(q_pre, (PATH_STEPS, len(q))), X_path, mesh_O, far
+    )
+    out |= {
+        "q_pregrasp": q_pre,
+        "pregrasp_clearance": opened,
+        "approach": {
+            "direction_P": [0.0, 0.0, 1.0],
+            "direction_O": np.linalg.inv(grasp.X_PO)[:3, :3] @ np.array([0.0, 0.0, 1.0]),
+            "distance": APPROACH_DISTANCE,
+        },
+        "closing_clearance": closing_clear,
+        "approach_clearance": approach_clear,
+        "collision_free": bool(opened > 0 and closing_clear >= 0.0 and approach_clear >= 0.0),
+    }
+    return out

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -77,6 +78,8 @@ IK_ITERATIONS = 60
 """Levenberg-Marquardt iterations per stage-1 inverse kinematics problem."""
 IK_TOL = 1e-6
 """Fingertip-to-contact residual (m) a posture must reach."""
+SELF_TOLERANCE = 5e-4
+"""Two parts of the hand overlapping deeper than this (m) refuse a posture."""
 TIP_TOLERANCE = 5e-4
 """A fingertip sphere deeper than this (m) in the object is a collision."""
 BATCH = 128
@@ -655,6 +658,8 @@ def make_grasp(
         measures["link_clearance"] = float(link[0])
         measures["tip_clearance"] = float(tip[0])
         measures["off_pad"] = bool(off_pad(problem.hand, q[None], X_PO[None], points_O[None])[0])
+    if not problem.planar and problem.hand.has_link_geometry:
+        measures["self_penetration"] = _self_penetration(problem.hand, q)
     body = None if problem.model is None else problem.model.body
     return Grasp(
         fingers=[f.name for f in problem.hand.fingers],
@@ -691,6 +696,8 @@ def is_valid(problem: Problem, grasp: Grasp) -> tuple[bool, str]:
             return False, f"a fingertip is {-m['tip_clearance']:.2e} m inside the object"
         if m["off_pad"]:
             return False, "a contact lies off its fingertip's usable side (pad_direction)"
+    if m.get("self_penetration", 0.0) > SELF_TOLERANCE:
+        return False, f"two parts of the hand overlap by {m['self_penetration']:.2e} m"
     return True, "ok"
 
 
@@ -1149,6 +1156,25 @@ def plan(
         hand_model=problem.hand,
         object_model=problem.model,
     )
+
+
+_SCENES: OrderedDict = OrderedDict()
+
+
+def _self_penetration(hand: Hand, q: np.ndarray) -> float:
+    """The deepest overlap (m) of two hand parts that may collide (fingers with each other and
+    with the palm), from MuJoCo's exact distances (:func:`planner.physics.scene.penetrations`)
+    in a hand-only scene built once per hand."""
+    from planner.physics.scene import build_scene, penetrations
+
+    key = id(hand)
+    entry = _SCENES.get(key)
+    if entry is None or entry[0] is not hand:
+        entry = (hand, build_scene(hand))
+        _SCENES[key] = entry
+        while len(_SCENES) > 8:
+            _SCENES.popitem(last=False)
+    return penetrations(entry[1], q).self_depth
 
 
 def _with_taking(problem: Problem, grasp: Grasp) -> Grasp:

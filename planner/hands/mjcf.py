@@ -163,6 +163,9 @@ def hand_from_mjcf(
     check_distinct_joints(fingers)
     palm_capsules, palm_shapes = tree.pieces(palm_id, -1, np.eye(4), skip=None)
     extra = {"format": "mjcf", "palm": palm, "tips": list(tips), "link_frames": frames}
+    excludes = _excludes(tree, frames, fingers)
+    if excludes:
+        extra["collision_exclude"] = excludes
     if tree.skipped:
         extra["skipped_geoms"] = list(tree.skipped)
     return Hand(
@@ -175,6 +178,29 @@ def hand_from_mjcf(
         f"{', '.join(tips)}.",
         extra=extra,
     )
+
+
+def _excludes(tree: _BodyTree, frames: dict, fingers: list[Finger]) -> list[list[str]]:
+    """The file's ``<exclude>`` body pairs, as pairs of the generated scene's bodies
+    (:mod:`planner.physics.scene`: ``palm`` and ``<finger>/<joint>``), for the hand's bodies
+    on different fingers or a finger and the palm."""
+
+    def generated(body: str) -> str | None:
+        entry = frames.get(body)
+        if entry is None:
+            return None
+        if entry["finger"] < 0:
+            return "palm"
+        finger = fingers[entry["finger"]]
+        return f"{finger.name}/{finger.joints[entry['joint']].name}"
+
+    pairs = []
+    for signature in np.asarray(tree.model.exclude_signature, dtype=np.int64):
+        a, b = tree.body_name(int(signature >> 16)), tree.body_name(int(signature & 0xFFFF))
+        names = (generated(a), generated(b))
+        if None not in names and names[0] != names[1] and list(names) not in pairs:
+            pairs.append(list(names))
+    return pairs
 
 
 def _with_actuators(tree: _BodyTree, finger: Finger) -> Finger:

@@ -1,0 +1,131 @@
+r"""The postures a physics check needs besides the grasp: a squeeze and a pre-grasp.
+
+- **Squeeze** (DESIGN.md section 8a): contact forces ``x`` (what the fingers exert on the object,
+  per contact normal first, positive pushing in) need joint torques :math:`\tau = J_h^T x`
+  (2.2-16); a position servo of gain :math:`K_p` exerts them at the grasp posture ``q`` when its
+  target is :math:`q + K_p^{-1} \tau` (:func:`squeeze_posture`).
+- **Grip**: an internal force of the grasp (``G x = 0``, inside the friction cones), the one of
+  :func:`planner.grasp.force_closure` deepest inside the linearised cones, scaled so that its
+  largest normal component is a given force (:func:`grip_force`).
+- **Pre-grasp**: the grasp with every fingertip moved back along its contact normal by a
+  clearance, to first order: the smallest joint motion ``dq`` (minimum norm) whose normal rows
+  :math:`J_n\,dq` are minus the clearance, the tangential motion left free (asking it to be
+  zero too makes the square 9 x 9 ``J_h`` of a three-finger grasp near-singular: a finger's roll
+  joint, which barely moves a straight finger's tip, would turn by tens of radians), then
+  clipped to the joint limits (:func:`opened_posture`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.contacts import force_dimension
+from planner.grasp import force_closure, primitive_contact_forces
+from planner.hands.ik import joint_limits
+from planner.hands.model import Hand
+from planner.physics.scene import joint_gains
+
+__all__ = ["grip_force", "normal_rows", "opened_posture", "squeeze_posture"]
+
+
+def normal_rows(n: int, k: int) -> np.ndarray:
+    """Indices of the normal components among ``n`` contact force coordinates of ``k``
+    contacts with the same model (normal first in each block), shape (k,)."""
+    if k <= 0 or n % k:
+        raise ValueError(f"{n} contact force coordinates do not split into {k} contacts")
+    return np.arange(k) * (n // k)
+
+
+def _checked(hand: Hand, q, J_h) -> tuple[np.ndarray, np.ndarray]:
+    q, J_h = np.asarray(q, dtype=float), np.asarray(J_h, dtype=float)
+    if q.shape != (hand.dof,):
+        raise ValueError(f"q: expected shape ({hand.dof},) for hand {hand.name!r}, got {q.shape}")
+    if J_h.ndim != 2 or J_h.shape[1] != hand.dof:
+        raise ValueError(f"J_h: expected shape (n, {hand.dof}), got {J_h.shape}")
+    return q, J_h
+
+
+def squeeze_posture(hand: Hand, q, J_h, x, kp=None) -> np.ndarray:
+    """Servo targets that exert contact forces ``x`` at posture ``q``.
+
+    Parameters
+    ----------
+    hand : Hand
+    q : array_like, shape (m,)
+    J_h : array_like, shape (n, m)
+        Hand Jacobian (2.2-10) of the grasp's contacts.
+    x : array_like, shape (n,)
+        Contact forces on the object (N, N m).
+    kp : array_like, shape (m,), optional
+        Servo gains; default :func:`planner.physics.scene.joint_gains`.
+
+    Returns
+    -------
+    q_squeeze : ndarray, shape (m,), ``q + J_h^T x / kp``.
+    """
+    q, J_h = _checked(hand, q, J_h)
+    x = np.asarray(x, dtype=float)
+    if x.shape != (J_h.shape[0],):
+        raise ValueError(f"x: expected shape ({J_h.shape[0]},), got {x.shape}")
+    kp = joint_gains(hand) if kp is None else np.asarray(kp, dtype=float)
+    return q + (J_h.T @ x) / kp
+
+
+def grip_force(G, mu, contact_model: str, mu_torsion=0.0, normal=1.0, edges=8) -> np.ndarray:
+    """An internal force of the grasp with its largest normal component ``normal`` (N).
+
+    Parameters
+    ----------
+    G : array_like, shape (6, n)
+        Grasp map (2.2-4).
+    mu, mu_torsion : float or array_like, shape (k,)
+        Friction of the cones (e.g. the grasp's ``mu_e``).
+    contact_model : {"frictionless", "pcwf", "soft"}
+    normal : float
+        N.
+    edges : int
+        Edges of the linearised cones.
+
+    Returns
+    -------
+    x : ndarray, shape (n,)
+
+    Raises
+    ------
+    ValueError
+        The grasp has no internal force pushing at every contact (not in force closure).
+    """
+    G = np.asarray(G, dtype=float)
+    n_i = force_dimension(contact_model)
+    k = G.shape[1] // n_i
+    F = primitive_contact_forces(k, contact_model, mu, mu_torsion, edges)
+    closure = force_closure(G, F)
+    if closure.internal_force is None or closure.margin <= 0:
+        raise ValueError("grip_force: the grasp has no internal force inside its cones")
+    x = closure.internal_force
+    return x * (normal / x[normal_rows(len(x), k)].max())
+
+
+def opened_posture(hand: Hand, q, J_h, k: int, clearance: float) -> np.ndarray:
+    """The posture with every fingertip moved back from its contact by ``clearance`` (m),
+    to first order (module docstring).
+
+    Parameters
+    ----------
+    hand : Hand
+    q : array_like, shape (m,)
+    J_h : array_like, shape (n, m)
+    k : int
+        Number of contacts (rows of J_h come in k equal blocks, normal first).
+    clearance : float
+        m; negative closes the hand instead.
+
+    Returns
+    -------
+    q_open : ndarray, shape (m,)
+    """
+    q, J_h = _checked(hand, q, J_h)
+    J_n = J_h[normal_rows(J_h.shape[0], k)]
+    dq = np.linalg.pinv(J_n) @ np.full(k, -float(clearance))
+    lower, upper = joint_limits(hand)
+    return np.clip(q + dq, lower, upper)

@@ -186,6 +186,14 @@ def _hands(args: argparse.Namespace) -> None:
     if args.action == "show":
         _print_json(hand_summary(hand))
         return
+    if args.action == "export":
+        from planner.physics.scene import hand_mjcf
+
+        if not args.mjcf:
+            raise UsageError("hands export: give --mjcf FILE.xml (the MJCF to write)")
+        Path(args.mjcf).write_text(hand_mjcf(hand))
+        print(f"wrote {args.mjcf}: {hand.name}, {hand.dof} actuated joints (MuJoCo MJCF)")
+        return
     from planner.hands.kinematics import fk_json
 
     if not args.q:
@@ -427,6 +435,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     evaluate.set_defaults(run=_evaluate)
 
+    verify = sub.add_parser(
+        "verify", help="hold a planned grasp in MuJoCo under a published protocol"
+    )
+    verify.add_argument("plan", help="a plan's JSON (grasp-planner plan --out)")
+    verify.add_argument(
+        "--protocol", default="dexgraspbench", help="dexgraspbench (default) or strict"
+    )
+    verify.add_argument("--hand", help="the hand file, when the plan's hand is not built in")
+    verify.add_argument("--mesh", help="the object, when the plan's mesh source is not loadable")
+    verify.add_argument("--top", type=int, default=0, help="which grasp of the top list (0: best)")
+    verify.set_defaults(run=_verify)
+
     reproduce = sub.add_parser("reproduce", help="reproduce a figure of the paper")
     reproduce.add_argument("figure", choices=["figure-11", "figure-5", "figure-6"])
     reproduce.add_argument("--plot", metavar="FILE.png", help="figure-11: write the plot")
@@ -492,7 +512,7 @@ def build_parser() -> argparse.ArgumentParser:
     meshes.set_defaults(run=_meshes)
 
     hands = sub.add_parser("hands", help="hands: list, show, import URDF/MJCF, forward kinematics")
-    hands.add_argument("action", choices=["list", "show", "import", "fk"])
+    hands.add_argument("action", choices=["list", "show", "import", "fk", "export"])
     hands.add_argument(
         "ref", nargs="?", help="a built-in hand or a hand file; import: the URDF or MJCF file"
     )
@@ -526,6 +546,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DEG",
         help="import: half-angle (degrees) of the usable side around the pad direction",
     )
+    hands.add_argument("--mjcf", metavar="FILE.xml", help="export: the MuJoCo MJCF to write")
     hands.add_argument("--name", help="import: the hand's name (default: the file's stem)")
     hands.add_argument("--out", help="import: the hand description to write (YAML)")
     hands.set_defaults(run=_hands)
@@ -554,6 +575,43 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--no-access-log", action="store_true", help="no line per request on stderr")
     serve.set_defaults(run=_serve)
     return parser
+
+
+def _verify(args: argparse.Namespace) -> int:
+    """Verify one grasp of a plan's JSON in MuJoCo; exit 0 when it holds, 1 when not."""
+    import numpy as np
+
+    from planner.geometry.body import body_frame, mesh_in_body_frame
+    from planner.geometry.mesh import load_mesh
+    from planner.hands.description import load_hand
+    from planner.physics.verify import verify_grasp
+
+    data = _read_json(args.plan)
+    if not isinstance(data, dict) or not data.get("found") or not data.get("top"):
+        raise UsageError(f"verify: {args.plan} holds no found grasp (a plan's --out JSON)")
+    if not 0 <= args.top < len(data["top"]):
+        raise UsageError(f"verify: --top must lie in [0, {len(data['top']) - 1}]")
+    grasp = data["top"][args.top]
+    taking = grasp.get("taking")
+    if not taking or "q_pregrasp" not in taking:
+        raise UsageError("verify: the grasp has no pre-grasp and squeeze (plan it again)")
+    hand = load_hand(args.hand or data["hand"])
+    obj = load_mesh(args.mesh or data["mesh"])
+    body = body_frame(obj, mass=data["mass"])
+    result = verify_grasp(
+        hand,
+        mesh_in_body_frame(obj, body),
+        np.asarray(grasp["X_PO"]),
+        np.asarray(taking["q_pregrasp"]),
+        np.asarray(taking["q_grasp"]),
+        np.asarray(taking["q_squeeze"]),
+        protocol=args.protocol,
+        mass=data["mass"],
+        mu=data["mu0"],
+        mu_torsion=data["mu_torsion0"],
+    )
+    _print_json(result.to_dict())
+    return 0 if result.success else 1
 
 
 def main(argv: Sequence[str] | None = None) -> int:

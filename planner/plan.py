@@ -529,7 +529,7 @@ def _problem(mesh, hand, task, options: PlanOptions) -> Problem:
             f"hand: {hand.name!r} has no collision geometry on its palm or links "
             f"({', '.join(j.name for f in hand.fingers for j in f.joints)}), so nothing keeps "
             "them out of the object; import a hand file whose links have collision shapes, "
-            "or plan a fingertip-only study explicitly (fingertip_only, --fingertip-only)"
+            "or plan a fingertip-only study explicitly (PlanOptions(fingertip_only=True))"
         )
     if hand.planar and options.contacts is None:
         raise ValueError(

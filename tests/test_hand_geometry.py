@@ -282,7 +282,7 @@ def test_a_hand_without_link_geometry_is_refused_unless_fingertip_only():
         "bare",
         tuple(Finger(f.name, f.joints, f.tip, f.fingertip) for f in three.fingers),
     )
-    with pytest.raises(ValueError, match=r"no collision geometry (?s:.)* \(fingertip_only"):
+    with pytest.raises(ValueError, match=r"no collision geometry (?s:.)*fingertip_only=True"):
         plan("sample:box", bare, "lift_and_place", PlanOptions(candidates=8, refine=0))
     result = plan(
         "sample:box",

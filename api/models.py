@@ -262,6 +262,8 @@ class HandSummary(BaseModel):
         None, description="the model file inside the uploaded archive, if imported"
     )
     palm_capsules: int = 0
+    palm_shapes: int = 0
+    link_geometry: bool = True
     fingers: list[dict[str, Any]]
 
 
@@ -342,6 +344,14 @@ class PlanOptionsModel(BaseModel):
     clearance: float = Field(0.0, ge=0, le=1, description="least link-object distance, m")
     mass: float | None = Field(
         None, gt=0, description="object mass, kg; default a uniform solid of water density"
+    )
+    fingertip_only: bool = Field(
+        False, description="plan a hand without link collision geometry (a fingertip study)"
+    )
+    verify: Literal["dexgraspbench", "strict"] | None = Field(
+        None,
+        description="verify the ranked grasps in MuJoCo under this protocol and return the "
+        "best one that holds",
     )
 
 
@@ -547,6 +557,10 @@ class PlanRecord(BaseModel):
     seed: int
     budget_exhausted: bool
     best_sampled_pm: float | None = None
+    fingertip_only: bool = False
+    verification: dict[str, Any] | None = Field(
+        None, description="with verify: the protocol, grasps tried and held, the rank chosen"
+    )
     frames: dict[str, str]
 
 

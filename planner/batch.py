@@ -80,6 +80,8 @@ OPTION_FIELDS = (
     "clearance",
     "pool_size",
     "mass",
+    "fingertip_only",
+    "verify",
 )
 """PlanOptions fields an item may set (``seed`` is the item's own field)."""
 SEED_MODULUS = 2**31

@@ -272,6 +272,7 @@ def _plan(args: argparse.Namespace) -> int:
         seed=args.seed,
         top_k=args.top,
         mass=args.mass,
+        verify=args.verify,
     )
     task = None if args.task in (None, "none") else args.task
     result = plan(args.mesh, args.hand, task, options)
@@ -325,6 +326,12 @@ def _print_plan_summary(result) -> None:
         print(
             f"  {finger:>10}: p_{frame} = ({p[0]: .4f}, {p[1]: .4f}, {p[2]: .4f}) m, "
             f"mu_e {g.mu_e[i]:.3f}"
+        )
+    if result.verification is not None:
+        v = result.verification
+        print(
+            f"verified in MuJoCo ({v['protocol']}): {v['held']} of {v['tried']} ranked grasps "
+            f"held in all six directions; returned rank {v['chosen_rank']}"
         )
     t = result.timings
     print(f"time {t['total']:.2f} s (prepare {t.get('prepare', 0):.2f} s)")
@@ -404,6 +411,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mu", type=float, help="nominal friction mu_0 (default: the hand's)")
     p.add_argument("--contact-model", choices=["frictionless", "pcwf", "soft"])
     p.add_argument("--no-curvature", action="store_true", help="do not narrow the cones (App. A)")
+    p.add_argument(
+        "--verify",
+        nargs="?",
+        const="dexgraspbench",
+        metavar="PROTOCOL",
+        help="verify the ranked grasps in MuJoCo (dexgraspbench, the default, or strict) and "
+        "return the best one that holds",
+    )
     p.add_argument("--candidates", type=int, default=384, help="contact sets sampled")
     p.add_argument("--refine", type=int, default=1, help="grasps refined by the CasADi NLP")
     p.add_argument("--time-budget", type=float, default=5.0, metavar="SECONDS")
@@ -584,7 +599,7 @@ def _verify(args: argparse.Namespace) -> int:
     from planner.geometry.body import body_frame, mesh_in_body_frame
     from planner.geometry.mesh import load_mesh
     from planner.hands.description import load_hand
-    from planner.physics.verify import verify_grasp
+    from planner.taking import verification
 
     data = _read_json(args.plan)
     if not isinstance(data, dict) or not data.get("found") or not data.get("top"):
@@ -598,20 +613,12 @@ def _verify(args: argparse.Namespace) -> int:
     hand = load_hand(args.hand or data["hand"])
     obj = load_mesh(args.mesh or data["mesh"])
     body = body_frame(obj, mass=data["mass"])
-    result = verify_grasp(
-        hand,
-        mesh_in_body_frame(obj, body),
-        np.asarray(grasp["X_PO"]),
-        np.asarray(taking["q_pregrasp"]),
-        np.asarray(taking["q_grasp"]),
-        np.asarray(taking["q_squeeze"]),
-        protocol=args.protocol,
-        mass=data["mass"],
-        mu=data["mu0"],
-        mu_torsion=data["mu_torsion0"],
-    )
-    _print_json(result.to_dict())
-    return 0 if result.success else 1
+    result = verification(
+        hand, taking, np.asarray(grasp["X_PO"]), mesh_in_body_frame(obj, body), data["mass"],
+        data["mu0"], data["mu_torsion0"], protocol=args.protocol,
+    )  # fmt: skip
+    _print_json(result)
+    return 0 if result["success"] else 1
 
 
 def main(argv: Sequence[str] | None = None) -> int:

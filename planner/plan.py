@@ -187,6 +187,9 @@ class PlanOptions:
     fingertip_only : bool
         Plan a hand whose links have no collision geometry (a fingertip-only study); refused
         otherwise, and the result says so (``PlanResult.fingertip_only``).
+    verify : {"dexgraspbench", "strict"}, optional
+        Verify the ranked grasps in MuJoCo under this protocol, in order, and return the best
+        one that holds (:mod:`planner.physics`); none holding is no grasp found.
     """
 
     measure: str = "task"
@@ -207,6 +210,7 @@ class PlanOptions:
     contacts: FixedContacts | None = None
     motion: ObjectMotion | None = None
     fingertip_only: bool = False
+    verify: str | None = None
 
 
 def _check_options(options: PlanOptions) -> None:
@@ -228,6 +232,13 @@ def _check_options(options: PlanOptions) -> None:
         value = getattr(options, name)
         if value is not None and (not math.isfinite(value) or value < 0):
             raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
+    if options.verify is not None:
+        from planner.physics.protocols import PROTOCOLS
+
+        if options.verify not in PROTOCOLS:
+            raise ValueError(
+                f"verify: unknown protocol {options.verify!r}; allowed: {', '.join(PROTOCOLS)}"
+            )
     if options.motion is not None and options.contacts is None:
         raise ValueError(
             "motion: a constrained object motion needs fixed contacts (PlanOptions.contacts), "
@@ -393,6 +404,7 @@ class PlanResult:
     best_sampled_pm: float
     joint_names: list[str] = field(default_factory=list)
     fingertip_only: bool = False
+    verification: dict[str, Any] | None = None
     hand_model: Hand | None = field(default=None, repr=False)
     object_model: ObjectModel | None = field(default=None, repr=False)
 
@@ -453,6 +465,7 @@ class PlanResult:
                 "budget_exhausted": self.budget_exhausted,
                 "best_sampled_pm": self.best_sampled_pm,
                 "fingertip_only": self.fingertip_only,
+                "verification": self.verification,
                 "frames": {
                     "O": "object body frame: centre of mass, principal axes",
                     "M": "the mesh file's frame",
@@ -1119,19 +1132,29 @@ def plan(
         t = _timed(timings, "refine", t)
     top.sort(key=lambda g: -g.pm)
     top = top[: options.top_k]
+    verification = None
     if problem.model is not None and not problem.planar:
         top = [_with_taking(problem, g) for g in top]
         t = _timed(timings, "taking", t)
+        if options.verify is not None and top:
+            top, verification = _verified(problem, top, options.verify)
+            t = _timed(timings, "verify", t)
     timings["total"] = time.perf_counter() - start
     reason = None
     if not top:
         reason = counts.reason() if counts.scored == 0 else "no scored grasp passed the checks"
         if exhausted:
             reason += " (the time budget ended the search early)"
+    held = top if verification is None else [g for g in top if g.taking["verification"]["success"]]
+    if top and not held:
+        reason = (
+            f"none of the {len(top)} ranked grasps held in MuJoCo under the "
+            f"{options.verify!r} protocol (each grasp's taking.verification says why)"
+        )
     return PlanResult(
-        found=bool(top),
+        found=bool(held),
         reason=reason,
-        grasp=top[0] if top else None,
+        grasp=held[0] if held else None,
         top=top,
         hand=problem.hand.name,
         task=None if problem.task is None else problem.task.id,
@@ -1153,6 +1176,7 @@ def plan(
         best_sampled_pm=best_sampled,
         joint_names=problem.hand.joint_names,
         fingertip_only=not problem.hand.has_link_geometry,
+        verification=verification,
         hand_model=problem.hand,
         object_model=problem.model,
     )
@@ -1175,6 +1199,33 @@ def _self_penetration(hand: Hand, q: np.ndarray) -> float:
         while len(_SCENES) > 8:
             _SCENES.popitem(last=False)
     return penetrations(entry[1], q).self_depth
+
+
+def _verified(problem: Problem, top: list[Grasp], name: str) -> tuple[list[Grasp], dict]:
+    """The ranked grasps, each with its MuJoCo verdict under protocol ``name`` in
+    ``taking["verification"]``, and a summary: how many were tried and held, and the rank of
+    the best one that holds (None when none does)."""
+    from planner.physics.decompose import convex_pieces
+    from planner.taking import verification
+
+    pieces = convex_pieces(problem.mesh_O)
+    out, held = [], []
+    for rank, grasp in enumerate(top):
+        verdict = verification(
+            problem.hand, grasp.taking, grasp.X_PO, problem.mesh_O, problem.model.body.mass,
+            problem.mu0, problem.mu_torsion0, protocol=name, pieces=pieces,
+        )  # fmt: skip
+        out.append(replace(grasp, taking=grasp.taking | {"verification": verdict}))
+        if verdict["success"]:
+            held.append(rank)
+    summary = {
+        "protocol": name,
+        "tried": len(top),
+        "held": len(held),
+        "chosen_rank": held[0] if held else None,
+        "pieces": len(pieces),
+    }
+    return out, summary
 
 
 def _with_taking(problem: Problem, grasp: Grasp) -> Grasp:

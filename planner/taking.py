@@ -39,6 +39,7 @@ __all__ = [
     "PREGRASP_CLEARANCES",
     "SAFETY",
     "taking",
+    "verification",
 ]
 
 SAFETY = 0.8
@@ -150,3 +151,39 @@ def taking(
         "collision_free": bool(opened > 0 and closing_clear >= 0.0 and approach_clear >= 0.0),
     }
     return out
+
+
+def verification(
+    hand: Hand,
+    taking_: dict[str, Any],
+    X_PO: np.ndarray,
+    mesh_O: Any,
+    mass: float,
+    mu0: float,
+    mu_torsion0: float,
+    protocol: str = "dexgraspbench",
+    pieces: list[np.ndarray] | None = None,
+) -> dict[str, Any]:
+    """The MuJoCo verdict (:func:`planner.physics.verify.verify_grasp`) of a grasp taken as
+    ``taking_`` (:func:`taking`) says, as a JSON-ready mapping.
+
+    The squeeze is sized for the protocol's disturbance: the squeeze of :func:`taking`
+    resists the object's weight m g; the least squeeze of the LP scales linearly with the load,
+    so the targets become :math:`q + s K_p^{-1} J_h^T x_0` with
+    :math:`s = F / (m g)`, F the protocol's force (at least the weight's squeeze: s >= 1).
+    """
+    from planner.physics.protocols import protocol as get_protocol
+    from planner.physics.verify import verify_grasp
+
+    settings = get_protocol(protocol)
+    q = np.asarray(taking_["q_grasp"], dtype=float)
+    scale = max(1.0, settings.force(mass if settings.mass is None else settings.mass)
+                / (mass * GRAVITY))  # fmt: skip
+    torques = np.asarray(taking_["forces"]["squeeze_torques"], dtype=float)
+    q_squeeze = squeeze_targets(q, scale * torques, np.asarray(taking_["kp"], dtype=float))
+    result = verify_grasp(
+        hand, mesh_O, np.asarray(X_PO, dtype=float), np.asarray(taking_["q_pregrasp"], float),
+        q, q_squeeze, protocol=settings, mass=mass, mu=mu0, mu_torsion=mu_torsion0,
+        pieces=pieces,
+    )  # fmt: skip
+    return result.to_dict() | {"squeeze_scale": scale}

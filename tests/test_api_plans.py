@@ -86,6 +86,18 @@ def test_plan_equals_the_planner_and_is_stored(client):
     assert again.status_code == 200 and again.json() == served
 
 
+def test_a_verified_plan_returns_a_grasp_that_holds_in_mujoco(client):
+    served = post_plan(client, with_options(verify="strict"))
+    summary = served["verification"]
+    assert summary["protocol"] == "strict" and summary["tried"] == len(served["top"])
+    assert served["found"] is (summary["held"] > 0)
+    chosen = served["top"][summary["chosen_rank"]]
+    assert chosen["taking"]["verification"]["success"] is True
+    assert served["grasp"]["pm"] == chosen["pm"]
+    held = [g["taking"]["verification"]["success"] for g in served["top"]]
+    assert sum(held) == summary["held"] and held.index(True) == summary["chosen_rank"]
+
+
 def test_render_is_a_png_and_scene_a_glb_with_the_object(client):
     served = post_plan(client, BOX_PLAN)
     render = client.get(f"/v1/plans/{served['id']}/render.png")
@@ -160,6 +172,7 @@ def test_no_friction_is_a_plan_that_found_nothing(client):
         ({"options": {"measure": "best"}}, "options.measure"),
         ({"options": {"cone_edges": 2}}, "options.cone_edges"),
         ({"options": {"pool_size": 16}}, "options.pool_size"),
+        ({"options": {"verify": "lenient"}}, "options.verify"),
         ({"mass": 1.0}, "mass"),
     ],
 )

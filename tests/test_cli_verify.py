@@ -4,6 +4,7 @@ import json
 
 import mujoco
 import numpy as np
+import pytest
 
 from planner.cli import main
 from planner.forces import weight_loads
@@ -44,3 +45,23 @@ def test_hands_export_writes_an_mjcf_mujoco_loads(tmp_path, capsys):
     model = mujoco.MjModel.from_xml_path(str(path))
     assert model.nu == 9 and model.njnt == 9
     assert main(["hands", "export", "three-finger"]) == 2
+
+
+def test_plan_with_verify_returns_the_best_grasp_that_holds():
+    from planner.plan import PlanOptions, plan
+
+    options = PlanOptions(candidates=128, refine=0, seed=1, verify="dexgraspbench")
+    result = plan("sample:box", "three-finger", "lift_and_place", options)
+    summary = result.verification
+    assert summary["tried"] == len(result.top) and summary["held"] >= 1
+    verdicts = [g.taking["verification"] for g in result.top]
+    first = next(i for i, v in enumerate(verdicts) if v["success"])
+    assert summary["chosen_rank"] == first and result.grasp is result.top[first]
+    assert all(len(v["directions"]) == 6 for v in verdicts)
+    # the same request again: the same verdicts (no wall clock in the physics)
+    again = plan("sample:box", "three-finger", "lift_and_place", options)
+    assert [g.taking["verification"]["success"] for g in again.top] == [
+        v["success"] for v in verdicts
+    ]
+    with pytest.raises(ValueError, match="verify: unknown protocol 'lenient'"):
+        plan("sample:box", "three-finger", None, PlanOptions(candidates=8, verify="lenient"))

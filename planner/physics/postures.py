@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from planner.contacts import force_dimension
+from planner.forces import squeeze_targets
 from planner.grasp import force_closure, primitive_contact_forces
 from planner.hands.ik import joint_limits
 from planner.hands.model import Hand
@@ -68,7 +69,7 @@ def squeeze_posture(hand: Hand, q, J_h, x, kp=None) -> np.ndarray:
     if x.shape != (J_h.shape[0],):
         raise ValueError(f"x: expected shape ({J_h.shape[0]},), got {x.shape}")
     kp = joint_gains(hand) if kp is None else np.asarray(kp, dtype=float)
-    return q + (J_h.T @ x) / kp
+    return squeeze_targets(q, J_h.T @ x, kp)
 
 
 def grip_force(G, mu, contact_model: str, mu_torsion=0.0, normal=1.0, edges=8) -> np.ndarray:

@@ -9,10 +9,12 @@ in 3-D as they are (their chains lie in the palm's x-y plane, z = 0); their ``X_
 a 4x4 (embed an SE(2) pose yourself).
 
 - ``object``: the mesh, light grey and semi-transparent.
-- ``palm``: the palm capsules (blue-grey), all in one mesh; a hand without palm capsules gets
-  a small marker sphere at the palm origin instead.
+- ``palm``: the palm capsules and collision shapes (blue-grey), all in one mesh; a hand
+  without palm geometry gets a small marker sphere at the palm origin instead.
 - ``<finger>.<joint>[j]``: the link capsules, blue-grey, named as
-  :func:`planner.hands.collision.capsule_names` (the joint whose moving frame carries them).
+  :func:`planner.hands.collision.capsule_names` (the joint whose moving frame carries them);
+  ``<finger>.<joint>``: the link's other collision shapes (boxes, cylinders, ellipsoids,
+  convex meshes), in one mesh.
 - ``<finger>.tip``: the fingertip spheres (orange), centred on the fingertip frames of
   :func:`planner.hands.kinematics.forward_kinematics`; fingertips of radius 0 (points, pads)
   get a marker of 1% of the hand's reach.
@@ -53,6 +55,7 @@ from planner.geometry.mesh import ObjectMesh
 from planner.hands.collision import capsule_names
 from planner.hands.kinematics import forward_kinematics, joint_frames
 from planner.hands.model import Capsule, Hand
+from planner.hands.shapes import shape_mesh
 from planner.transforms import se3_inverse
 
 __all__ = ["COLOURS", "grasp_scene", "render_png", "write_scene"]
@@ -198,6 +201,8 @@ class _Grasp:
     contact_radius: float
     cones: tuple[np.ndarray, ...]
     planar: bool
+    shapes: tuple[tuple[str, trimesh.Trimesh], ...] = ()
+    """(node name, mesh in O) of every box, cylinder, ellipsoid and mesh collision shape."""
 
 
 def _to_O(X_OP: np.ndarray, x_P: np.ndarray) -> np.ndarray:
@@ -213,6 +218,20 @@ def _capsule_segments(hand: Hand, q: np.ndarray) -> tuple[np.ndarray, np.ndarray
     ends = [[X[:3, :3] @ c.a + X[:3, 3], X[:3, :3] @ c.b + X[:3, 3]] for X, c in owned]
     segments = np.array(ends, dtype=float).reshape(-1, 2, 3)
     return segments, np.array([c.radius for _, c in owned], dtype=float), names
+
+
+def _shape_meshes(hand: Hand, q: np.ndarray, X_OP: np.ndarray) -> tuple:
+    """(node name, mesh in O) of every non-capsule collision shape: the palm's under "palm",
+    a link's under ``<finger>.<joint>`` of the joint whose moving frame carries it."""
+    frames = joint_frames(hand, q)
+    out = []
+    for shape in hand.palm_shapes:
+        out.append(("palm", shape_mesh(shape).apply_transform(X_OP)))
+    for i, finger in enumerate(hand.fingers):
+        for shape in finger.shapes:
+            name = f"{finger.name}.{finger.joints[shape.joint].name}"
+            out.append((name, shape_mesh(shape).apply_transform(X_OP @ frames[i][shape.joint])))
+    return tuple(out)
 
 
 def _cone_vertices(p: np.ndarray, n: np.ndarray, mu: float, h: float, edges: int, planar: bool):
@@ -245,7 +264,7 @@ def _grasp(mesh_O, hand, q, X_PO, points, normals, mu, cone_height, cone_edges) 
     reach = np.linalg.norm(np.vstack([segments_P.reshape(-1, 3), tips_P]), axis=1).max()
     marker = _MARKER_FRACTION * (reach if reach > 0 else diagonal)
     radii = np.where(radii > 0, radii, marker)
-    if not hand.palm_capsules:  # a marker at the palm origin
+    if not hand.palm_capsules and not hand.palm_shapes:  # a marker at the palm origin
         segments_P = np.vstack([np.zeros((1, 2, 3)), segments_P])
         radii, names = np.concatenate([[marker], radii]), ["palm", *names]
     tip_radii = np.array([f.fingertip.radius for f in hand.fingers], dtype=float)
@@ -262,6 +281,7 @@ def _grasp(mesh_O, hand, q, X_PO, points, normals, mu, cone_height, cone_edges) 
         contact_radius=_CONTACT_FRACTION * diagonal,
         cones=cones,
         planar=hand.planar,
+        shapes=_shape_meshes(hand, q, X_OP),
     )
 
 
@@ -321,6 +341,8 @@ def _link_meshes(g: _Grasp) -> dict[str, trimesh.Trimesh]:
     parts: dict[str, list[trimesh.Trimesh]] = {}
     for name, (a, b), r in zip(g.names, g.segments, g.radii, strict=True):
         parts.setdefault(name, []).append(_capsule_mesh(a, b, r))
+    for name, mesh in g.shapes:
+        parts.setdefault(name, []).append(mesh.copy())
     return {k: v[0] if len(v) == 1 else trimesh.util.concatenate(v) for k, v in parts.items()}
 
 
@@ -479,6 +501,10 @@ def _draw(ax, g: _Grasp, triangles: np.ndarray, colours: np.ndarray, per_m: floa
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     ax.add_collection3d(Poly3DCollection(triangles, facecolors=colours, linewidths=0))
+    for _, mesh in g.shapes:
+        ax.add_collection3d(Poly3DCollection(
+            np.asarray(mesh.triangles), facecolors=_rgb("link", 0.55), linewidths=0
+        ))  # fmt: skip
     for (a, b), r in zip(g.segments, g.radii, strict=True):
         lw = float(np.clip(2 * r * per_m, 0.8, 25))
         ax.plot(*np.column_stack([a, b]), color=_rgb("link"), lw=lw, solid_capstyle="round")

@@ -292,3 +292,19 @@ def test_a_hand_without_link_geometry_is_refused_unless_fingertip_only():
     )
     assert result.fingertip_only
     assert result.to_dict()["fingertip_only"] is True
+
+
+def test_the_scene_draws_the_collision_shapes():
+    """The GLB scene's palm node is the palm's box, where the hand puts it (in O)."""
+    from planner.render import grasp_scene
+
+    hand = _box_hand([0.03, 0.0, 0.0], [0.01, 0.02, 0.005])
+    X_PO = np.eye(4)
+    X_PO[:3, 3] = [0.0, 0.0, 0.1]  # O 10 cm above the palm origin: the box at z = -0.1 in O
+    ball = trimesh.creation.icosphere(radius=0.02)
+    scene = grasp_scene(ball, hand, np.zeros(1), X_PO, [[0, 0, -0.02]], [[0, 0, -1]], [0.5])
+    palm = scene.geometry["palm"]
+    np.testing.assert_allclose(
+        palm.bounds, [[0.02, -0.02, -0.105], [0.04, 0.02, -0.095]], atol=1e-12
+    )
+    assert palm.volume == pytest.approx(0.02 * 0.04 * 0.01, rel=1e-9)

@@ -294,18 +294,15 @@ def _squeeze(A, normal_rows, S, N, x_p, min_normal) -> np.ndarray | None:
     top_rows = np.hstack([S @ N, -np.ones((S.shape[0], 1))])
     A_ub = np.vstack([cone_rows] * L + [top_rows] * L)
     b_ub = np.concatenate([b - A @ p for p in x_p] + [-S @ p for p in x_p])
-    result = linprog(
-        np.r_[np.zeros(r), 1.0],
-        A_ub=A_ub,
-        b_ub=b_ub,
-        bounds=(None, None),
-        method="highs",
-        options={"primal_feasibility_tolerance": _LP_TOL, "dual_feasibility_tolerance": _LP_TOL},
-    )
-    if result.status == 2:
+    c = np.r_[np.zeros(r), 1.0]
+    tight = {"primal_feasibility_tolerance": _LP_TOL, "dual_feasibility_tolerance": _LP_TOL}
+    for options in (tight, {}):  # HiGHS's defaults when the tight tolerances stall it
+        result = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs",
+                         options=options)  # fmt: skip
+        if result.status in (0, 2):
+            break
+    if result.status != 0:  # infeasible, or the solver could not decide: no squeeze found
         return None
-    if result.status != 0:
-        raise RuntimeError(f"grasp_forces: the LP solver failed: {result.message}")
     return N @ result.x[:r]
 
 

@@ -778,6 +778,11 @@ def _surviving(problem: Problem, points, normals, faces, q, X_PO, mu, mu_t, eps,
         free = np.ones(len(q), dtype=bool)
     counts.collision += int((~free & ~wrong_side).sum())
     free &= ~wrong_side
+    if problem.hand.has_link_geometry and not problem.planar:
+        for b in np.flatnonzero(free):
+            if _self_penetration(problem.hand, q[b]) > SELF_TOLERANCE:
+                free[b] = False
+                counts.self_collision += 1
     t = _timed(timings, "collision", t)
     keep = np.flatnonzero(free)
     pm = np.zeros(0)

@@ -101,7 +101,7 @@ the min-max (3.1-4), (3.1-5), the volume measures of Section 3.1, and the classi
 Ferrari-Canny epsilon (then PM is epsilon_L1 itself)."""
 UNIFORM_FRACTION = 0.25
 """Share of contact sets drawn without the antipodal bias."""
-NEIGHBOURS = 48
+NEIGHBOURS = 64
 """Pool points considered around an antipode."""
 FK_SAMPLES = 4096
 """Random postures behind the fingertip distance bounds."""
@@ -336,9 +336,12 @@ def hand_geometry(hand: Hand, seed: int = 0) -> HandGeometry:
     rest, tips = tips[-1], tips[:-1]
     k = len(hand.fingers)
     dist = np.linalg.norm(tips[:, :, None] - tips[:, None, :], axis=-1)
-    lower = dist.min(axis=0) * (1 - DISTANCE_SLACK)
-    upper = dist.max(axis=0) * (1 + DISTANCE_SLACK)
     radii = np.array([f.fingertip.radius for f in hand.fingers])
+    # two fingertip spheres cannot overlap, whatever the random postures passed through
+    touching = radii[:, None] + radii[None, :]
+    np.fill_diagonal(touching, 0.0)
+    lower = np.maximum(dist.min(axis=0) * (1 - DISTANCE_SLACK), touching)
+    upper = dist.max(axis=0) * (1 + DISTANCE_SLACK)
     reach = rest.mean(axis=0)
     if k == 1:
         z = reach / max(np.linalg.norm(reach), 1e-12)
@@ -462,9 +465,11 @@ def sample_contact_sets(
         valid = dist <= geometry.spread
         valid &= np.einsum("snj,sj->sn", model.normals[nbr], model.normals[first]) < 0.0
         keys = np.where(valid, rng.random(nbr.shape) ** (1.0 / weights[nbr]), -1.0)
-        pick = np.argsort(-keys, axis=1)[:, : len(others)]
-        chosen = np.take_along_axis(nbr, pick, axis=1)
-        enough = np.take_along_axis(keys, pick, axis=1).min(axis=1) >= 0
+        chosen, enough = _separated_picks(model.points, nbr, keys, len(others),
+                                          _separation(geometry))  # fmt: skip
+        plain, plain_enough = _separated_picks(model.points, nbr, keys, len(others), 0.0)
+        chosen = np.where(enough[:, None], chosen, plain)  # separated where it can be
+        enough |= plain_enough
         first, chosen = first[enough], chosen[enough]
         chosen = _sorted_along_spread(model.points, chosen)
         sets = np.empty((len(first), 2, k), dtype=int)
@@ -479,6 +484,38 @@ def sample_contact_sets(
             idx = idx[distinct]
         out.append(np.repeat(idx[:, None, :], 2, axis=1))
     return np.concatenate(out) if out else np.zeros((0, 2, k), dtype=int)
+
+
+def _separation(geometry: HandGeometry) -> float:
+    """The smallest distance (m) the hand's non-opposing fingertip centres keep from each
+    other (:attr:`HandGeometry.lower`; at least the sum of two fingertip radii)."""
+    others = list(geometry.others)
+    if len(others) < 2:
+        return 0.0
+    sub = geometry.lower[np.ix_(others, others)]
+    return float(sub[~np.eye(len(others), dtype=bool)].min())
+
+
+def _separated_picks(
+    points: np.ndarray, nbr: np.ndarray, keys: np.ndarray, count: int, separation: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """For each row, ``count`` neighbours taken greedily in decreasing key order (keys < 0
+    are not allowed), each at least ``separation`` from those already taken: (S, count) pool
+    indices and whether the row found enough (S,). The sampler prefers separated sets (the
+    fingertips cannot come closer than their radii) and falls back to the plain ones."""
+    order = np.argsort(-keys, axis=1)
+    candidates = np.take_along_axis(nbr, order, axis=1)
+    allowed = np.take_along_axis(keys, order, axis=1) >= 0
+    where = points[candidates]  # (S, m, 3)
+    rows = np.arange(len(nbr))
+    picks, enough = [], np.ones(len(nbr), dtype=bool)
+    for _ in range(count):
+        j = np.argmax(allowed, axis=1)
+        enough &= allowed[rows, j]
+        picks.append(candidates[rows, j])
+        taken = where[rows, j]
+        allowed &= np.linalg.norm(where - taken[:, None], axis=-1) >= separation
+    return np.stack(picks, axis=1), enough
 
 
 def _sorted_along_spread(points: np.ndarray, chosen: np.ndarray) -> np.ndarray:
@@ -762,7 +799,8 @@ class StageCounts:
     ``sampled`` contact sets (with their assignments ``tried``), ``unreachable`` (fingertip
     distances the hand cannot take), ``not_closure`` (not in force closure with mu_e),
     ``ik_failed``, ``off_pad`` (a contact off its fingertip's usable side), ``collision``
-    (link or palm too close, or a fingertip inside the object), ``scored`` (the survivors).
+    (link or palm too close, or a fingertip inside the object), ``self_collision`` (two parts
+    of the hand overlapping), ``scored`` (the survivors).
     """
 
     sampled: int = 0
@@ -772,6 +810,7 @@ class StageCounts:
     ik_failed: int = 0
     off_pad: int = 0
     collision: int = 0
+    self_collision: int = 0
     scored: int = 0
 
     def add(self, other: StageCounts) -> None:
@@ -802,7 +841,15 @@ class StageCounts:
                 "every posture that reached a force-closure contact set touched it off a "
                 "fingertip's usable side (pad_direction, pad_cone of the hand)"
             )
-        return "every posture that reached a force-closure contact set collided with the object"
+        if self.self_collision and not self.collision:
+            return (
+                "every posture that reached a force-closure contact set crossed two parts of "
+                "the hand (fingers with each other or with the palm)"
+            )
+        return (
+            "every posture that reached a force-closure contact set collided with the object "
+            "or with itself"
+        )
 
 
 def contact_model_name(hand: Hand, override: str | None) -> str:

@@ -38,7 +38,12 @@ from typing import Any
 
 import numpy as np
 
-from planner.hands.kinematics import finger_slices, forward_kinematics, tip_point_jacobian
+from planner.hands.kinematics import (
+    _finger_body_jacobian,
+    finger_slices,
+    forward_kinematics,
+    tip_point_jacobian,
+)
 from planner.hands.model import Finger, Hand
 from planner.transforms import rotation_about, skew
 
@@ -58,6 +63,12 @@ _STALL = 1e-6
 """A sample whose accepted step lowers its cost by less than this fraction has stalled (a
 local minimum above the goal): it stops."""
 _PLANAR_TWIST = (0, 1, 5)
+PAD_GOAL = 0.8
+"""With the palm free, a fingertip with a usable side is turned until the direction to its
+contact lies within this share of its ``pad_cone`` of the pad direction."""
+PAD_WEIGHT = 0.02
+"""Metres per unit of pad misalignment in the palm-free least squares (the pad rows weigh
+like a 2 cm position error per radian, roughly)."""
 _LAST_ROUND = 4
 """The third round, for what two rounds left unsolved, tries this many times ``restarts``."""
 
@@ -443,22 +454,58 @@ def _result(hand: Hand, q: np.ndarray, targets_P: np.ndarray, X_PO: np.ndarray, 
 # --------------------------------------------------------------------------------------------
 
 
-def _palm_free_functions(hand: Hand) -> tuple[Residual, Update, Limits]:
+def _pads(hand: Hand) -> list[tuple[int, np.ndarray, float]]:
+    """(finger, pad direction in the fingertip frame, cosine of the goal cone) of the
+    fingertips with a usable side (spatial hands only)."""
+    if hand.planar:
+        return []
+    return [
+        (i, np.asarray(f.fingertip.pad_direction, float), np.cos(PAD_GOAL * f.fingertip.pad_cone))
+        for i, f in enumerate(hand.fingers)
+        if f.fingertip.pad_direction is not None
+    ]
+
+
+def _pad_rows(hand, pads, s, slices, m, twist, e, J) -> None:
+    """Fill the pad rows (after the 3k position rows) of ``e`` and ``J`` in place: for finger
+    i, ``PAD_WEIGHT (t_i - u_i)`` while the angle between the pad direction
+    :math:`t_i = R_{PT_i} d_i` and the direction to the contact :math:`u_i = -R_{PO} n_i` is
+    wider than the goal cone, else 0 (the row then asks nothing)."""
+    R_PO, k = s["X"][:, :3, :3], len(hand.fingers)
+    for j, (i, d, cos_goal) in enumerate(pads):
+        rows = slice(3 * k + 3 * j, 3 * k + 3 * j + 3)
+        J_bar, X_PT = _finger_body_jacobian(hand.fingers[i], s["q"][:, slices[i]])
+        R_PT = X_PT[:, :3, :3]
+        t = R_PT @ d
+        n = s["n"][:, i]
+        u = -np.einsum("bij,bj->bi", R_PO, n)
+        off = (np.einsum("bi,bi->b", t, u) < cos_goal)[:, None]
+        e[:, rows] = PAD_WEIGHT * (t - u) * off
+        J_w = R_PT @ J_bar[:, 3:, :]  # angular velocity of the fingertip, palm coordinates
+        J[:, rows, slices[i]] = PAD_WEIGHT * (-skew(t) @ J_w) * off[..., None]
+        dU = np.concatenate([np.zeros((len(n), 3, 3)), R_PO @ skew(n)], axis=-1)  # du / d xi
+        J[:, rows, m:] = -PAD_WEIGHT * dU[..., twist] * off[..., None]
+
+
+def _palm_free_functions(hand: Hand, with_pads: bool = False) -> tuple[Residual, Update, Limits]:
     bounds = _Bounds(hand, slice(0, hand.dof))
     slices, k, m = finger_slices(hand), len(hand.fingers), hand.dof
     twist = list(_PLANAR_TWIST) if hand.planar else list(range(6))
+    pads = _pads(hand) if with_pads else []
 
     def residual(s: dict) -> tuple[np.ndarray, np.ndarray]:
         R, c = s["X"][:, :3, :3], s["c"]
         b = len(R)
-        J = np.zeros((b, 3 * k, m + len(twist)))
-        e = np.empty((b, 3 * k))
+        J = np.zeros((b, 3 * k + 3 * len(pads), m + len(twist)))
+        e = np.zeros((b, 3 * k + 3 * len(pads)))
         for i, cols in enumerate(slices):
             p, J_p = tip_point_jacobian(hand.fingers[i], s["q"][:, cols])
             e[:, 3 * i : 3 * i + 3] = np.einsum("bij,bj->bi", R, c[:, i]) + s["X"][:, :3, 3] - p
             J[:, 3 * i : 3 * i + 3, cols] = -J_p
             dT = np.concatenate([R, -R @ skew(c[:, i])], axis=-1)  # d target / d xi (3, 6)
             J[:, 3 * i : 3 * i + 3, m:] = dT[..., twist]
+        if pads:
+            _pad_rows(hand, pads, s, slices, m, twist, e, J)
         return e, J
 
     def update(s: dict, dz: np.ndarray) -> dict:
@@ -543,6 +590,8 @@ def solve_ik_palm_free(
         With the solved ``X_PO`` (..., 4, 4).
     """
     c_O = _object_targets(hand, contact_points_O, contact_normals_O)
+    n_O = np.asarray(contact_normals_O, dtype=float)
+    n_O = n_O / np.linalg.norm(n_O, axis=-1, keepdims=True)
     batch = (
         c_O.shape[:-2]
         if X_PO0 is None
@@ -550,6 +599,7 @@ def solve_ik_palm_free(
     )
     k = len(hand.fingers)
     c = np.broadcast_to(c_O, (*batch, k, 3)).reshape(-1, k, 3)
+    normals = np.broadcast_to(n_O, (*batch, *n_O.shape[-2:])).reshape(-1, *n_O.shape[-2:])
     q = _initial_q(hand, q0, batch).reshape(-1, hand.dof)
     if X_PO0 is None:
         X = _centred_pose(hand, q, np.broadcast_to(np.eye(3), (len(q), 3, 3)), c)
@@ -557,18 +607,25 @@ def solve_ik_palm_free(
         X = np.broadcast_to(_pose(X_PO0, hand.planar), (*batch, 4, 4)).reshape(-1, 4, 4).copy()
     residual, update, limits = _palm_free_functions(hand)
     goal, scale = _GOAL * tol, _reach(hand) ** 2
-    state = {"q": q, "X": X, "c": c}
-    state = _levenberg_marquardt(state, residual, update, limits, goal, scale, max_iter)
+
+    def solved(state: dict) -> dict:
+        """Least squares with the pad rows (turning the fingertips' usable sides towards
+        their contacts), then without them from there (the positions exactly)."""
+        if _pads(hand):
+            padded = _palm_free_functions(hand, with_pads=True)[0]
+            state = _levenberg_marquardt(state, padded, update, limits, goal, scale, max_iter)
+        return _levenberg_marquardt(state, residual, update, limits, goal, scale, max_iter)
+
+    state = solved({"q": q, "X": X, "c": c, "n": normals})
     failed = np.flatnonzero(_worst(residual(state)[0]) >= goal)
     if failed.size and restarts > 0:
         rng = np.random.default_rng(seed)
         n = failed.size * restarts
         q_r = _random_q(hand, rng, failed.size, restarts, slice(0, hand.dof))
         c_r = np.repeat(c[failed], restarts, axis=0)
+        n_r = np.repeat(normals[failed], restarts, axis=0)
         X_r = _centred_pose(hand, q_r, _random_rotations(rng, n, hand.planar), c_r)
-        tried = _levenberg_marquardt(
-            {"q": q_r, "X": X_r, "c": c_r}, residual, update, limits, goal, scale, max_iter
-        )
+        tried = solved({"q": q_r, "X": X_r, "c": c_r, "n": n_r})
         e_r = residual(tried)[0]
         cost = np.einsum("br,br->b", e_r, e_r).reshape(failed.size, restarts)
         best = np.argmin(cost, axis=1)

@@ -89,6 +89,8 @@ fingers:
     shape: sphere
     radius: 0.012
     patch_radius: 0.005
+    pad_direction: [0, 0, 1]
+    pad_cone: 1.75
 - name: middle
   joints:
   - name: middle_0
@@ -154,6 +156,8 @@ fingers:
     shape: sphere
     radius: 0.012
     patch_radius: 0.005
+    pad_direction: [0, 0, 1]
+    pad_cone: 1.75
 - name: ring
   joints:
   - name: ring_0
@@ -219,6 +223,8 @@ fingers:
     shape: sphere
     radius: 0.012
     patch_radius: 0.005
+    pad_direction: [0, 0, 1]
+    pad_cone: 1.75
 - name: thumb
   joints:
   - name: thumb_0
@@ -284,3 +290,5 @@ fingers:
     shape: sphere
     radius: 0.012
     patch_radius: 0.005
+    pad_direction: [0, 0, 1]
+    pad_cone: 1.75

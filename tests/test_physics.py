@@ -18,7 +18,7 @@ from planner.hands.model import Capsule, Finger, Fingertip, Hand, Joint, Shape
 from planner.physics import decompose
 from planner.physics import verify as verify_module
 from planner.physics.decompose import convex_pieces, is_convex
-from planner.physics.postures import grip_force, opened_posture, squeeze_posture
+from planner.physics.postures import grip_force, squeeze_posture
 from planner.physics.protocols import GRAVITY, PROTOCOLS, protocol
 from planner.physics.scene import (
     STABILITY,

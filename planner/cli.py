@@ -598,7 +598,7 @@ def _verify(args: argparse.Namespace) -> int:
 
     from planner.geometry.body import body_frame, mesh_in_body_frame
     from planner.geometry.mesh import load_mesh
-    from planner.hands.description import load_hand
+    from planner.hands.description import builtin_hands, load_hand
     from planner.taking import verification
 
     data = _read_json(args.plan)
@@ -610,6 +610,13 @@ def _verify(args: argparse.Namespace) -> int:
     taking = grasp.get("taking")
     if not taking or "q_pregrasp" not in taking:
         raise UsageError("verify: the grasp has no pre-grasp and squeeze (plan it again)")
+    if not args.hand and data.get("hand") not in builtin_hands():
+        raise UsageError(
+            f"verify: the plan's hand {data.get('hand')!r} is not built in; give its file "
+            "with --hand HAND.yaml"
+        )
+    if not args.mesh and not data.get("mesh"):
+        raise UsageError("verify: the plan does not name its mesh; give it with --mesh FILE")
     hand = load_hand(args.hand or data["hand"])
     obj = load_mesh(args.mesh or data["mesh"])
     body = body_frame(obj, mass=data["mass"])

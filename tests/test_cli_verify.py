@@ -39,6 +39,17 @@ def test_verify_refuses_a_plan_without_a_grasp(tmp_path, capsys):
     assert "no found grasp" in capsys.readouterr().err
 
 
+def test_verify_names_what_it_needs_for_a_hand_or_mesh_it_cannot_find(tmp_path, capsys):
+    plan = {"found": True, "top": [{"taking": {"q_pregrasp": [0.0]}}], "hand": "my_hand"}
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(plan))
+    assert main(["verify", str(path)]) == 2
+    assert "give its file with --hand" in capsys.readouterr().err
+    path.write_text(json.dumps(plan | {"hand": "three-finger", "mesh": None}))
+    assert main(["verify", str(path)]) == 2
+    assert "give it with --mesh" in capsys.readouterr().err
+
+
 def test_hands_export_writes_an_mjcf_mujoco_loads(tmp_path, capsys):
     path = tmp_path / "three.xml"
     assert main(["hands", "export", "three-finger", "--mjcf", str(path)]) == 0

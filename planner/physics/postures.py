@@ -1,4 +1,4 @@
-r"""The postures a physics check needs besides the grasp: a squeeze and a pre-grasp.
+r"""A squeeze the physics tests can build from a grasp alone.
 
 - **Squeeze** (DESIGN.md section 8a): contact forces ``x`` (what the fingers exert on the object,
   per contact normal first, positive pushing in) need joint torques :math:`\tau = J_h^T x`
@@ -7,12 +7,10 @@ r"""The postures a physics check needs besides the grasp: a squeeze and a pre-gr
 - **Grip**: an internal force of the grasp (``G x = 0``, inside the friction cones), the one of
   :func:`planner.grasp.force_closure` deepest inside the linearised cones, scaled so that its
   largest normal component is a given force (:func:`grip_force`).
-- **Pre-grasp**: the grasp with every fingertip moved back along its contact normal by a
-  clearance, to first order: the smallest joint motion ``dq`` (minimum norm) whose normal rows
-  :math:`J_n\,dq` are minus the clearance, the tangential motion left free (asking it to be
-  zero too makes the square 9 x 9 ``J_h`` of a three-finger grasp near-singular: a finger's roll
-  joint, which barely moves a straight finger's tip, would turn by tens of radians), then
-  clipped to the joint limits (:func:`opened_posture`).
+
+The planner's own squeeze (the least one that holds the load) and pre-grasp (exact, by
+inverse kinematics) are :mod:`planner.taking`'s; these are the simpler ones the physics tests
+build by hand.
 """
 
 from __future__ import annotations
@@ -22,11 +20,10 @@ import numpy as np
 from planner.contacts import force_dimension
 from planner.forces import squeeze_targets
 from planner.grasp import force_closure, primitive_contact_forces
-from planner.hands.ik import joint_limits
 from planner.hands.model import Hand
 from planner.physics.scene import joint_gains
 
-__all__ = ["grip_force", "normal_rows", "opened_posture", "squeeze_posture"]
+__all__ = ["grip_force", "normal_rows", "squeeze_posture"]
 
 
 def normal_rows(n: int, k: int) -> np.ndarray:
@@ -105,28 +102,3 @@ def grip_force(G, mu, contact_model: str, mu_torsion=0.0, normal=1.0, edges=8) -
         raise ValueError("grip_force: the grasp has no internal force inside its cones")
     x = closure.internal_force
     return x * (normal / x[normal_rows(len(x), k)].max())
-
-
-def opened_posture(hand: Hand, q, J_h, k: int, clearance: float) -> np.ndarray:
-    """The posture with every fingertip moved back from its contact by ``clearance`` (m),
-    to first order (module docstring).
-
-    Parameters
-    ----------
-    hand : Hand
-    q : array_like, shape (m,)
-    J_h : array_like, shape (n, m)
-    k : int
-        Number of contacts (rows of J_h come in k equal blocks, normal first).
-    clearance : float
-        m; negative closes the hand instead.
-
-    Returns
-    -------
-    q_open : ndarray, shape (m,)
-    """
-    q, J_h = _checked(hand, q, J_h)
-    J_n = J_h[normal_rows(J_h.shape[0], k)]
-    dq = np.linalg.pinv(J_n) @ np.full(k, -float(clearance))
-    lower, upper = joint_limits(hand)
-    return np.clip(q + dq, lower, upper)

@@ -555,7 +555,13 @@ class PlanRecord(BaseModel):
     refinements: list[dict[str, Any]]
     timings: dict[str, float | None]
     seed: int
-    budget_exhausted: bool
+    budget_exhausted: bool = Field(
+        description="whether the time budget cut work (the answer is then not reproducible)"
+    )
+    budget_cut: list[str] = Field(
+        default_factory=list,
+        description="what the time budget cut: stage-1 contact sets, refinements skipped",
+    )
     best_sampled_pm: float | None = None
     fingertip_only: bool = False
     verification: dict[str, Any] | None = Field(

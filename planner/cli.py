@@ -307,8 +307,13 @@ def _print_plan_summary(result) -> None:
     for r in result.refinements:
         after = r.get("pm_after")
         print(
-            f"refinement {r['index']}: {r['status']}, PM {r.get('pm_before', 0):.4g} -> "
-            f"{'n/a' if after is None else f'{after:.4g}'}: {r.get('reason', '')}"
+            f"refinement {r['index']}: {r['status']}, PM {r['pm_before']:.4g} -> "
+            f"{'n/a' if after is None else f'{after:.4g}'}: {r['reason']}"
+        )
+    if result.budget_cut:
+        print(
+            f"time budget: {'; '.join(result.budget_cut)} (another run may answer differently; "
+            "a larger --time-budget makes the answer reproducible)"
         )
     if not result.found:
         print(f"no grasp found: {result.reason}")

@@ -24,7 +24,9 @@ Objective
     (:func:`planner.search.grasp_measures`) inside a :class:`casadi.Callback`; its gradient by
     central differences evaluated as one batched numpy call (the measures are min/max singular
     values and an exact trust-region maximum, which have no closed-form derivative
-    everywhere). IPOPT runs with a limited-memory Hessian and a wall-time limit.
+    everywhere). IPOPT runs with a limited-memory Hessian for at most :data:`MAX_ITER`
+    iterations, never against the clock, so that the same grasp refines to the same grasp
+    however busy the machine is.
 
 Afterwards the refined grasp is **put back on the mesh** (each contact projected to its
 closest surface point, the mesh's face normal taken), the inverse kinematics re-solved from the
@@ -35,7 +37,6 @@ on the contacts, no collision) and better than the grasp it started from.
 
 from __future__ import annotations
 
-import time
 from typing import TYPE_CHECKING, Any
 
 import casadi as ca
@@ -63,11 +64,11 @@ SAFETY = 1e-3
 """Extra clearance (m) in the linearised no-penetration constraints (the tangent planes
 under-estimate how fast a curved surface comes closer)."""
 MAX_ITER = 20
+"""IPOPT iterations per refinement (the only bound on a refinement's work)."""
 CONE_MARGIN = 0.8
 """The NLP keeps the internal force inside cones narrowed to this fraction of mu_e (times
 cos(pi/m), the inscribed cone's inner circle): room for mu_e and the normals to change when
 the refined contacts are put back on the mesh."""
-"""IPOPT iterations per refinement."""
 BACKTRACK = (1.0, 0.5, 0.25)
 """Fractions of the NLP's step tried, in turn, when the full step loses force closure."""
 POSE_STEP = (0.02, 0.2)
@@ -339,9 +340,7 @@ def _inverse(X):
     return out
 
 
-def refine_grasp(
-    problem: Problem, grasp: Grasp, *, time_limit: float = 1.0
-) -> tuple[Grasp | None, dict[str, Any]]:
+def refine_grasp(problem: Problem, grasp: Grasp) -> tuple[Grasp | None, dict[str, Any]]:
     """Refine one stage-1 grasp (module docstring).
 
     Parameters
@@ -349,21 +348,21 @@ def refine_grasp(
     problem : planner.plan.Problem
     grasp : planner.plan.Grasp
         A valid stage-1 grasp.
-    time_limit : float
-        IPOPT's wall-time limit (s).
 
     Returns
     -------
     refined : Grasp or None
         The refined grasp, re-checked and re-scored, when it is valid and better.
     report : dict
-        ``status`` (IPOPT's return status), ``iterations``, ``pm_before``, ``pm_nlp`` (the
-        NLP's PM at its solution, before projecting back onto the mesh), ``pm_after`` (the
-        re-scored PM, or None), ``accepted`` and ``reason``, ``seconds``.
+        The keys of :data:`REPORT_KEYS`, whatever happened: ``status`` (IPOPT's return
+        status), ``iterations``, ``pm_before``, ``pm_nlp`` (the NLP's PM at its solution,
+        before projecting back onto the mesh; None when no NLP ran), ``pm_after`` (the
+        re-scored PM, or None), ``step`` (the fraction of the NLP's step taken, None when
+        none was kept), ``accepted`` and ``reason``. No wall-clock figure: a report is the
+        same on every run.
     """
     from planner.plan import is_valid, make_grasp
 
-    start = time.perf_counter()
     hand, opts = problem.hand, problem.options
     k, m = len(hand.fingers), hand.dof
     fixed = opts.contacts is not None
@@ -387,7 +386,9 @@ def refine_grasp(
         step = np.r_[np.full(3, POSE_STEP[0]), np.full(3, POSE_STEP[1])]
         pose_lo, pose_hi, pose0 = -step, step, np.zeros(6)
     if hand.planar and motion is None:
-        return None, _report("skipped: planar hands refine only along a constrained motion", grasp)
+        return None, report(
+            grasp, "skipped", reason="planar hands refine only along a constrained motion"
+        )
     uv = ca.SX.sym("uv", 0 if fixed else 2 * k)
 
     # ---- contacts on the surface ----------------------------------------------------------
@@ -442,7 +443,6 @@ def refine_grasp(
         nlp,
         {
             "ipopt.hessian_approximation": "limited-memory",
-            "ipopt.max_wall_time": max(float(time_limit), 0.05),
             "ipopt.max_iter": MAX_ITER,
             "ipopt.tol": 1e-7,
             "ipopt.print_level": 0,
@@ -462,8 +462,11 @@ def refine_grasp(
     z_opt = np.asarray(sol["x"]).ravel()
     geom_fn = ca.Function("geometry", [z], [geometry])
     pm_nlp = -float(values(np.asarray(geom_fn(z_opt)).reshape(1, -1))[0])
-    report = _report(stats.get("return_status", "unknown"), grasp)
-    report |= {"iterations": int(stats.get("iter_count", 0)), "pm_nlp": pm_nlp}
+    solved = {
+        "status": stats.get("return_status", "unknown"),
+        "iterations": int(stats.get("iter_count", 0)),
+        "pm_nlp": pm_nlp,
+    }
 
     # ---- back on the mesh, re-solved, re-checked, re-scored ---------------------------------
     pose_fn = ca.Function("pose", [z], [X_PO, ca.horzcat(*points).T, ca.horzcat(*normals).T])
@@ -495,22 +498,43 @@ def refine_grasp(
     # so a step that loses force closure there is shortened (backtracking) before giving up
     for t in BACKTRACK:
         refined, why = on_the_mesh(x0 + t * (z_opt - x0))
-        report["pm_after"] = None if refined is None else refined.pm
+        pm_after = None if refined is None else refined.pm
         if why == "valid and better":
-            report |= {"step": t, "seconds": time.perf_counter() - start}
-            return refined, report | _verdict(refined, why)
+            return refined, report(grasp, **solved, pm_after=pm_after, step=t, reason=why)
         if "force closure" not in why:
             break
-    report["seconds"] = time.perf_counter() - start
-    return None, report | _verdict(None, why)
+    return None, report(grasp, **solved, pm_after=pm_after, reason=why)
 
 
-def _report(status: str, grasp: Grasp) -> dict[str, Any]:
-    return {"status": status, "iterations": 0, "pm_before": grasp.pm, "pm_after": None}
+REPORT_KEYS = (
+    "status", "iterations", "pm_before", "pm_nlp", "pm_after", "step", "accepted", "reason",
+)  # fmt: skip
+"""The keys of every refinement report (:func:`refine_grasp`, and the planner's own for a
+refinement the time budget skipped)."""
 
 
-def _verdict(grasp: Grasp | None, reason: str) -> dict[str, Any]:
-    return {"accepted": grasp is not None, "reason": reason}
+def report(
+    grasp: Grasp,
+    status: str,
+    *,
+    reason: str,
+    iterations: int = 0,
+    pm_nlp: float | None = None,
+    pm_after: float | None = None,
+    step: float | None = None,
+) -> dict[str, Any]:
+    """A refinement report with every key of :data:`REPORT_KEYS`; ``accepted`` is true
+    exactly when a step was kept."""
+    return {
+        "status": status,
+        "iterations": iterations,
+        "pm_before": grasp.pm,
+        "pm_nlp": pm_nlp,
+        "pm_after": pm_after,
+        "step": step,
+        "accepted": step is not None,
+        "reason": reason,
+    }
 
 
 def _log_twist(X: np.ndarray) -> np.ndarray:

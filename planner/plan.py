@@ -24,8 +24,11 @@ object's pose in the palm, ``X_MO`` the body frame in the mesh frame. Contacts a
 O and in M. Task ellipsoids are given in the task's frame (``mesh_at_com``: M's axes at the
 centre of mass; ``principal_axes``: O) and rotated into O.
 
-Determinism: the same inputs and seed give the same grasp, unless the time budget cut a stage
-short (``PlanResult.budget_exhausted`` says so).
+Determinism: the same inputs and seed give the same result, to the last bit, however busy the
+machine is, unless the time budget cut work short. No step is bounded by the clock (stage 1
+samples whole batches, IPOPT stops on its iteration count); the budget only stops stage 1
+between batches and skips whole refinements, and then ``PlanResult.budget_exhausted`` is true
+and ``budget_cut`` says what was cut. Only ``timings`` differs from run to run.
 """
 
 from __future__ import annotations
@@ -390,6 +393,10 @@ class PlanResult:
         Seconds per step (prepare, sample, closure, ik, collision, score, refine, total).
     seed : int
     budget_exhausted : bool
+        Whether the time budget cut any work; the answer is then not reproducible (the same
+        request on a machine as fast and as idle gives it).
+    budget_cut : list of str
+        What the budget cut: stage-1 contact sets not sampled, refinements skipped.
     best_sampled_pm : float
     """
 
@@ -415,6 +422,7 @@ class PlanResult:
     seed: int
     budget_exhausted: bool
     best_sampled_pm: float
+    budget_cut: list[str] = field(default_factory=list)
     joint_names: list[str] = field(default_factory=list)
     fingertip_only: bool = False
     verification: dict[str, Any] | None = None
@@ -479,6 +487,7 @@ class PlanResult:
                 "timings": self.timings,
                 "seed": self.seed,
                 "budget_exhausted": self.budget_exhausted,
+                "budget_cut": self.budget_cut,
                 "best_sampled_pm": self.best_sampled_pm,
                 "fingertip_only": self.fingertip_only,
                 "verification": self.verification,
@@ -843,7 +852,7 @@ def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng):
         q0 = lo + curl * (hi - lo)
         start_postures[curl] = (q0, forward_kinematics(hand, q0)[:, :3, 3])
     same_tips = len({f.fingertip for f in hand.fingers}) == 1
-    exhausted = False
+    cut = None
     remaining, rounds = opts.candidates, 1
     enough = VERIFY_POOL if opts.verify else 1  # survivors that end the rounds
     batch_index = 0
@@ -853,7 +862,10 @@ def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng):
                 break
             remaining, rounds = opts.candidates, rounds + 1  # nothing yet: sample again
         if time.perf_counter() > deadline:
-            exhausted = True
+            cut = (
+                f"stage 1 stopped after {counts.sampled} contact sets, in round {rounds} "
+                f"of at most {STAGE1_ROUNDS} ({remaining} of its {opts.candidates} not sampled)"
+            )
             break
         t = time.perf_counter()
         size = min(BATCH, remaining)
@@ -934,7 +946,7 @@ def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng):
         batch_index += 1
     if found.faces is not None and len(found.faces):
         found.faces = model.faces[found.faces]
-    return found, exhausted
+    return found, cut
 
 
 def _motion_poses(motion: ObjectMotion, s: np.ndarray) -> np.ndarray:
@@ -987,7 +999,7 @@ def _fixed_contacts(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     return points, normals
 
 
-def _stage1_fixed(problem: Problem, deadline: float, counts, timings, rng):
+def _stage1_fixed(problem: Problem, counts, timings, rng):
     """Stage 1 with fixed contacts: object poses sampled along the motion, or palm free."""
     hand, opts = problem.hand, problem.options
     k = len(hand.fingers)
@@ -1011,7 +1023,7 @@ def _stage1_fixed(problem: Problem, deadline: float, counts, timings, rng):
     )
     if eps[0] <= 0:
         counts.not_closure = 1
-        return Candidates.empty(k, hand.dof, 3), False
+        return Candidates.empty(k, hand.dof, 3), None
     t = time.perf_counter()
     if opts.motion is not None:
         _, lo, hi = _check_motion(opts.motion)
@@ -1048,7 +1060,7 @@ def _stage1_fixed(problem: Problem, deadline: float, counts, timings, rng):
         counts,
         timings,
     )
-    return out, time.perf_counter() > deadline
+    return out, None  # one unit of work, never cut
 
 
 # --------------------------------------------------------------------------------------------
@@ -1069,6 +1081,35 @@ def _distinct_best(c: Candidates, count: int) -> np.ndarray:
         if len(out) == count:
             break
     return np.array(out, dtype=int)
+
+
+def _refinements(problem: Problem, top: list[Grasp], end: float, budget_cut: list) -> list[dict]:
+    """Stage 2 on the best ``options.refine`` grasps of ``top``: one report per grasp (the
+    keys of :data:`planner.optimize.REPORT_KEYS` and ``index``; an accepted one also carries
+    its refined ``grasp``).
+
+    A refinement is bounded by IPOPT's iterations, never by the clock; the time budget (ending
+    at ``end``, a ``perf_counter`` time) only skips whole refinements: each one is started
+    only when the time left exceeds the mean time of those before it. Skipped refinements are
+    said in ``budget_cut``."""
+    from planner.optimize import refine_grasp, report
+
+    out, spent, skipped = [], [], []
+    for i, grasp in enumerate(top[: problem.options.refine]):
+        begin = time.perf_counter()
+        if end - begin <= (np.mean(spent) if spent else 0.0):
+            skipped.append(i)
+            out.append({"index": i} | report(grasp, "skipped", reason="time budget exhausted"))
+            continue
+        refined, rep = refine_grasp(problem, grasp)
+        out.append({"index": i} | rep | ({"grasp": refined} if rep["accepted"] else {}))
+        spent.append(time.perf_counter() - begin)
+    if skipped:
+        budget_cut.append(
+            f"refinement{'s' if len(skipped) > 1 else ''} of grasp"
+            f"{'s' if len(skipped) > 1 else ''} {', '.join(map(str, skipped))} skipped"
+        )
+    return out
 
 
 def plan(
@@ -1116,9 +1157,10 @@ def plan(
     counts = StageCounts()
     rng = np.random.default_rng(options.seed)
     if options.contacts is not None:
-        found, exhausted = _stage1_fixed(problem, deadline, counts, timings, rng)
+        found, cut = _stage1_fixed(problem, counts, timings, rng)
     else:
-        found, exhausted = _stage1_mesh(problem, deadline, counts, timings, rng)
+        found, cut = _stage1_mesh(problem, deadline, counts, timings, rng)
+    budget_cut = [] if cut is None else [cut]
     t = time.perf_counter()
     wanted = max(options.top_k, options.refine, VERIFY_POOL if options.verify else 0)
     top = []
@@ -1142,19 +1184,8 @@ def plan(
     best_sampled = top[0].pm if top else 0.0
     refinements: list[dict] = []
     if top and options.refine > 0:
-        from planner.optimize import refine_grasp
-
-        end = budget_start + options.time_budget
-        for i, grasp in enumerate(list(top[: options.refine])):
-            left = end - time.perf_counter()
-            if left <= 0.05:
-                exhausted = True
-                refinements.append({"index": i, "status": "skipped: time budget exhausted"})
-                continue
-            refined, report = refine_grasp(problem, grasp, time_limit=left / (options.refine - i))
-            refinements.append({"index": i} | report)
-            if refined is not None:
-                top.append(refined)
+        refinements = _refinements(problem, top, budget_start + options.time_budget, budget_cut)
+        top += [r.pop("grasp") for r in refinements if r["accepted"]]
         t = _timed(timings, "refine", t)
     top.sort(key=lambda g: -g.pm)
     verification = None
@@ -1171,7 +1202,7 @@ def plan(
     reason = None
     if not top:
         reason = counts.reason() if counts.scored == 0 else "no scored grasp passed the checks"
-        if exhausted:
+        if budget_cut:
             reason += " (the time budget ended the search early)"
     held = top if verification is None else top[: verification["held"]]
     if top and not held:
@@ -1200,7 +1231,8 @@ def plan(
         refinements=refinements,
         timings=timings,
         seed=options.seed,
-        budget_exhausted=exhausted,
+        budget_exhausted=bool(budget_cut),
+        budget_cut=budget_cut,
         best_sampled_pm=best_sampled,
         joint_names=problem.hand.joint_names,
         fingertip_only=not problem.hand.has_link_geometry,
@@ -1252,6 +1284,7 @@ def _verified(
             problem.hand, grasp.taking, grasp.X_PO, problem.mesh_O, problem.model.body.mass,
             problem.mu0, problem.mu_torsion0, protocol=name, pieces=pieces,
         )  # fmt: skip
+        verdict.pop("wall_seconds")  # the plan's timings["verify"] has it; a result has no clock
         tried.append(replace(grasp, taking=grasp.taking | {"verification": verdict}))
         if verdict["success"]:
             chosen = rank

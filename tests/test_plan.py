@@ -4,6 +4,10 @@ grasps, determinism, the time budget, Appendix A's edge avoidance, and every bad
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -169,6 +173,89 @@ def test_same_seed_same_grasp():
     assert not np.array_equal(a.grasp.points_O, c.grasp.points_O)
 
 
+_DETERMINISM_OPTIONS = dict(candidates=128, refine=1, seed=5, time_budget=600.0)
+"""A refinement and physics in the loop; a budget no busy machine exhausts (a cut would be
+flagged, and would make the comparison meaningless)."""
+
+
+def _plan_json(verify: str | None) -> dict:
+    result = plan(
+        "sample:box", "three-finger", "lift_and_place",
+        PlanOptions(**_DETERMINISM_OPTIONS, verify=verify),
+    )  # fmt: skip
+    data = json.loads(json.dumps(result.to_dict()))
+    data.pop("timings")  # the only clock in a result
+    return data
+
+
+def _burner() -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-c", "while True: pass"])
+
+
+def test_same_request_same_result_to_the_bit_idle_and_under_load(tmp_path):
+    """Deterministic by construction: the same plan (stage 1, a CasADi refinement, MuJoCo
+    verification), run here on an idle core and in another process (another hash seed) next
+    to two CPU-burning processes, gives the same JSON to the last bit. No duration is
+    asserted."""
+    idle = _plan_json("dexgraspbench")
+    assert not idle["budget_exhausted"] and idle["budget_cut"] == []
+    assert idle["refinements"][0]["iterations"] > 0 and idle["verification"]["tried"] >= 1
+    script = (
+        "import json, sys; from tests.test_plan import _plan_json; "
+        "json.dump(_plan_json('dexgraspbench'), open(sys.argv[1], 'w'))"
+    )
+    out = tmp_path / "loaded.json"
+    burners = [_burner(), _burner()]
+    try:
+        env = os.environ | {"PYTHONHASHSEED": "12345"}
+        subprocess.run(
+            [sys.executable, "-c", script, str(out)], check=True, env=env, timeout=1200,
+            cwd=Path(__file__).resolve().parents[1],
+        )  # fmt: skip
+    finally:
+        for b in burners:
+            b.kill()
+            b.wait()
+    assert json.loads(out.read_text()) == idle
+
+
+def test_every_refinement_report_has_the_same_keys():
+    """Refined, rejected or skipped by the budget, a report has the same keys; a skipped one
+    is flagged in budget_cut."""
+    from planner.optimize import REPORT_KEYS
+
+    result = plan("sample:box", "three-finger", "lift_and_place", PlanOptions(
+        candidates=64, refine=2, seed=1, time_budget=600.0))  # fmt: skip
+    assert [r["index"] for r in result.refinements] == [0, 1]
+    for r in result.refinements:
+        assert set(r) == {"index", *REPORT_KEYS}
+        assert r["accepted"] == (r["step"] is not None) == (r["reason"] == "valid and better")
+        assert r["iterations"] <= 20 and r["status"] != "Maximum_WallTime_Exceeded"
+    assert not result.budget_exhausted
+
+
+def test_a_refinement_the_budget_skips_is_reported_and_flagged(monkeypatch):
+    """The budget skips whole refinements only: with the clock made to run out after stage 1,
+    every refinement is skipped, reported with every key, and said in budget_cut."""
+    import planner.plan as plan_module
+    from planner.optimize import REPORT_KEYS
+
+    real = plan_module._refinements
+
+    def late(problem, top, end, budget_cut):
+        return real(problem, top, end - 1e6, budget_cut)  # the budget ended long ago
+
+    monkeypatch.setattr(plan_module, "_refinements", late)
+    result = plan("sample:box", "three-finger", "lift_and_place", PlanOptions(
+        candidates=64, refine=2, seed=1, time_budget=600.0))  # fmt: skip
+    assert result.budget_exhausted
+    assert result.budget_cut == ["refinements of grasps 0, 1 skipped"]
+    for r in result.refinements:
+        assert set(r) == {"index", *REPORT_KEYS}
+        assert r["status"] == "skipped" and not r["accepted"] and r["iterations"] == 0
+    assert result.found and result.grasp.stage == "sampled"
+
+
 def test_a_search_cut_by_the_time_budget_says_so():
     """No wall-clock assertion (tests must pass on a busy machine): a search far larger than
     the budget allows is cut, and the result says so and still returns a checked grasp."""
@@ -177,6 +264,7 @@ def test_a_search_cut_by_the_time_budget_says_so():
         obj, "three-finger", "lift_and_place", PlanOptions(candidates=100000, time_budget=2.0)
     )
     assert result.budget_exhausted
+    assert result.budget_cut[0].startswith("stage 1 stopped after ")
     assert result.counts.sampled < 100000
     assert result.found and result.grasp.measures["force_closure"]
 

@@ -105,8 +105,10 @@ def singular_value_measures(G: np.ndarray, J_h: np.ndarray | None = None) -> dic
         "rank_J_h": rank_J,
         "mu_t_minmax": _ratio(sigma_min, delta_max),
         "mu_w_minmax": _ratio(delta_min, sigma_max),
-        "mu_t_volume": np.where(both, _ratio(prod_J, prod_G), 0.0),
-        "mu_w_volume": np.where(both, _ratio(prod_G, prod_J), 0.0),
+        # the ranks decide, not the products' size: nine singular values of 0.05 multiply to
+        # 2e-12, below any absolute zero, and their ratio is still well defined
+        "mu_t_volume": np.where(both, prod_J / np.where(both, prod_G, 1.0), 0.0),
+        "mu_w_volume": np.where(both, prod_G / np.where(both, prod_J, 1.0), 0.0),
     }
     return out
 

@@ -328,3 +328,43 @@ def test_single_point_shape(small_sphere):
     curv = surface_curvature(small_sphere, [0, 0, 1], 0.3)
     assert curv.points.shape == (1, 3) and curv.shape_operator.shape == (1, 2, 2)
     assert len(curv) == 1
+
+
+def test_cholesky_fits_equal_the_eigendecomposition_fits():
+    """The trimmed Cholesky fits of quadric_shape_operator give the eigendecomposition
+    (least-norm) fits of before to 1e-12 of the largest curvature, with the same degenerate
+    flags, on a sphere, a box (edges, corners) and a thin plate."""
+    from planner.geometry.curvature import outward_face_normals, quadric_shape_operator
+    from planner.geometry.sampling import sample_surface_contacts
+
+    meshes = [
+        trimesh.creation.icosphere(3, radius=1.0),
+        trimesh.creation.box((1.0, 0.6, 0.4)),
+        trimesh.creation.box((1.0, 1.0, 0.02)),
+    ]
+    for mesh in meshes:
+        points, _, faces = sample_surface_contacts(mesh, 400, seed=1)
+        normals = outward_face_normals(mesh)[faces]
+        fast, deg_fast = quadric_shape_operator(mesh, points, normals, 0.15)
+        ref, deg_ref = quadric_shape_operator(mesh, points, normals, 0.15, reference=True)
+        np.testing.assert_array_equal(deg_fast, deg_ref)
+        np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+def test_solve_fit_is_the_least_norm_solution():
+    """_solve_fit equals _least_norm on well-conditioned systems, hands ill-conditioned and
+    singular ones to it (flagging the singular ones degenerate)."""
+    from planner.geometry.curvature import _least_norm, _solve_fit
+
+    rng = np.random.default_rng(0)
+    Q = np.linalg.qr(rng.normal(size=(60, 6, 6)))[0]
+    lam = np.geomspace(1.0, 1e-3, 6)[None].repeat(60, 0)
+    lam[20:40, -1] = 1e-7  # ill-conditioned: Cholesky's bound fails, eigh decides
+    lam[40:, -1] = 0.0  # singular: degenerate, least-norm
+    A = Q @ (lam[..., None] * np.swapaxes(Q, -1, -2))
+    b = rng.normal(size=(60, 6))
+    x, deg = _solve_fit(A, b)
+    x_ref, deg_ref = _least_norm(A, b)
+    np.testing.assert_array_equal(deg, deg_ref)
+    assert not deg[:40].any() and deg[40:].all()
+    np.testing.assert_allclose(x, x_ref, rtol=1e-12, atol=1e-12 * np.abs(x_ref).max())

@@ -609,7 +609,7 @@ def _surface_cloud(
             points,
             normals,
             face,
-            cKDTree(points),
+            cKDTree(points, balanced_tree=False),  # faster to build, the same neighbours
             count / area,
             np.concatenate([points, pad]),
             np.concatenate([normals, pad]),
@@ -652,10 +652,61 @@ def _rowdot(vectors: np.ndarray, rows: np.ndarray) -> np.ndarray:
 
 
 def _fit_chunk(
-    cloud: _SurfaceCloud, centres: np.ndarray, normals: np.ndarray, radius: float, k: int
+    cloud: _SurfaceCloud,
+    centres: np.ndarray,
+    normals: np.ndarray,
+    radius: float,
+    k: int,
+    reference: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Quadric fits at one chunk of centres: dN (n, 2, 2) in the face basis, degenerate (n,)."""
+    """Quadric fits at one chunk of centres: dN (n, 2, 2) in the face basis, degenerate (n,).
+
+    The rows are fitted in blocks of similar neighbourhood size, each block trimmed to the
+    columns that hold a sample (:func:`_blocks_by_width`): the dropped columns have weight 0
+    and add exact zeros to every sum. ``reference`` fits the whole chunk at once and solves
+    the normal equations by eigendecomposition only (:func:`_least_norm`), as before
+    :func:`_solve_fit`; the two agree to rounding (tests/test_curvature.py).
+    """
     idx, w = _neighbourhoods(cloud, centres, normals, radius, k)
+    if reference:
+        return _fit_rows(cloud, centres, normals, radius, idx, w, True)
+    S = np.empty((len(centres), 2, 2))
+    degenerate = np.empty(len(centres), dtype=bool)
+    for rows, width in _blocks_by_width(w):
+        S[rows], degenerate[rows] = _fit_rows(
+            cloud, centres[rows], normals[rows], radius, idx[rows, :width], w[rows, :width]
+        )
+    return S, degenerate
+
+
+FIT_BLOCK = 1024
+"""Rows per block of :func:`_blocks_by_width`."""
+
+
+def _blocks_by_width(w: np.ndarray) -> list[tuple[np.ndarray, int]]:
+    """Rows (sorted by their last weighted column) in blocks of ``FIT_BLOCK``, each with the
+    number of leading columns that hold all of its weighted samples."""
+    last = w.shape[1] - np.argmax(w[:, ::-1] > 0, axis=1)
+    last[~np.any(w > 0, axis=1)] = 1
+    order = np.argsort(last, kind="stable")
+    blocks = []
+    for start in range(0, len(order), FIT_BLOCK):
+        rows = order[start : start + FIT_BLOCK]
+        blocks.append((rows, int(last[rows].max())))
+    return blocks
+
+
+def _fit_rows(
+    cloud: _SurfaceCloud,
+    centres: np.ndarray,
+    normals: np.ndarray,
+    radius: float,
+    idx: np.ndarray,
+    w: np.ndarray,
+    reference: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The quadric fits (a-1)-(a-4) at centres (n, 3) with samples ``idx``, weights ``w``
+    (n, k): dN (n, 2, 2) in the face basis of ``normals`` (n, 3), degenerate (n,)."""
     nbr_normals = cloud.normals_padded[idx]
 
     # fit axis: mean normal of the samples (re-oriented frame), falling back to the face normal
@@ -675,14 +726,7 @@ def _fit_chunk(
     phi_w = np.swapaxes(phi * w[..., None], -1, -2)  # (n, 6, k)
     A = np.matmul(phi_w, phi)
     b = np.matmul(phi_w, z[..., None])[..., 0]
-    lam, V = np.linalg.eigh(A)
-    keep = lam > FIT_RCOND * lam[:, -1:]
-    degenerate = ~np.all(keep, axis=1)
-    inv = np.where(keep, 1.0 / np.where(keep, lam, 1.0), 0.0)
-    coeffs = np.matmul(
-        V, (inv * np.matmul(np.swapaxes(V, -1, -2), b[..., None])[..., 0])[..., None]
-    )
-    coeffs = coeffs[..., 0]
+    coeffs, degenerate = _least_norm(A, b) if reference else _solve_fit(A, b)
 
     S_local, n_local = _graph_shape_operator_3d(coeffs, radius)
     S_world = L @ S_local @ np.swapaxes(L, -1, -2)
@@ -696,8 +740,72 @@ def _fit_chunk(
     return 0.5 * (S2 + np.swapaxes(S2, -1, -2)), degenerate
 
 
+def _least_norm(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least-norm solutions (n, m) of the normal equations A (n, m, m) x = b (n, m), with the
+    eigenvalues below ``FIT_RCOND`` times the largest treated as zero, and the rows where
+    one was (degenerate, (n,))."""
+    lam, V = np.linalg.eigh(A)
+    keep = lam > FIT_RCOND * lam[:, -1:]
+    degenerate = ~np.all(keep, axis=1)
+    inv = np.where(keep, 1.0 / np.where(keep, lam, 1.0), 0.0)
+    coeffs = np.matmul(
+        V, (inv * np.matmul(np.swapaxes(V, -1, -2), b[..., None])[..., 0])[..., None]
+    )
+    return coeffs[..., 0], degenerate
+
+
+CHOLESKY_CONDITION = 1e5
+"""Normal equations whose condition bound exceeds this are solved by :func:`_least_norm`."""
+
+
+def _solve_fit(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r""":func:`_least_norm` by Cholesky where that is the same solution, (n, m) and (n,).
+
+    A row is solved by Cholesky (:func:`_cholesky`) when its factor exists and the bound
+    :math:`\operatorname{tr}(A)\,\operatorname{tr}(A^{-1}) \ge \lambda_{max}/\lambda_{min}`
+    is below :data:`CHOLESKY_CONDITION`. Then no eigenvalue is under ``FIT_RCOND`` (1e-9)
+    times the largest, so :func:`_least_norm` keeps them all and solves the same regular
+    system: both are backward stable and differ by about the condition times the rounding
+    unit, 1e-11 at most, relative. The other rows go to :func:`_least_norm`.
+    """
+    x, L_inv = _cholesky(A, b)
+    bound = np.trace(A, axis1=-2, axis2=-1) * np.sum(L_inv * L_inv, axis=(-2, -1))
+    good = np.isfinite(bound) & (bound < CHOLESKY_CONDITION)
+    degenerate = np.zeros(len(A), dtype=bool)
+    bad = np.flatnonzero(~good)
+    if len(bad):
+        x[bad], degenerate[bad] = _least_norm(A[bad], b[bad])
+    return x, degenerate
+
+
+def _cholesky(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x = A^-1 b (n, m) and L^-1 (n, m, m), A = L L^T, for small symmetric A (n, m, m),
+    vectorised over n; NaN where A is not positive definite."""
+    m = b.shape[1]
+    L = np.zeros_like(A)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for j in range(m):
+            d = A[:, j, j] - np.sum(L[:, j, :j] ** 2, axis=1)
+            L[:, j, j] = np.sqrt(np.where(d > 0, d, np.nan))
+            below = A[:, j + 1 :, j] - np.matmul(L[:, j + 1 :, :j], L[:, j, :j, None])[..., 0]
+            L[:, j + 1 :, j] = below / L[:, j, j, None]
+        L_inv = np.zeros_like(A)
+        eye = np.eye(m)
+        for i in range(m):  # forward substitution, L L^-1 = I, row by row
+            rest = np.matmul(L[:, i, None, :i], L_inv[:, :i, :])[:, 0]
+            L_inv[:, i, :] = (eye[i] - rest) / L[:, i, i, None]
+        y = np.matmul(L_inv, b[..., None])
+        x = np.matmul(np.swapaxes(L_inv, -1, -2), y)[..., 0]
+    return x, L_inv
+
+
 def quadric_shape_operator(
-    mesh: trimesh.Trimesh, surface_points: np.ndarray, normals: np.ndarray, patch_radius: float
+    mesh: trimesh.Trimesh,
+    surface_points: np.ndarray,
+    normals: np.ndarray,
+    patch_radius: float,
+    *,
+    reference: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Quadric-fit dN (a-1)-(a-4) at points already on the surface, in the (t1, t2) basis.
 
@@ -713,6 +821,10 @@ def quadric_shape_operator(
         Their outward unit face normals; the result is in :func:`tangent_basis` of these.
     patch_radius : float
         Radius of the ball the quadric is fitted in (m).
+    reference : bool
+        Solve every fit's normal equations by eigendecomposition, untrimmed (the
+        construction before :func:`_solve_fit`, kept to test that it is the same and to
+        benchmark against).
 
     Returns
     -------
@@ -726,7 +838,9 @@ def quadric_shape_operator(
     degenerate = np.empty(n, dtype=bool)
     for start in range(0, n, CHUNK):
         sl = slice(start, start + CHUNK)
-        S[sl], degenerate[sl] = _fit_chunk(cloud, surface_points[sl], normals[sl], patch_radius, k)
+        S[sl], degenerate[sl] = _fit_chunk(
+            cloud, surface_points[sl], normals[sl], patch_radius, k, reference
+        )
     return S, degenerate
 
 
@@ -758,12 +872,18 @@ class ShapeOperatorField:
       point off the surface (a node over the void beyond an edge) gets the values of the
       nearest surface, i.e. of the edge.
 
+    Only the sites and voxels that queries reach are ever computed, and a value depends on
+    nothing else (each fit sees the whole sample cloud): a field queried at the pool's
+    nodes alone gives the values a fully evaluated field (:meth:`evaluate_all`) gives there
+    (tests/test_friction.py).
+
     Build with :func:`shape_operator_field` (cached per mesh and scale).
     """
 
-    def __init__(self, mesh: trimesh.Trimesh, scale: float):
+    def __init__(self, mesh: trimesh.Trimesh, scale: float, *, reference: bool = False):
         self.mesh = mesh
         self.scale = float(scale)
+        self.reference = bool(reference)  # the fits of quadric_shape_operator(reference=True)
         self.sites = _surface_cloud(mesh, self.scale, SITES_PER_DISC, FIELD_SEED)
         m = len(self.sites.points)
         self._site_tensors = np.zeros((m, 3, 3))
@@ -797,12 +917,18 @@ class ShapeOperatorField:
             if len(need):
                 normals = self.sites.normals[need]
                 points = self.sites.points[need]
-                S, _ = quadric_shape_operator(self.mesh, points, normals, self.scale)
+                S, _ = quadric_shape_operator(
+                    self.mesh, points, normals, self.scale, reference=self.reference
+                )
                 t1, t2 = tangent_basis(normals)
                 T = np.stack([t1, t2], axis=-1)
                 self._site_tensors[need] = T @ S @ np.swapaxes(T, -1, -2)
                 self._site_done[need] = True
             return self._site_tensors[site_index]
+
+    def evaluate_all(self) -> None:
+        """Compute dN at every site (the full field; queries never need it)."""
+        self.site_tensors(np.arange(len(self)))
 
     def _voxel_keys(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         cell = np.floor((points - self._origin) / self.voxel).astype(np.int64)

@@ -56,8 +56,10 @@ from planner.geometry.friction import (
     Fingertip as SurfaceFingertip,
 )
 from planner.geometry.friction import (
-    conforming_coefficient,
+    disc_quadrature,
     friction_law,
+    isotropic_conforming_coefficient,
+    node_principal_curvatures,
     normalized_conforming_coefficient,
 )
 from planner.geometry.mesh import ObjectMesh
@@ -150,6 +152,7 @@ class ObjectModel:
     torque_scale: float
     tree: cKDTree = field(repr=False)
     _conforming: dict = field(default_factory=dict, repr=False)
+    _nodes: dict = field(default_factory=dict, repr=False)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def __len__(self) -> int:
@@ -159,32 +162,57 @@ class ObjectModel:
         """The conforming coefficient c (a-7) of a fingertip at every pool point (N,), m.
 
         Cached per fingertip shape, radius and patch radius a, in memory and on disk
-        (:func:`conforming_cache_path`), since it is the costly part of preparing an object.
+        (:func:`conforming_cache_path`). A missing c is computed from the object's principal
+        curvatures at the quadrature nodes (:meth:`node_curvatures`), which depend on a
+        alone, so hands whose fingertips differ but share a patch radius share that work;
+        the value is the one :func:`conforming_coefficient` gives (it makes the same two
+        calls, :func:`node_principal_curvatures` and
+        :func:`isotropic_conforming_coefficient`).
         """
         key = (shape, float(radius), float(patch_radius))
         with self._lock:
             if key not in self._conforming:
                 path = conforming_cache_path(self.points, self.faces, key)
-                c = _read_cached(path, len(self))
+                c = _read_cached(path, (len(self),))
                 if c is None:
                     tip = _surface_fingertip(shape, radius)
-                    c = conforming_coefficient(
-                        self.mesh_O, self.points, tip, patch_radius, face_index=self.faces
-                    )
+                    k_o = self._node_curvatures(float(patch_radius))
+                    c = isotropic_conforming_coefficient(k_o, tip.k1, patch_radius)
                     _write_cached(path, c)
                 self._conforming[key] = c
             return self._conforming[key]
 
+    def node_curvatures(self, patch_radius: float) -> np.ndarray:
+        """Principal curvatures (N, K, 2) of the object at the K quadrature nodes of the
+        patch of radius a = ``patch_radius`` around every pool point
+        (:func:`node_principal_curvatures`), cached in memory and on disk."""
+        with self._lock:
+            return self._node_curvatures(float(patch_radius))
 
-CACHE_VERSION = 1
+    def _node_curvatures(self, a: float) -> np.ndarray:
+        if a not in self._nodes:
+            path = conforming_cache_path(self.points, self.faces, ("nodes", a), prefix="k")
+            shape = (len(self), len(disc_quadrature()[0]), 2)
+            k_o = _read_cached(path, shape)
+            if k_o is None:
+                k_o = node_principal_curvatures(self.mesh_O, self.points, a, face_index=self.faces)
+                _write_cached(path, k_o)
+            self._nodes[a] = k_o
+        return self._nodes[a]
+
+
+CACHE_VERSION = 2
 """Bumped whenever the conforming coefficient's computation changes (invalidates the disk
 cache)."""
 
 
-def conforming_cache_path(points: np.ndarray, faces: np.ndarray, key: tuple) -> Path | None:
-    """Where the conforming coefficients of a pool are kept: ``<cache>/prepared/<hash>.npy``,
-    the hash of the pool's points and faces (in the body frame, so of the mesh too), the
-    fingertip and the :data:`CACHE_VERSION`; None when caching is off
+def conforming_cache_path(
+    points: np.ndarray, faces: np.ndarray, key: tuple, prefix: str = "c"
+) -> Path | None:
+    """Where the conforming coefficients of a pool are kept:
+    ``<cache>/prepared/<prefix>-<hash>.npy``, the hash of the pool's points and faces (in the
+    body frame, so of the mesh too), the fingertip (or, with prefix ``k``, the patch radius of
+    the node curvatures) and the :data:`CACHE_VERSION`; None when caching is off
     (``GRASP_PLANNER_NO_DISK_CACHE`` set)."""
     if os.environ.get("GRASP_PLANNER_NO_DISK_CACHE"):
         return None
@@ -192,17 +220,17 @@ def conforming_cache_path(points: np.ndarray, faces: np.ndarray, key: tuple) -> 
     h.update(np.ascontiguousarray(points, dtype=np.float64).tobytes())
     h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
     h.update(repr((key, CACHE_VERSION)).encode())
-    return cache_root() / "prepared" / f"c-{h.hexdigest()[:32]}.npy"
+    return cache_root() / "prepared" / f"{prefix}-{h.hexdigest()[:32]}.npy"
 
 
-def _read_cached(path: Path | None, n: int) -> np.ndarray | None:
+def _read_cached(path: Path | None, shape: tuple) -> np.ndarray | None:
     if path is None or not path.is_file():
         return None
     try:
         c = np.load(path, allow_pickle=False)
     except (OSError, ValueError):
         return None
-    return c if c.shape == (n,) and np.all(np.isfinite(c)) else None
+    return c if c.shape == shape and np.all(np.isfinite(c)) else None
 
 
 def _write_cached(path: Path | None, c: np.ndarray) -> None:

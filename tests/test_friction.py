@@ -351,3 +351,97 @@ def test_no_contacts(cube):
     geo = contact_geometry(cube, np.zeros((0, 3)), "sphere:0.02", A, 0.5)
     assert geo.c.shape == (0,) and geo.points.shape == (0, 3)
     assert geo.to_dict()["mu_e"] == []
+
+
+# --------------------------------------------------------------------------------------------
+# the pool-only (lazy) field is the full field, and every consumer gets the same c
+# --------------------------------------------------------------------------------------------
+
+
+def scan_like_mesh(seed: int = 0) -> trimesh.Trimesh:
+    """A YCB-like mesh: a 9 cm capsule, densely tessellated (~10k faces), its vertices moved
+    by 0.2 mm of noise as a scan's are, in metres."""
+    mesh = trimesh.creation.capsule(height=0.06, radius=0.03, count=[64, 64])
+    rng = np.random.default_rng(seed)
+    mesh.vertices = mesh.vertices + rng.normal(scale=2e-4, size=mesh.vertices.shape)
+    return mesh
+
+
+def _nodes(points, normals, a):
+    from planner.geometry.curvature import tangent_basis
+
+    t1, t2 = tangent_basis(normals)
+    nodes, _ = disc_quadrature()
+    X = points[:, None] + a * (nodes[None, :, :1] * t1[:, None] + nodes[None, :, 1:] * t2[:, None])
+    return X.reshape(-1, 3)
+
+
+@pytest.mark.parametrize("source", ["scan", "sample:mug"])
+def test_pool_only_field_equals_full_field(source):
+    """c (a-7) at the pool from a field evaluated only where the pool's nodes reach, with the
+    Cholesky fits, equals c from the full field (every site, the eigendecomposition fits of
+    before) to 1e-12; and the pool path of the planner gives exactly conforming_coefficient."""
+    from planner.geometry.curvature import (
+        ShapeOperatorField,
+        outward_face_normals,
+        shape_operator_field,
+    )
+    from planner.geometry.friction import (
+        isotropic_conforming_coefficient,
+        node_principal_curvatures,
+    )
+    from planner.geometry.mesh import load_mesh
+    from planner.geometry.sampling import sample_surface_contacts
+
+    mesh = scan_like_mesh() if source == "scan" else load_mesh(source).mesh
+    a = 0.008
+    points, _, faces = sample_surface_contacts(mesh, 150, seed=3)
+    normals = outward_face_normals(mesh)[faces]
+    X = _nodes(points, normals, a)
+    lazy = ShapeOperatorField(mesh, a / 3)
+    k_lazy = lazy.principal_at(X).reshape(len(points), -1, 2)
+    assert lazy.evaluated_sites < len(lazy)  # the pool reaches only part of the field
+    full = ShapeOperatorField(mesh, a / 3, reference=True)
+    full.evaluate_all()
+    assert full.evaluated_sites == len(full)
+    k_full = full.principal_at(X).reshape(len(points), -1, 2)
+    for r in (0.009, 0.02):
+        c_lazy = isotropic_conforming_coefficient(k_lazy, 1 / r, a)
+        c_full = isotropic_conforming_coefficient(k_full, 1 / r, a)
+        np.testing.assert_allclose(c_lazy, c_full, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(k_lazy, k_full, rtol=0, atol=1e-12 * np.abs(k_full).max())
+    # the planner's pool path (node curvatures, then c per fingertip) and the direct call
+    k_pool = node_principal_curvatures(mesh, points, a, face_index=faces)
+    assert shape_operator_field(mesh, a / 3).evaluated_sites <= len(lazy)
+    c_pool = isotropic_conforming_coefficient(k_pool, 1 / 0.009, a)
+    c_direct = conforming_coefficient(mesh, points, "sphere:0.009", a, face_index=faces)
+    np.testing.assert_array_equal(c_pool, c_direct)
+    np.testing.assert_allclose(
+        c_direct, isotropic_conforming_coefficient(k_full, 1 / 0.009, a), rtol=1e-12, atol=0
+    )
+
+
+def test_object_model_conforming_is_conforming_coefficient(tmp_path, monkeypatch):
+    """ObjectModel.conforming (stage 1's mu_e, (a-9)) equals conforming_coefficient at the
+    pool, for two fingertips sharing the node curvatures, fresh and read back from disk."""
+    from planner.geometry.mesh import load_mesh
+    from planner.search import ObjectModel, prepare_object
+
+    monkeypatch.setenv("GRASP_PLANNER_CACHE", str(tmp_path))
+    model = prepare_object(load_mesh("sample:torus"), pool_size=64, seed=5)
+    for shape, radius in (("sphere", 0.009), ("sphere", 0.02), ("pad", 0.0)):
+        tip = "pad" if shape == "pad" else f"sphere:{radius}"
+        want = conforming_coefficient(
+            model.mesh_O, model.points, tip, 0.004, face_index=model.faces
+        )
+        np.testing.assert_array_equal(model.conforming(shape, radius, 0.004), want)
+        fresh = ObjectModel(
+            **{
+                f: getattr(model, f)
+                for f in ObjectModel.__dataclass_fields__
+                if not f.startswith("_")
+            }
+        )
+        np.testing.assert_array_equal(fresh.conforming(shape, radius, 0.004), want)
+    assert len(list((tmp_path / "prepared").glob("k-*.npy"))) == 1
+    assert len(list((tmp_path / "prepared").glob("c-*.npy"))) == 3

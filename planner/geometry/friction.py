@@ -102,6 +102,8 @@ __all__ = [
     "fingertip_shape_operator",
     "friction_law",
     "g",
+    "isotropic_conforming_coefficient",
+    "node_principal_curvatures",
     "normalized_conforming_coefficient",
 ]
 
@@ -413,19 +415,65 @@ def conforming_coefficient(
     ).reshape(-1, 3)
     dn_field = shape_operator_field(mesh, node_scale * a)
     if tip.k1 == tip.k2:
-        # isotropic fingertip: ||dN^o + k I||_2 = max(|k1^o + k|, |k2^o + k|), which the
-        # transport between tangent planes (a rotation) leaves unchanged
         k_o = dn_field.principal_at(X).reshape(n, K, 2)
-        norms = np.abs(k_o + tip.k1).max(axis=-1)
-    else:
-        S3, node_normals = dn_field.at(X)
-        # carry the node's dN to the contact's tangent plane: rotate (t1, t2) of the contact
-        # into the node's tangent plane and take the matrix of dN in the rotated basis
-        T = np.repeat(np.stack([t1, t2], axis=-2), K, axis=0)  # (nK, 2, 3) rows
-        T_node = _rotate_between(T, np.repeat(normals, K, axis=0), node_normals)
-        S_o = T_node @ S3 @ np.swapaxes(T_node, -1, -2)
-        S_f = fingertip_shape_operator(tip, n, angle=angle)
-        norms = _symmetric_norm(S_o.reshape(n, K, 2, 2) + S_f[:, None])
+        return isotropic_conforming_coefficient(k_o, tip.k1, a, rings)
+    S3, node_normals = dn_field.at(X)
+    # carry the node's dN to the contact's tangent plane: rotate (t1, t2) of the contact
+    # into the node's tangent plane and take the matrix of dN in the rotated basis
+    T = np.repeat(np.stack([t1, t2], axis=-2), K, axis=0)  # (nK, 2, 3) rows
+    T_node = _rotate_between(T, np.repeat(normals, K, axis=0), node_normals)
+    S_o = T_node @ S3 @ np.swapaxes(T_node, -1, -2)
+    S_f = fingertip_shape_operator(tip, n, angle=angle)
+    norms = _symmetric_norm(S_o.reshape(n, K, 2, 2) + S_f[:, None])
+    return (a * a) * (norms @ weights)
+
+
+def node_principal_curvatures(
+    mesh: trimesh.Trimesh,
+    points: Any,
+    patch_radius: float,
+    *,
+    face_index: Any = None,
+    node_scale: float = DEFAULT_NODE_SCALE,
+    rings: int = DEFAULT_RINGS,
+) -> np.ndarray:
+    r"""Principal curvatures ``k1 >= k2`` of dN^o at the quadrature nodes of each patch,
+    shape (N, K, 2), K = ``1 + 3 rings (rings + 1)``, 1/m.
+
+    The part of (a-7) that depends on the object alone: with
+    :func:`isotropic_conforming_coefficient` it gives c for any sphere, cup or pad of patch
+    radius a = ``patch_radius``, exactly as :func:`conforming_coefficient` does (which calls
+    both). Parameters as in :func:`conforming_coefficient`.
+    """
+    mesh = _check_mesh(mesh)
+    a = _check_positive(patch_radius, "patch_radius")
+    node_scale = _check_positive(node_scale, "node_scale")
+    points, _, normals = _surface_contacts(mesh, points, face_index)
+    t1, t2 = tangent_basis(normals)
+    nodes, _ = disc_quadrature(rings)
+    X = (
+        points[:, None, :]
+        + a * nodes[None, :, 0, None] * t1[:, None, :]
+        + a * nodes[None, :, 1, None] * t2[:, None, :]
+    ).reshape(-1, 3)
+    field = shape_operator_field(mesh, node_scale * a)
+    return field.principal_at(X).reshape(len(points), len(nodes), 2)
+
+
+def isotropic_conforming_coefficient(
+    k_o: np.ndarray, curvature: float, patch_radius: float, rings: int = DEFAULT_RINGS
+) -> np.ndarray:
+    r"""c (a-7), shape (N,), of a fingertip with :math:`dN^f = k I` from the object's
+    principal curvatures at the nodes, ``k_o`` (N, K, 2) (:func:`node_principal_curvatures`).
+
+    :math:`\|dN^o + k I\|_2 = \max(|k_1^o + k|, |k_2^o + k|)`, which the transport of dN^o
+    between tangent planes (a rotation) leaves unchanged, integrated by
+    :func:`disc_quadrature`: :math:`c = a^2 \sum_j w_j \max_i |k_{i,j}^o + k|`.
+    ``curvature`` k is 1/r for a sphere of radius r, -1/R for a cup, 0 for a pad.
+    """
+    _, weights = disc_quadrature(rings)
+    a = float(patch_radius)
+    norms = np.abs(k_o + curvature).max(axis=-1)
     return (a * a) * (norms @ weights)
 
 

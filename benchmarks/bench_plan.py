@@ -20,10 +20,20 @@ For each object (the first ``--objects`` of the 78, in id order) and each task o
    refinement. Reported: the per-plan PM ratio ours / baseline (median over the plans where
    both found a grasp) and how often the baseline found nothing.
 
+3. **Cold and warm** (``--cold``): per object, in its own subprocess with a new, empty cache
+   directory (only the YCB meshes linked in) and the imports warmed on a sample mesh: the
+   wall time of a first plan of the object (cold: the pool, its friction and the curvature
+   field included), then of a second plan (warm: everything in memory), and, in the same
+   process, the preparation of the pool's friction along the old path (the full field,
+   every site fitted by eigendecomposition: ``ShapeOperatorField(reference=True)``) against
+   the new one (the sites the pool's nodes reach, Cholesky fits). Reported: median and p95
+   of cold and warm plans, and of the two preparations with their ratio.
+
 Run from the repository root (the YCB meshes must be fetched: ``grasp-planner meshes fetch
 ycb``)::
 
     PYTHONPATH=. python benchmarks/bench_plan.py [--objects 78] [--tasks lift_and_place pour]
+    PYTHONPATH=. python benchmarks/bench_plan.py --cold --objects 20
 """
 
 from __future__ import annotations
@@ -38,6 +48,7 @@ import json  # noqa: E402
 import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
@@ -140,7 +151,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tasks", nargs="+", default=["lift_and_place"])
     parser.add_argument("--no-baseline", action="store_true")
     parser.add_argument("--json", metavar="FILE", help="also write every row to FILE")
+    parser.add_argument("--cold", action="store_true", help="cold and warm plans (section 3)")
+    parser.add_argument("--cold-one", help=argparse.SUPPRESS)  # one object, in a subprocess
     args = parser.parse_args(argv)
+    if args.cold_one:
+        print(json.dumps(cold_one(args.cold_one, args.tasks[0])))
+        return 0
 
     ids = ycb.ycb_ids()
     if not ids:
@@ -149,6 +165,8 @@ def main(argv: list[str] | None = None) -> int:
     ids = ids[: args.objects]
     print("Command:", "PYTHONPATH=. python benchmarks/bench_plan.py", *(argv or sys.argv[1:]))
     print("Machine:", machine())
+    if args.cold:
+        return cold_main(ids, args.tasks[0])
     hand = load_hand(HAND)
     options = PlanOptions(seed=0)
     first = load_mesh(f"ycb:{ids[0]}")
@@ -250,6 +268,102 @@ def report(rows: list[dict], with_baseline: bool) -> None:
             )
         lost = [r for r in rows if not r["found"] and r["baseline_found"]]
         print(f"plans where only the baseline found a grasp: {len(lost)}")
+
+
+def cold_one(ycb_id: str, task: str) -> dict:
+    """Cold plan, warm plan and the two preparations of one object (in a fresh process)."""
+    from planner.geometry import curvature
+    from planner.geometry.friction import isotropic_conforming_coefficient
+
+    hand = load_hand(HAND)
+    options = PlanOptions(seed=0)
+    plan("sample:torus", hand, task, options)  # untimed: imports, CasADi, the hand's bounds
+    obj = load_mesh(f"ycb:{ycb_id}")
+    start = time.perf_counter()
+    cold = plan(obj, hand, task, options)
+    cold_s = time.perf_counter() - start
+    start = time.perf_counter()
+    plan(obj, hand, task, options)
+    warm_s = time.perf_counter() - start
+    # the preparation of the pool's friction, new path and old path, on the same pool
+    model = prepare_object(obj, pool_size=options.pool_size, seed=options.seed)
+    tip = hand.fingers[0].fingertip
+    a = tip.patch_radius
+    curvature._FIELD_CACHE.clear()
+    curvature._CLOUD_CACHE.clear()
+    start = time.perf_counter()
+    k_new = _Fresh(model).node_curvatures_from_field(a)
+    new_s = time.perf_counter() - start
+    curvature._CLOUD_CACHE.clear()
+    start = time.perf_counter()
+    field = curvature.ShapeOperatorField(model.mesh_O, a / 3, reference=True)
+    field.evaluate_all()
+    curvature._FIELD_CACHE[(curvature._mesh_key(model.mesh_O), a / 3)] = field
+    k_old = _Fresh(model).node_curvatures_from_field(a)
+    old_s = time.perf_counter() - start
+    curvature._FIELD_CACHE.clear()
+    c_new = isotropic_conforming_coefficient(k_new, 1 / tip.radius, a)
+    c_old = isotropic_conforming_coefficient(k_old, 1 / tip.radius, a)
+    return {
+        "object": ycb_id,
+        "cold": cold_s,
+        "cold_prepare": cold.timings.get("prepare", 0.0),
+        "warm": warm_s,
+        "found": cold.found,
+        "prepare_new": new_s,
+        "prepare_old": old_s,
+        "max_rel_c": float(np.max(np.abs(c_new - c_old) / np.maximum(np.abs(c_old), 1e-300))),
+    }
+
+
+class _Fresh:
+    """An object model's pool without its caches (to time the node curvatures again)."""
+
+    def __init__(self, model):
+        self.mesh_O, self.points, self.faces = model.mesh_O, model.points, model.faces
+
+    def node_curvatures_from_field(self, a: float) -> np.ndarray:
+        from planner.geometry.friction import node_principal_curvatures
+
+        return node_principal_curvatures(self.mesh_O, self.points, a, face_index=self.faces)
+
+
+def cold_main(ids: list[str], task: str) -> int:
+    """Section 3: one subprocess per object, each with a new cache directory."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    source = ycb.cache_root() / "ycb"
+    rows = []
+    for ycb_id in ids:
+        with tempfile.TemporaryDirectory(prefix="bench-cold-") as cache:
+            (Path(cache) / "ycb").mkdir()
+            for f in source.glob(f"{ycb_id}*"):
+                (Path(cache) / "ycb" / f.name).symlink_to(f)
+            env = dict(os.environ, GRASP_PLANNER_CACHE=cache)
+            out = subprocess.run(
+                [sys.executable, __file__, "--cold-one", ycb_id, "--tasks", task],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            row = json.loads(out.stdout.strip().splitlines()[-1])
+            shutil.rmtree(cache, ignore_errors=True)
+        rows.append(row)
+        print(
+            f"{ycb_id:28s} cold {row['cold']:5.2f} s (prepare {row['cold_prepare']:4.2f} s) "
+            f"warm {row['warm']:5.2f} s  friction: new {row['prepare_new']:4.2f} s, old "
+            f"{row['prepare_old']:4.2f} s, max rel diff of c {row['max_rel_c']:.1e}",
+            flush=True,
+        )
+    for name in ("cold", "cold_prepare", "warm", "prepare_new", "prepare_old"):
+        x = np.array([r[name] for r in rows])
+        print(f"{name:13s} median {np.median(x):.2f} s, p95 {np.percentile(x, 95):.2f} s")
+    ratio = np.array([r["prepare_old"] / r["prepare_new"] for r in rows])
+    print(f"friction preparation old / new: median {np.median(ratio):.2f}, min {ratio.min():.2f}")
+    return 0
 
 
 if __name__ == "__main__":

@@ -20,13 +20,17 @@ Constraints
     the clearance on the outer side of the tangent plane at its closest surface point (the
     surface is re-anchored at the start of each refinement).
 Objective
-    The reported PM itself, :math:`-PM`, evaluated by the numpy code of stage 1
-    (:func:`planner.search.grasp_measures`) inside a :class:`casadi.Callback`; its gradient by
-    central differences evaluated as one batched numpy call (the measures are min/max singular
-    values and an exact trust-region maximum, which have no closed-form derivative
-    everywhere). IPOPT runs with a limited-memory Hessian for at most :data:`MAX_ITER`
-    iterations, never against the clock, so that the same grasp refines to the same grasp
-    however busy the machine is.
+    The reported PM itself. With ``derivatives="exact"`` (the default) G (2.2-4) and J_h
+    (2.2-10) are CasADi expressions of the decision variables (:func:`_matrices_sx`) and PM
+    is lifted (:mod:`planner.lifted`): the measure's smooth reformulation with extra
+    variables and equations, so that IPOPT gets exact gradients and Hessians of everything.
+    Where PM has no lifted form (the ``epsilon`` measure, planar hands, J_h not onto, a
+    degenerate start) and with ``derivatives="finite differences"``, the numpy PM of stage 1
+    (:func:`planner.search.grasp_measures`) sits inside a :class:`casadi.Callback`, its
+    gradient by batched central differences, with a limited-memory Hessian. IPOPT stops on its
+    iteration count (:data:`MAX_ITER_EXACT`, :data:`MAX_ITER`), never on the clock, so that the
+    same grasp refines to the same grasp however busy the machine is. Variables are of order 1:
+    the translation in units of its largest step, (u, v) in patch radii.
 
 Afterwards the refined grasp is **put back on the mesh** (each contact projected to its
 closest surface point, the mesh's face normal taken), the inverse kinematics re-solved from the
@@ -47,6 +51,7 @@ from planner.geometry.distance import closest_surface_points
 from planner.hands.collision import _excluded, _sample_points, _samples
 from planner.hands.ik import joint_limits, solve_ik, solve_ik_palm_free
 from planner.hands.kinematics import finger_slices
+from planner.lifted import contact_frame_sx, grasp_map_sx, hand_jacobian_sx, lifted_pm
 from planner.search import grasp_matrices, grasp_measures
 
 if TYPE_CHECKING:
@@ -64,7 +69,9 @@ SAFETY = 1e-3
 """Extra clearance (m) in the linearised no-penetration constraints (the tangent planes
 under-estimate how fast a curved surface comes closer)."""
 MAX_ITER = 20
-"""IPOPT iterations per refinement (the only bound on a refinement's work)."""
+"""IPOPT iterations per refinement with finite differences (the only bound on its work)."""
+MAX_ITER_EXACT = 300
+"""IPOPT iterations per refinement with exact derivatives."""
 CONE_MARGIN = 0.8
 """The NLP keeps the internal force inside cones narrowed to this fraction of mu_e (times
 cos(pi/m), the inscribed cone's inner circle): room for mu_e and the normals to change when
@@ -332,6 +339,39 @@ def _initial_internal_force(problem: Problem, grasp: Grasp) -> np.ndarray:
     return (f / max(x[:, 0].sum(), 1e-12)).ravel()
 
 
+def _matrices_sx(problem: Problem, grasp: Grasp, X_PO, joint_frames, points, normals):
+    """G (2.2-4) and J_h (2.2-10) as CasADi expressions of the decision variables; each
+    contact frame's x axis from the coordinate axis least aligned with the stage-1 normal."""
+    model = problem.contact_model
+    axes = np.eye(3)[np.argmin(np.abs(grasp.normals_O), axis=1)]
+    frames_O = [contact_frame_sx(N, a) for N, a in zip(normals, axes, strict=True)]
+    G = grasp_map_sx(points, frames_O, model)
+    R_PO, p_PO = X_PO[:3, :3], X_PO[:3, 3]
+    points_P = [ca.mtimes(R_PO, p) + p_PO for p in points]
+    frames_P = [ca.mtimes(R_PO, R) for R in frames_O]
+    return G, hand_jacobian_sx(problem.hand, joint_frames, points_P, frames_P, model)
+
+
+def _ipopt_options(exact: bool) -> dict:
+    """IPOPT's options: bounded by iterations only (never the clock)."""
+    options = {
+        "ipopt.max_iter": MAX_ITER_EXACT if exact else MAX_ITER,
+        "ipopt.tol": 1e-9 if exact else 1e-7,
+        # the lifted equations are of order 1: satisfied this well, the lifted PM is the
+        # numpy PM of the solution's geometry to 1e-9
+        "ipopt.constr_viol_tol": 1e-12 if exact else 1e-4,
+        # the start is the stage-1 grasp, feasible and with its measures exact: a small
+        # barrier parameter keeps IPOPT from first trading PM for distance to the bounds
+        "ipopt.mu_init": 1e-4 if exact else 0.1,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "print_time": False,
+    }
+    if not exact:
+        options["ipopt.hessian_approximation"] = "limited-memory"
+    return options
+
+
 def _inverse(X):
     R, p = X[:3, :3], X[:3, 3]
     out = ca.SX.eye(4)
@@ -340,7 +380,9 @@ def _inverse(X):
     return out
 
 
-def refine_grasp(problem: Problem, grasp: Grasp) -> tuple[Grasp | None, dict[str, Any]]:
+def refine_grasp(
+    problem: Problem, grasp: Grasp, *, derivatives: str = "exact"
+) -> tuple[Grasp | None, dict[str, Any]]:
     """Refine one stage-1 grasp (module docstring).
 
     Parameters
@@ -348,6 +390,10 @@ def refine_grasp(problem: Problem, grasp: Grasp) -> tuple[Grasp | None, dict[str
     problem : planner.plan.Problem
     grasp : planner.plan.Grasp
         A valid stage-1 grasp.
+    derivatives : {"exact", "finite differences"}
+        "exact": PM lifted (:mod:`planner.lifted`) where it has a lifted form, with IPOPT's
+        exact Hessian; elsewhere (and always with "finite differences") the numpy PM through
+        a callback with batched central differences and a limited-memory Hessian.
 
     Returns
     -------
@@ -381,9 +427,10 @@ def refine_grasp(problem: Problem, grasp: Grasp) -> tuple[Grasp | None, dict[str
         s0 = np.linalg.lstsq(xi_dirs.T, _log_twist(grasp.X_PO @ np.linalg.inv(X0)), rcond=None)[0]
         pose_lo, pose_hi, pose0 = lo_s, hi_s, s0
     else:
+        # the translation in units of its largest step: variables of order 1
         s = ca.SX.sym("xi", 6)
-        X_PO = ca.mtimes(_se3_exp(s), ca.DM(grasp.X_PO))
-        step = np.r_[np.full(3, POSE_STEP[0]), np.full(3, POSE_STEP[1])]
+        X_PO = ca.mtimes(_se3_exp(ca.vertcat(POSE_STEP[0] * s[:3], s[3:])), ca.DM(grasp.X_PO))
+        step = np.r_[np.ones(3), np.full(3, POSE_STEP[1])]
         pose_lo, pose_hi, pose0 = -step, step, np.zeros(6)
     if hand.planar and motion is None:
         return None, report(
@@ -401,10 +448,11 @@ def refine_grasp(problem: Problem, grasp: Grasp) -> tuple[Grasp | None, dict[str
             continue
         radius = max(PATCH_FACTOR * finger.fingertip.patch_radius, MIN_PATCH)
         t1, t2, coeffs = _quadric_patch(problem.mesh_O, p0, n0, radius)
-        p, N = _patch_point(p0, n0, t1, t2, coeffs, uv[2 * i], uv[2 * i + 1])
+        # (u, v) in units of the patch radius
+        p, N = _patch_point(p0, n0, t1, t2, coeffs, radius * uv[2 * i], radius * uv[2 * i + 1])
         points.append(p)
         normals.append(N)
-        bounds_uv.append(radius / np.sqrt(2))
+        bounds_uv.append(1 / np.sqrt(2))
 
     # ---- constraints ------------------------------------------------------------------------
     frames, tips = [], []
@@ -429,32 +477,39 @@ def refine_grasp(problem: Problem, grasp: Grasp) -> tuple[Grasp | None, dict[str
     ]
     ubg = np.r_[np.zeros(n_eq), np.full(len(g_clear) + len(g_cone), np.inf)]
 
-    # ---- objective --------------------------------------------------------------------------
-    values, size = _values_function(problem, grasp)
-    objective = _Objective("neg_pm", size, values)
-    geometry = ca.vertcat(
-        ca.reshape(X_PO[:3, :].T, 12, 1), q, *[p for p in points], *[n for n in normals]
-    )
-    z = ca.vertcat(s, q, uv, f)
-    nlp = {"x": z, "f": objective(geometry), "g": g}
-    solver = ca.nlpsol(
-        "refine",
-        "ipopt",
-        nlp,
-        {
-            "ipopt.hessian_approximation": "limited-memory",
-            "ipopt.max_iter": MAX_ITER,
-            "ipopt.tol": 1e-7,
-            "ipopt.print_level": 0,
-            "ipopt.sb": "yes",
-            "print_time": False,
-        },
-    )
+    # ---- start -----------------------------------------------------------------------------
     uv_b = np.repeat(bounds_uv, 2) if not fixed else np.zeros(0)
     f0 = _initial_internal_force(problem, grasp) if f.numel() else np.zeros(0)
     lbx = np.r_[pose_lo, lo_q, -uv_b, np.full(f.numel(), -np.inf)]
     ubx = np.r_[pose_hi, hi_q, uv_b, np.full(f.numel(), np.inf)]
     x0 = np.clip(np.r_[pose0, grasp.q, np.zeros(len(uv_b)), f0], lbx, ubx)
+    z = ca.vertcat(s, q, uv, f)
+
+    # ---- objective: PM lifted (exact derivatives) or through the numpy callback -------------
+    values, size = _values_function(problem, grasp)
+    geometry = ca.vertcat(
+        ca.reshape(X_PO[:3, :].T, 12, 1), q, *[p for p in points], *[n for n in normals]
+    )
+    lifted, why_not = None, "finite differences asked for"
+    if derivatives == "exact" and not hand.planar:
+        G_sx, J_sx = _matrices_sx(problem, grasp, X_PO, frames, points, normals)
+        G0, J0 = (np.asarray(a) for a in ca.Function("GJ", [z], [G_sx, J_sx])(x0))
+        lifted, why_not = lifted_pm(opts.measure, problem.ellipsoids, problem.gamma, G0, J0)
+    elif hand.planar:
+        why_not = "planar hands have no lifted form here"
+    if lifted is not None:
+        objective = -lifted.value(lifted.w)
+        g_lift = lifted.constraints(G_sx, J_sx, lifted.w)
+        g = ca.vertcat(g, g_lift)
+        lbg, ubg = np.r_[lbg, np.zeros(g_lift.numel())], np.r_[ubg, np.zeros(g_lift.numel())]
+        z = ca.vertcat(z, lifted.w)
+        lbx, ubx = np.r_[lbx, lifted.lower], np.r_[ubx, lifted.upper]
+        x0 = np.r_[x0, lifted.w0]
+    else:
+        callback = _Objective("neg_pm", size, values)  # alive as long as the solver
+        objective = callback(geometry)
+    nlp = {"x": z, "f": objective, "g": g}
+    solver = ca.nlpsol("refine", "ipopt", nlp, _ipopt_options(lifted is not None))
 
     # ---- solve ------------------------------------------------------------------------------
     sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
@@ -466,6 +521,8 @@ def refine_grasp(problem: Problem, grasp: Grasp) -> tuple[Grasp | None, dict[str
         "status": stats.get("return_status", "unknown"),
         "iterations": int(stats.get("iter_count", 0)),
         "pm_nlp": pm_nlp,
+        "pm_lifted": None if lifted is None else -float(sol["f"]),
+        "derivatives": "exact" if lifted is not None else f"finite differences ({why_not})",
     }
 
     # ---- back on the mesh, re-solved, re-checked, re-scored ---------------------------------
@@ -507,7 +564,8 @@ def refine_grasp(problem: Problem, grasp: Grasp) -> tuple[Grasp | None, dict[str
 
 
 REPORT_KEYS = (
-    "status", "iterations", "pm_before", "pm_nlp", "pm_after", "step", "accepted", "reason",
+    "status", "iterations", "derivatives", "pm_before", "pm_nlp", "pm_lifted", "pm_after",
+    "step", "accepted", "reason",
 )  # fmt: skip
 """The keys of every refinement report (:func:`refine_grasp`, and the planner's own for a
 refinement the time budget skipped)."""
@@ -519,7 +577,9 @@ def report(
     *,
     reason: str,
     iterations: int = 0,
+    derivatives: str | None = None,
     pm_nlp: float | None = None,
+    pm_lifted: float | None = None,
     pm_after: float | None = None,
     step: float | None = None,
 ) -> dict[str, Any]:
@@ -528,8 +588,10 @@ def report(
     return {
         "status": status,
         "iterations": iterations,
+        "derivatives": derivatives,
         "pm_before": grasp.pm,
         "pm_nlp": pm_nlp,
+        "pm_lifted": pm_lifted,
         "pm_after": pm_after,
         "step": step,
         "accepted": step is not None,

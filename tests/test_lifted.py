@@ -1,0 +1,241 @@
+"""The lifted measures of planner.lifted: G and J_h in CasADi equal the numpy ones, their
+derivatives equal finite differences of the numpy ones, the lifted forms equal the measures
+(also when started away from them), the sensitivities of the lifted PM equal finite
+differences of the numpy PM, second derivatives are consistent, and degenerate starts are
+refused with a reason."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from planner.contacts import contact_frames
+from planner.hands.description import load_hand
+from planner.hands.kinematics import hand_jacobian_from_object
+from planner.lifted import grasp_map_sx, hand_jacobian_sx, lifted_pm
+from planner.optimize import _finger_frames, _matrices_sx
+from planner.grasp import grasp_map
+from planner.hands.kinematics import finger_slices
+from planner.search import TaskEllipsoids, grasp_measures
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return load_hand("three-finger")
+
+
+def _grasp(rng, hand):
+    """A random posture of the three-finger hand and contacts on its fingertips: points on
+    the tip spheres, outward object normals pointing at the tip centres."""
+    from planner.hands.kinematics import forward_kinematics
+
+    lo = np.array([j.lower for f in hand.fingers for j in f.moving_joints])
+    hi = np.array([j.upper for f in hand.fingers for j in f.moving_joints])
+    q = lo + rng.uniform(0.2, 0.8, len(lo)) * (hi - lo)
+    tips = forward_kinematics(hand, q)[:, :3, 3]
+    normals = rng.normal(size=(len(tips), 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    radii = np.array([f.fingertip.radius for f in hand.fingers])
+    points_P = tips - radii[:, None] * normals
+    X_PO = np.eye(4)
+    X_PO[:3, 3] = points_P.mean(axis=0)  # the object frame at the contacts' centroid
+    points_O = points_P - X_PO[:3, 3]
+    return q, X_PO, points_O, normals
+
+
+def _symbolic(hand, q, X_PO, points_O, normals_O, model="pcwf"):
+    """G and J_h as CasADi expressions of a symbolic q (the geometry fixed)."""
+    q_sym = ca.SX.sym("q", hand.dof)
+    frames = [
+        _finger_frames(f, q_sym[cols])[0]
+        for f, cols in zip(hand.fingers, finger_slices(hand), strict=True)
+    ]
+    axes = np.eye(3)[np.argmin(np.abs(normals_O), axis=1)]
+    from planner.lifted import contact_frame_sx
+
+    R_O = [contact_frame_sx(ca.DM(n), a) for n, a in zip(normals_O, axes, strict=True)]
+    points = [ca.DM(p) for p in points_O]
+    G = grasp_map_sx(points, R_O, model)
+    X = ca.DM(X_PO)
+    points_P = [ca.mtimes(X[:3, :3], p) + X[:3, 3] for p in points]
+    R_P = [ca.mtimes(X[:3, :3], R) for R in R_O]
+    J = hand_jacobian_sx(hand, frames, points_P, R_P, model)
+    return q_sym, G, J
+
+
+def _numpy_J(hand, q, X_PO, points_O, normals_O, model="pcwf"):
+    R = contact_frames(normals_O, inward=False)
+    return hand_jacobian_from_object(hand, q, X_PO, points_O, R, model)
+
+
+@pytest.mark.parametrize("model", ["frictionless", "pcwf", "soft"])
+def test_casadi_grasp_map_and_hand_jacobian_equal_the_numpy_ones(hand, model):
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        q, X_PO, p, n = _grasp(rng, hand)
+        q_sym, G, J = _symbolic(hand, q, X_PO, p, n, model)
+        f = ca.Function("f", [q_sym], [G, J])
+        G_ca, J_ca = (np.asarray(a) for a in f(q))
+        G_np = grasp_map(p, contact_frames(n, inward=False), model)
+        np.testing.assert_allclose(G_ca, G_np, atol=1e-12)
+        np.testing.assert_allclose(J_ca, _numpy_J(hand, q, X_PO, p, n, model), atol=1e-12)
+
+
+def test_the_derivative_of_casadi_j_h_equals_finite_differences_of_numpy_j_h(hand):
+    rng = np.random.default_rng(2)
+    q, X_PO, p, n = _grasp(rng, hand)
+    q_sym, _, J = _symbolic(hand, q, X_PO, p, n)
+    dJ = np.asarray(ca.Function("dJ", [q_sym], [ca.jacobian(ca.vec(J), q_sym)])(q))
+    h = 1e-6
+    for j in range(hand.dof):
+        e = np.zeros(hand.dof)
+        e[j] = h
+        fd = (_numpy_J(hand, q + e, X_PO, p, n) - _numpy_J(hand, q - e, X_PO, p, n)) / (2 * h)
+        np.testing.assert_allclose(dJ[:, j].reshape(J.shape[1], J.shape[0]).T, fd, atol=1e-8)
+
+
+def _task(rng, centred: bool) -> TaskEllipsoids:
+    D_A = rng.normal(size=(6, 6))
+    D_B = rng.normal(size=(6, 6))
+    c = np.zeros(6) if centred else rng.normal(size=6)
+    return TaskEllipsoids(D_A=D_A, c=c, D_B=D_B)
+
+
+def _numpy_pm(G, J, task, measure, gamma):
+    out = grasp_measures(G[None], J[None], np.zeros((1, 6, 7)), task, measure, gamma, np.zeros(1))
+    return float(out["pm"][0])
+
+
+CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
+CASES = [(m, centred) for m in ("task", "minmax", "volume") for centred in (False, True)]
+
+
+@pytest.mark.parametrize(("measure", "centred"), CASES)
+def test_the_lifted_forms_equal_the_measures_on_random_grasps(hand, measure, centred):
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        q, X_PO, p, n = _grasp(rng, hand)
+        G = grasp_map(p, contact_frames(n, inward=False), "pcwf")
+        J = _numpy_J(hand, q, X_PO, p, n)
+        task = _task(rng, centred)
+        lifted, why = lifted_pm(measure, task, 0.4, G, J)
+        assert why is None
+        residual = np.asarray(lifted.constraints(G, J, lifted.w0)).ravel()
+        assert np.abs(residual).max() <= 1e-9 * max(1.0, np.abs(G).max() ** 2)
+        expected = _numpy_pm(G, J, task, measure, 0.4)
+        assert float(lifted.value(lifted.w0)) == pytest.approx(expected, rel=1e-9)
+
+
+@pytest.mark.parametrize(("measure", "centred"), CASES)
+def test_ipopt_finds_the_measure_from_a_start_away_from_it(hand, measure, centred):
+    """The geometry fixed, the lifted variables perturbed by 5%: maximising the lifted PM
+    subject to its equations gives back the numpy PM to 1e-9 (the forms are exact, and the
+    solver cannot slide to another eigenvalue)."""
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        q, X_PO, p, n = _grasp(rng, hand)
+        G = grasp_map(p, contact_frames(n, inward=False), "pcwf")
+        J = _numpy_J(hand, q, X_PO, p, n)
+        task = _task(rng, centred)
+        lifted, _ = lifted_pm(measure, task, 0.4, G, J)
+        nlp = {"x": lifted.w, "f": -lifted.value(lifted.w),
+               "g": lifted.constraints(ca.DM(G), ca.DM(J), lifted.w)}  # fmt: skip
+        solver = ca.nlpsol("s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
+                                               "ipopt.sb": "yes", "ipopt.tol": 1e-12})  # fmt: skip
+        w = lifted.w0 * (1 + 0.05 * rng.uniform(-1, 1, len(lifted.w0)))
+        w = np.clip(w, lifted.lower + 1e-12, lifted.upper)
+        sol = solver(x0=w, lbx=lifted.lower, ubx=lifted.upper, lbg=0, ubg=0)
+        # converged, or stopped at rounding level short of the strict tolerance
+        assert solver.stats()["return_status"] in CONVERGED
+        assert -float(sol["f"]) == pytest.approx(_numpy_pm(G, J, task, measure, 0.4), rel=1e-9)
+
+
+@pytest.mark.parametrize("measure", ["task", "minmax", "volume"])
+def test_the_lifted_pm_has_the_gradient_of_the_numpy_pm(hand, measure):
+    """The joint angles as parameters of the lifted program: the optimal value's sensitivity
+    (IPOPT's multipliers, lam_p) equals central differences of the numpy PM of G(q), J_h(q)."""
+    rng = np.random.default_rng(5)
+    q, X_PO, p, n = _grasp(rng, hand)
+    task = _task(rng, centred=False)
+    q_sym, G_sx, J_sx = _symbolic(hand, q, X_PO, p, n)
+    G0 = grasp_map(p, contact_frames(n, inward=False), "pcwf")
+    J0 = _numpy_J(hand, q, X_PO, p, n)
+    lifted, _ = lifted_pm(measure, task, 0.4, G0, J0)
+    nlp = {"x": lifted.w, "p": q_sym, "f": -lifted.value(lifted.w),
+           "g": lifted.constraints(G_sx, J_sx, lifted.w)}  # fmt: skip
+    solver = ca.nlpsol("s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
+                                           "ipopt.sb": "yes", "ipopt.tol": 1e-12})  # fmt: skip
+    sol = solver(x0=lifted.w0, p=q, lbx=lifted.lower, ubx=lifted.upper, lbg=0, ubg=0)
+    gradient = np.asarray(sol["lam_p"]).ravel()  # -d(-PM)/dq: d PM / d q
+    h = 1e-6
+    fd = np.zeros(hand.dof)
+    for j in range(hand.dof):
+        e = np.zeros(hand.dof)
+        e[j] = h
+        values = [_numpy_pm(G0, _numpy_J(hand, q + s * e, X_PO, p, n), task, measure, 0.4)
+                  for s in (1, -1)]  # fmt: skip
+        fd[j] = (values[0] - values[1]) / (2 * h)
+    np.testing.assert_allclose(gradient, fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
+
+
+@pytest.mark.parametrize("measure", ["task", "minmax", "volume"])
+def test_the_exact_hessian_is_the_derivative_of_the_exact_gradient(hand, measure):
+    """CasADi's Hessian of the Lagrangian of the lifted program (what IPOPT uses) against
+    central differences of its gradient, at a random point near the start."""
+    rng = np.random.default_rng(6)
+    q, X_PO, p, n = _grasp(rng, hand)
+    G = grasp_map(p, contact_frames(n, inward=False), "pcwf")
+    J = _numpy_J(hand, q, X_PO, p, n)
+    lifted, _ = lifted_pm(measure, _task(rng, centred=False), 0.4, G, J)
+    c = lifted.constraints(ca.DM(G), ca.DM(J), lifted.w)
+    y = rng.normal(size=c.numel())
+    lagrangian = lifted.value(lifted.w) + ca.dot(ca.DM(y), c)
+    grad = ca.Function("g", [lifted.w], [ca.gradient(lagrangian, lifted.w)])
+    hess = ca.Function("h", [lifted.w], [ca.hessian(lagrangian, lifted.w)[0]])
+    w = lifted.w0 * (1 + 0.01 * rng.uniform(-1, 1, len(lifted.w0)))
+    H = np.asarray(hess(w))
+    step = 1e-6 * np.maximum(np.abs(w), 1e-3)
+    for i in rng.choice(len(w), size=min(12, len(w)), replace=False):
+        e = np.zeros(len(w))
+        e[i] = step[i]
+        fd = (np.asarray(grad(w + e)) - np.asarray(grad(w - e))).ravel() / (2 * step[i])
+        np.testing.assert_allclose(H[:, i], fd, rtol=1e-4, atol=1e-6 * max(1.0, np.abs(H).max()))
+
+
+def test_degenerate_starts_have_no_lifted_form_and_say_why(hand):
+    rng = np.random.default_rng(7)
+    q, X_PO, p, n = _grasp(rng, hand)
+    G = grasp_map(p, contact_frames(n, inward=False), "pcwf")
+    J = _numpy_J(hand, q, X_PO, p, n)
+    task = _task(rng, centred=False)
+    lifted, why = lifted_pm("epsilon", task, 0.4, G, J)
+    assert lifted is None and "epsilon" in why
+    lifted, why = lifted_pm("task", task, 0.4, G, J[:, :6])  # more contact coordinates
+    assert lifted is None and "not onto" in why
+    singular = J.copy()
+    singular[:, 0] = 0.0
+    singular[0] = 0.0  # a contact coordinate no joint moves
+    lifted, why = lifted_pm("task", task, 0.4, G, singular)
+    assert lifted is None and "singular" in why
+
+
+def test_the_frames_of_the_refinement_are_those_of_the_numpy_code(hand):
+    """planner.optimize builds G and J_h with each contact's x axis from the coordinate axis
+    least aligned with its stage-1 normal, as planner.contacts.contact_frames does: at the
+    start they are the numpy matrices themselves."""
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(8)
+    q, X_PO, p, n = _grasp(rng, hand)
+    frames = [
+        _finger_frames(f, ca.DM(q[cols]))[0]
+        for f, cols in zip(hand.fingers, finger_slices(hand), strict=True)
+    ]
+    problem = SimpleNamespace(contact_model="pcwf", hand=hand)
+    grasp = SimpleNamespace(normals_O=n)
+    G, J = _matrices_sx(problem, grasp, ca.DM(X_PO), frames,
+                        [ca.DM(x) for x in p], [ca.DM(x) for x in n])  # fmt: skip
+    np.testing.assert_allclose(np.asarray(ca.evalf(G)), grasp_map(
+        p, contact_frames(n, inward=False), "pcwf"), atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(np.asarray(ca.evalf(J)), _numpy_J(hand, q, X_PO, p, n), atol=1e-12)

@@ -13,12 +13,17 @@ The tool: a boundary of a matrix inequality.
     kernel, is :math:`\Pi^T S \Pi = L L^T` with L lower triangular and its last diagonal
     entry structurally zero (a Cholesky factor of rank size - 1; :math:`\Pi` a fixed
     permutation putting last the coordinate where the start's kernel vector is largest). Its
-    lower triangle is a set of equations with a full-rank Jacobian in (t, L): t becomes a
-    smooth function of the geometry, equal to the measure, with no branch to jump to (an
-    eigenvalue equation :math:`Sv = \lambda v` alone lets the solver slide to a larger
-    interior eigenvalue; the factor forbids it, as S >= 0 holds throughout). A lower bound of
-    0 on the factor's diagonal, the textbook S = L L^T, would instead make the solution
-    degenerate exactly where the maximum lies (the derivative of :math:`L_{nn}^2` vanishes).
+    lower triangle (divided by the start's norm, so that the equations are of order 1 in any
+    units) is a set of equations with a full-rank Jacobian in (t, L): t becomes a smooth
+    function of the geometry, equal to the measure, with no branch to jump to. Where the
+    start's kernel is larger (a repeated extreme eigenvalue: the force block of G G^T of
+    three point contacts, where the measure is not differentiable) the plain inequality
+    :math:`S = L L^T` with a free diagonal is used instead, and the objective pushes t to the
+    boundary. Alternatives tried on YCB grasps and dropped: an eigenvector equation
+    :math:`S v = \lambda v` (the solver slides to an interior eigenvalue, overstating PM);
+    the plain inequality everywhere (degenerate at the maximum: started at the measure on a
+    random grasp, IPOPT stopped at 57% of it); :math:`L D L^T` with :math:`D \ge 0` (worse
+    still); a diagonal bounded below by 0 (its barrier term holds S away from the maximum).
 Task twist measure (Definition 3-5), :math:`A = G^T D_B`, :math:`P = J_h J_h^T \succ 0` (J_h
 onto, n <= m):
     :math:`\mu_t = 1/\|J_h^+ A\|_2`; as :math:`J_h^{+T} J_h^+ = P^{-1}`, the generalised Schur

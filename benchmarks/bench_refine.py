@@ -1,7 +1,8 @@
 """Benchmark the CasADi refinement (stage 2): exact derivatives against finite differences.
 
 For each object (the first ``--objects`` of the 78 YCB objects, in id order) the planner runs
-stage 1 only (``PlanOptions(seed=0, refine=0)``, three-finger hand, ``--task``), and its best
+stage 1 only (``PlanOptions(seed=0, refine=0, time_budget=120)``: never cut, so the same
+grasps on every run; three-finger hand, ``--task``), and its best
 ``--grasps`` grasps are refined twice in this process, one after the other:
 
 1. **exact**: ``planner.optimize.refine_grasp(problem, grasp)`` (PM lifted by
@@ -32,10 +33,9 @@ for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
+import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
-
-import platform  # noqa: E402
 
 import casadi  # noqa: E402
 import numpy as np  # noqa: E402
@@ -56,7 +56,7 @@ VARIANTS = ("exact", "finite differences")
 def _rows(objects: list[str], task: str, grasps: int) -> list[dict]:
     rows = []
     for name in objects:
-        options = PlanOptions(seed=0, refine=0, top_k=grasps)
+        options = PlanOptions(seed=0, refine=0, top_k=grasps, time_budget=120.0)
         result = plan(f"ycb:{name}", "three-finger", task, options)
         problem = _problem(f"ycb:{name}", "three-finger", task, options)
         for rank, grasp in enumerate(result.top[:grasps]):
@@ -70,6 +70,11 @@ def _rows(objects: list[str], task: str, grasps: int) -> list[dict]:
                 v: {k: row[v][k] for k in ("status", "iterations", "seconds", "accepted")}
                 for v in VARIANTS}), flush=True)  # fmt: skip
     return rows
+
+
+def _gain(report: dict) -> float:
+    """Refined PM / starting PM (1 when the refinement was rejected)."""
+    return (report["pm_after"] if report["accepted"] else report["pm_before"]) / report["pm_before"]
 
 
 def _summary(rows: list[dict]) -> dict:
@@ -89,10 +94,7 @@ def _summary(rows: list[dict]) -> dict:
             "median iterations": float(np.median([r["iterations"] for r in reports])),
             "median seconds": float(np.median([r["seconds"] for r in reports])),
             "accepted": sum(r["accepted"] for r in reports),
-            "mean refined / start PM": float(
-                np.mean([(r["pm_after"] if r["accepted"] else r["pm_before"]) / r["pm_before"]
-                         for r in reports])  # fmt: skip
-            ),
+            "mean refined / start PM": float(np.mean([_gain(r) for r in reports])),
             "relative |lifted - numpy| PM when converged, median": (
                 float(np.median(gaps)) if gaps else None
             ),

@@ -300,7 +300,6 @@ def _sigma_max_J(p: _Program) -> ca.SX:
 def _task(p: _Program, task: TaskEllipsoids, gamma: float) -> ca.SX:
     G, J, G0, J0 = p.G, p.J, p.G0, p.J0
     D_B, D_A, c = (np.asarray(a, dtype=float) for a in (task.D_B, task.D_A, task.c))
-    d = G0.shape[0]
     # twist: t2 = mu_t^2 with J J^T - t2 A A^T >= 0 and singular, A = G^T D_B
     P0, A0 = J0 @ J0.T, G0.T @ D_B
     try:

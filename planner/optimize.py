@@ -77,7 +77,7 @@ CONE_MARGIN = 0.8
 cos(pi/m), the inscribed cone's inner circle): room for mu_e and the normals to change when
 the refined contacts are put back on the mesh."""
 BACKTRACK = (1.0, 0.5, 0.25)
-"""Fractions of the NLP's step tried, in turn, when the full step loses force closure."""
+"""Fractions of the NLP's step tried, in turn, until one is valid and better."""
 POSE_STEP = (0.02, 0.2)
 """Largest translation (m) and rotation (rad) of the object pose from the stage-1 pose."""
 FD_STEP = 1e-6
@@ -551,15 +551,14 @@ def refine_grasp(
             return refined, "not better than the grasp it started from"
         return refined, "valid and better"
 
-    # the NLP's cones use stage-1 mu_e and smooth normals; on the mesh both change a little,
-    # so a step that loses force closure there is shortened (backtracking) before giving up
+    # the NLP's cones use stage-1 mu_e and smooth normals, its clearances are linearised and
+    # it does not see finger against finger; on the mesh a step may fail a check the NLP
+    # could not see, so it is shortened (backtracking) before giving up
     for t in BACKTRACK:
         refined, why = on_the_mesh(x0 + t * (z_opt - x0))
         pm_after = None if refined is None else refined.pm
         if why == "valid and better":
             return refined, report(grasp, **solved, pm_after=pm_after, step=t, reason=why)
-        if "force closure" not in why:
-            break
     return None, report(grasp, **solved, pm_after=pm_after, reason=why)
 
 

@@ -184,7 +184,9 @@ class PlanOptions:
     seed : int
     top_k : int
         Grasps listed in the result, best first: those the hand can squeeze as planned
-        (``taking["holdable"]``, :mod:`planner.taking`) before the others, each by PM.
+        (``taking["holdable"]``, :mod:`planner.taking`) before the others, within each
+        part those it can close on without touching the object on the way
+        (``taking["collision_free"]``) first, each by PM.
     cone_edges : int
         Edges of each linearised friction cone (inscribed).
     clearance : float
@@ -372,8 +374,9 @@ class PlanResult:
         The best grasp.
     top : list of Grasp
         Up to ``top_k`` grasps, best first (``top[0] is grasp``): with a mesh, the grasps
-        the hand can squeeze as planned (``taking["holdable"]``) before the others, each
-        part by PM; with ``verify``, the grasp that held first.
+        the hand can squeeze as planned (``taking["holdable"]``) before the others, then
+        by a collision-free approach and closing (``taking["collision_free"]``), each part
+        by PM; with ``verify``, the grasp that held first.
     hand, task, mesh : str
         What was planned for (``mesh`` the mesh source, or None).
     measure : str
@@ -1190,9 +1193,10 @@ def plan(
     top.sort(key=lambda g: -g.pm)
     verification = None
     if problem.model is not None and not problem.planar:
-        # the grasps the hand can squeeze as planned first (planner.taking), each part by PM
+        # the grasps the hand can take first (planner.taking): holdable, then those whose
+        # approach and closing clear the object, each part by PM
         top = [_with_taking(problem, g) for g in top]
-        top.sort(key=lambda g: not g.taking["holdable"])
+        top.sort(key=lambda g: (not g.taking["holdable"], not g.taking["collision_free"]))
         t = _timed(timings, "taking", t)
         if options.verify is not None and top:
             top, verification = _verified(problem, top[:VERIFY_POOL], options.verify, options.top_k)
@@ -1270,7 +1274,8 @@ def _verified(
     Returns the grasps to list and a summary. When one holds, it comes first, followed by the
     best ranked others (``top_k`` in all); each tried grasp carries its verdict in
     ``taking["verification"]``. The summary says how many were tried, whether one held
-    (``held`` 1 or 0), its rank in the PM order (``chosen_rank``, None when none held) and
+    (``held`` 1 or 0), its rank in the planner's order (holdable, collision-free, PM)
+    (``chosen_rank``, None when none held) and
     the number of convex pieces of the simulated object.
     """
     from planner.physics.decompose import convex_pieces

@@ -425,28 +425,36 @@ def epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> float:
             break
     else:  # P is not full-dimensional: the origin is on its boundary
         return 0.0
-    previous = None
+    previous, verified = None, True
     for _ in range(MAX_EXPANSIONS):
         a, b = hull.equations[:, :-1], -hull.equations[:, -1]
         # the nearest facet decides; the support points of a few more of the nearest are
         # vertices of P all the same, and expand the inner hull faster
         nearest = np.argsort(b)[:EXPAND_FACETS]
         h, new = support(a[nearest])
-        if h[0] <= tol:  # P lies in the half-space a . w <= 0: the origin is not inside
+        if h[0] <= tol and verified:  # P lies in a . w <= 0: the origin is not inside
             return 0.0
         facet = hull.equations[nearest[0]]
         # done when the bracket closes, or when qhull kept the facet whose support point was
         # just added outside it: the point lies within qhull's own precision of the facet,
         # which bounds the bracket instead of tol
-        if h[0] - b[nearest[0]] <= tol or (
-            previous is not None and np.array_equal(facet, previous)
+        if (
+            h[0] <= tol
+            or h[0] - b[nearest[0]] <= tol
+            or (previous is not None and np.array_equal(facet, previous))
         ):
-            return max(0.0, float(b[nearest[0]]))
+            if verified:
+                return max(0.0, float(b[nearest[0]]))
+            # the answer of an unverified hull is confirmed on a verified rebuild of the same
+            # points (and the expansion goes on, verified, if its nearest facet moved)
+            hull, previous, verified = _hull(points), None, True
+            continue
         previous = facet.copy()
-        # rebuilt, not qhull's incremental mode: its hulls drifted on some YCB grasps (the
-        # nearest facet moved inwards), and a rebuilt hull is verified (Tv) like every other
+        # rebuilt, not qhull's incremental mode (its hulls drifted on some YCB grasps: the
+        # nearest facet moved inwards); unverified ("Q0", about 2.4x cheaper in 6-D) until
+        # the answer is confirmed on a verified hull
         points = np.vstack([points, new])
-        hull = _hull(points)
+        hull, verified = _hull(points, first="Q0"), False
     raise RuntimeError(  # pragma: no cover - each step removes the nearest facet
         f"epsilon_linf: no convergence in {MAX_EXPANSIONS} expansions"
     )

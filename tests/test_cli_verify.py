@@ -153,9 +153,9 @@ def test_a_grasp_near_its_joint_limits_gets_the_nearest_open_posture_within_them
     hand = load_hand("three-finger")
 
     def out_of_reach(g):  # no exact back-off within the limits
+        backed_off = (g.points_O + c * g.normals_O for c in PREGRASP_CLEARANCES)
         return not any(
-            np.all(solve_ik(hand, g.X_PO, g.points_O + c * g.normals_O, g.normals_O, q0=g.q).success)
-            for c in PREGRASP_CLEARANCES
+            np.all(solve_ik(hand, g.X_PO, p, g.normals_O, q0=g.q).success) for p in backed_off
         )
 
     near = [g for g in result.top if out_of_reach(g)]

@@ -11,12 +11,11 @@ import numpy as np
 import pytest
 
 from planner.contacts import contact_frames
+from planner.grasp import grasp_map
 from planner.hands.description import load_hand
-from planner.hands.kinematics import hand_jacobian_from_object
+from planner.hands.kinematics import finger_slices, hand_jacobian_from_object
 from planner.lifted import grasp_map_sx, hand_jacobian_sx, lifted_pm
 from planner.optimize import _finger_frames, _matrices_sx
-from planner.grasp import grasp_map
-from planner.hands.kinematics import finger_slices
 from planner.search import TaskEllipsoids, grasp_measures
 
 
@@ -107,6 +106,17 @@ def _numpy_pm(G, J, task, measure, gamma):
     return float(out["pm"][0])
 
 
+def _case(rng, hand, measure: str, centred: bool):
+    """G, J_h of a random grasp, a random task and the lifted program started there."""
+    q, X_PO, p, n = _grasp(rng, hand)
+    G = grasp_map(p, contact_frames(n, inward=False), "pcwf")
+    J = _numpy_J(hand, q, X_PO, p, n)
+    task = _task(rng, centred)
+    lifted, why = lifted_pm(measure, task, 0.4, G, J)
+    assert why is None
+    return G, J, task, lifted
+
+
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
 CASES = [(m, centred) for m in ("task", "minmax", "volume") for centred in (False, True)]
 
@@ -115,12 +125,7 @@ CASES = [(m, centred) for m in ("task", "minmax", "volume") for centred in (Fals
 def test_the_lifted_forms_equal_the_measures_on_random_grasps(hand, measure, centred):
     rng = np.random.default_rng(3)
     for _ in range(10):
-        q, X_PO, p, n = _grasp(rng, hand)
-        G = grasp_map(p, contact_frames(n, inward=False), "pcwf")
-        J = _numpy_J(hand, q, X_PO, p, n)
-        task = _task(rng, centred)
-        lifted, why = lifted_pm(measure, task, 0.4, G, J)
-        assert why is None
+        G, J, task, lifted = _case(rng, hand, measure, centred)
         residual = np.asarray(lifted.constraints(G, J, lifted.w0)).ravel()
         assert np.abs(residual).max() <= 1e-9 * max(1.0, np.abs(G).max() ** 2)
         expected = _numpy_pm(G, J, task, measure, 0.4)
@@ -134,11 +139,7 @@ def test_ipopt_finds_the_measure_from_a_start_away_from_it(hand, measure, centre
     solver cannot slide to another eigenvalue)."""
     rng = np.random.default_rng(4)
     for _ in range(3):
-        q, X_PO, p, n = _grasp(rng, hand)
-        G = grasp_map(p, contact_frames(n, inward=False), "pcwf")
-        J = _numpy_J(hand, q, X_PO, p, n)
-        task = _task(rng, centred)
-        lifted, _ = lifted_pm(measure, task, 0.4, G, J)
+        G, J, task, lifted = _case(rng, hand, measure, centred)
         nlp = {"x": lifted.w, "f": -lifted.value(lifted.w),
                "g": lifted.constraints(ca.DM(G), ca.DM(J), lifted.w)}  # fmt: skip
         solver = ca.nlpsol("s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,

@@ -76,6 +76,12 @@ class Contact(BaseModel):
     point: Vector = Field(description="contact point in the object frame (2 or 3 numbers)")
     normal: Vector = Field(description="surface normal (inward or outward, see `normals`)")
     tangent: Vector | None = Field(None, description="first tangent direction (spatial only)")
+    mu: float | None = Field(
+        None, ge=0, description="this contact's Coulomb coefficient (replaces the top-level mu)"
+    )
+    mu_torsion: float | None = Field(
+        None, ge=0, description="this contact's torsional coefficient, m (replaces mu_torsion)"
+    )
 
 
 POSTURE_EXAMPLE = {
@@ -158,6 +164,10 @@ class EvaluationRequest(BaseModel):
         description="the hand's posture, from which J_h is computed at the contacts (contact "
         "i on finger i); not with `J_h`",
     )
+    measure: Literal["task", "minmax", "volume", "epsilon"] | None = Field(
+        None,
+        description="which PM `pm` is (a plan's `measure`); default task with a task, else minmax",
+    )
 
     @model_validator(mode="after")
     def _jacobian_or_posture(self) -> EvaluationRequest:
@@ -206,6 +216,8 @@ class EvaluationResult(BaseModel):
     gamma: float | None = None
     pm_minmax: float | None = None
     pm_task: float | None = None
+    pm_volume: float | None = None
+    measure: str | None = Field(None, description="the PM family `pm` is")
     pm: float | None = None
     J_h: list[list[float | None]] | None = Field(
         None, description="with a posture: the hand Jacobian (2.2-10) computed from it"
@@ -548,6 +560,7 @@ class PlanRecord(BaseModel):
     mu0: float
     mu_torsion0: float
     curvature: bool
+    cone_edges: int | None = Field(None, description="edges of each linearised friction cone")
     torque_scale: float | None = None
     X_MO: Matrix | None = Field(None, description="the body frame O in the mesh frame M")
     mass: float | None = None

@@ -43,9 +43,14 @@ def _read_json(source: str) -> Any:
 
 
 def _evaluate(args: argparse.Namespace) -> None:
-    from planner.evaluate import evaluate_grasp
+    from planner.evaluate import evaluate_grasp, plan_evaluation_input
 
-    result = evaluate_grasp(_read_json(args.file))
+    data = _read_json(args.file)
+    if isinstance(data, dict) and "top" in data and "found" in data:  # a plan's --out
+        data = plan_evaluation_input(data, args.top, hand=args.hand)
+    elif args.top != 0 or args.hand is not None:
+        raise UsageError("evaluate: --top and --hand apply to a plan's JSON (plan --out) only")
+    result = evaluate_grasp(data)
     if not args.with_matrices:
         result.pop("G", None)
         result.pop("J_h", None)
@@ -473,8 +478,23 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.set_defaults(run=_batch)
 
-    evaluate = sub.add_parser("evaluate", help="measures of one grasp given as JSON")
-    evaluate.add_argument("file", help="a JSON file, or - for standard input")
+    evaluate = sub.add_parser(
+        "evaluate",
+        help="measures of one grasp given as JSON, or of a plan's grasp (its --out JSON)",
+    )
+    evaluate.add_argument(
+        "file",
+        help="a JSON file, or - for standard input: a grasp (planner.evaluate's schema) or a "
+        "plan (grasp-planner plan --out), whose grasp then gets the plan's own measures",
+    )
+    evaluate.add_argument(
+        "--top", type=int, default=0, help="with a plan: which grasp of its top list (0: first)"
+    )
+    evaluate.add_argument(
+        "--hand",
+        help="with a plan: the hand file it was planned with, when the hand is not built in "
+        "(without it the plan's J_h stands in for the posture)",
+    )
     evaluate.add_argument(
         "--with-matrices",
         action="store_true",

@@ -3,7 +3,9 @@
 Input (an object; unknown fields are errors)::
 
     planar          bool, default false (d = 3 wrenches (f_x, f_y, m_z), else d = 6)
-    contacts        list of {point, normal, tangent?} in the object frame (required)
+    contacts        list of {point, normal, tangent?, mu?, mu_torsion?} in the object frame
+                    (required); a contact's own mu or mu_torsion (a plan's curvature-narrowed
+                    mu_e, mu_torsion_e) replaces the top-level one at that contact
     normals         "inward" | "outward" (required: which way the given normals point)
     contact_model   "frictionless" | "pcwf" | "soft", default "pcwf"
     mu              Coulomb coefficient >= 0, default 0.5
@@ -14,6 +16,9 @@ Input (an object; unknown fields are errors)::
                     largest distance from the centre of mass to a contact
     task            a task id of the library or an inline task entry, optional
     gamma           PM weight in [0, 1], default the task's gamma, else 0.5
+    measure         which PM is ``pm``: "task" | "minmax" | "volume" | "epsilon" (epsilon_l1,
+                    as a plan's ``measure`` "epsilon"); default "task" with a task, else
+                    "minmax"
     mass            object mass (kg), needed when the task has a gravity term
     task_frame_rotation  orientation of the task frame's axes in the object frame (3x3,
                     planar 2x2), default identity; required for "principal_axes" tasks
@@ -30,6 +35,16 @@ Input (an object; unknown fields are errors)::
 The hand's own contact model and friction are not used: ``contact_model`` and ``mu`` are.
 
 Output: see :func:`evaluate_grasp`. All errors are ValueErrors naming the field.
+
+A plan's grasp (``grasp-planner plan --out``) is turned into this input by
+:func:`plan_evaluation_input`, and then gives the plan's own measures: its ``normal_O`` point
+outward (out of the object), each contact carries the plan's ``mu_e`` and ``mu_torsion_e``,
+the torque scale is the plan's ``torque_scale`` (the largest distance from the centre of mass
+to the object's surface, not the default largest distance to a contact), and the task
+ellipsoids, given in the mesh's axes at the centre of mass (``frame: mesh_at_com``), are
+turned into the body frame O by ``task_frame_rotation`` = R_OM, the transpose of the
+rotation block of the plan's ``X_MO`` (tasks in the principal axes need none: O's axes are
+the principal axes).
 """
 
 from __future__ import annotations
@@ -39,7 +54,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.contacts import ContactModel, cone_edges, contact_frames, contact_model
+from planner.contacts import ContactModel, contact_frames, contact_model
 from planner.grasp import force_closure, grasp_map, is_manipulable, primitive_contact_forces
 from planner.hands.description import HandError, hand_from_dict, load_hand
 from planner.hands.ik import joint_limits
@@ -55,10 +70,11 @@ from planner.quality import (
     task_wrench_cone_scale,
     task_wrench_measure,
 )
+from planner.serialize import jsonable
 from planner.tasks import Task, get_task, task_from_dict
 from planner.transforms import planar_wrench_transform, wrench_transform
 
-__all__ = ["evaluate_grasp"]
+__all__ = ["evaluate_grasp", "plan_evaluation_input"]
 
 FIELDS = {
     "planar",
@@ -76,8 +92,10 @@ FIELDS = {
     "task_frame_rotation",
     "J_h",
     "posture",
+    "measure",
 }
-CONTACT_FIELDS = {"point", "normal", "tangent"}
+CONTACT_FIELDS = {"point", "normal", "tangent", "mu", "mu_torsion"}
+PM_MEASURES = ("task", "minmax", "volume", "epsilon")
 POSTURE_FIELDS = {"hand", "q", "X_PO"}
 RIGID_TOL = 1e-6
 """Tolerance of the rigid-motion checks of ``posture.X_PO`` (R^T R = I, the planar form)."""
@@ -123,6 +141,16 @@ def _check_fields(data: Any, allowed: set[str], field: str, required: set[str]) 
         raise ValueError(f"{field}: missing required field {missing[0]!r}")
 
 
+def _contact_friction(data: Mapping, key: str, default: float) -> np.ndarray:
+    """``key`` ("mu" or "mu_torsion") per contact (k,): a contact's own, else ``default``."""
+    return np.array(
+        [
+            _number(c[key], f"contacts[{i}].{key}") if key in c else default
+            for i, c in enumerate(data["contacts"])
+        ]
+    )
+
+
 def _parse_contacts(data: Mapping, planar: bool) -> tuple[np.ndarray, np.ndarray]:
     contacts = data["contacts"]
     if not isinstance(contacts, list) or len(contacts) == 0:
@@ -152,7 +180,12 @@ def _parse_task(data: Mapping, d: int) -> Task | None:
     if "task" not in data:
         return None
     spec = data["task"]
-    task = get_task(spec) if isinstance(spec, str) else task_from_dict(spec, source="task")
+    if isinstance(spec, Task):
+        task = spec
+    elif isinstance(spec, str):
+        task = get_task(spec)
+    else:
+        task = task_from_dict(spec, source="task")
     if task.dimension != d:
         raise ValueError(f"task: {task.id!r} has dimension {task.dimension}, the grasp has d = {d}")
     return task
@@ -337,8 +370,9 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
         with J_h also ``rank_J_h``, ``manipulable``, ``mu_t_minmax``, ``mu_w_minmax``,
         ``mu_t_volume``, ``mu_w_volume``, ``mu_t_task``, ``mu_w_task`` (Definitions 3-5 and
         3-6 exactly, with unit balls when no task is given), ``mu_w_task_cone``, ``gamma``,
-        ``pm_minmax``, ``pm_task`` and ``pm`` (the task form when a task is given, else the
-        min-max form, as in Example 3-8); with a posture also the J_h (2.2-10) computed from
+        ``pm_minmax``, ``pm_task``, ``pm_volume``, ``measure`` and ``pm`` (the family
+        ``measure`` names: by default the task form when a task is given, else the min-max
+        form, as in Example 3-8); with a posture also the J_h (2.2-10) computed from
         it (``J_h``), ``tip_residual`` (the largest distance from a fingertip point, by
         forward kinematics, to its contact) and ``joint_limit_violation``.
     """
@@ -352,12 +386,17 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
     model = contact_model(data.get("contact_model", "pcwf"))
     if planar and model is ContactModel.SOFT:
         raise ValueError("contact_model: 'soft' has no planar form; use 'frictionless' or 'pcwf'")
-    mu = _number(data.get("mu", 0.5), "mu")
-    mu_torsion = _number(data.get("mu_torsion", 0.0), "mu_torsion")
     edges = data.get("cone_edges", 8)
     if isinstance(edges, bool) or not isinstance(edges, int) or edges < 3:
         raise ValueError(f"cone_edges: expected an integer >= 3, got {edges!r}")
+    measure = data.get("measure", "task" if "task" in data else "minmax")
+    if measure not in PM_MEASURES:
+        raise ValueError(f"measure: unknown {measure!r}; allowed: {', '.join(PM_MEASURES)}")
     points, frames = _parse_contacts(data, planar)
+    mu = _contact_friction(data, "mu", _number(data.get("mu", 0.5), "mu"))
+    mu_torsion = _contact_friction(
+        data, "mu_torsion", _number(data.get("mu_torsion", 0.0), "mu_torsion")
+    )
     posture = None  # before the measures: a bad posture is refused at once
     if "posture" in data:
         posture = _posture(data["posture"], planar, model, points, frames)
@@ -377,7 +416,7 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
     scale[2 if planar else 3 :] = 1.0 / torque_scale
     F = primitive_contact_forces(k, model, mu, mu_torsion, edges, planar=planar)
     W = G @ F
-    per_contact = cone_edges(model, mu, mu_torsion, edges, planar=planar).shape[1]
+    per_contact = F.shape[1] // k  # the same count at every contact
     W_scaled = scale[:, None] * W
     closure = force_closure(G, F)
 
@@ -438,7 +477,97 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
         out["mu_w_task_cone"] = (
             0.0 if not np.isfinite(denominator) or denominator == 0 else (1.0 / denominator)
         )
-    out["pm_minmax"] = float(performance_measure(out["mu_t_minmax"], out["mu_w_minmax"], gamma))
-    out["pm_task"] = float(performance_measure(out["mu_t_task"], out["mu_w_task"], gamma))
-    out["pm"] = out["pm_task"] if task is not None else out["pm_minmax"]
+    for family in ("task", "minmax", "volume"):
+        out[f"pm_{family}"] = float(
+            performance_measure(out[f"mu_t_{family}"], out[f"mu_w_{family}"], gamma)
+        )
+    out["measure"] = measure
+    out["pm"] = out["epsilon_l1"] if measure == "epsilon" else out[f"pm_{measure}"]
     return out
+
+
+def plan_evaluation_input(
+    plan: Mapping,
+    top: int = 0,
+    *,
+    hand: Hand | Mapping | str | None = None,
+    task: Task | None = None,
+) -> dict[str, Any]:
+    """The input of :func:`evaluate_grasp` that gives a plan's grasp its plan's measures.
+
+    Parameters
+    ----------
+    plan : mapping
+        A plan document (``PlanResult.to_dict()``, ``grasp-planner plan --out``).
+    top : int
+        Which grasp of ``plan["top"]`` (0: the first).
+    hand : Hand, mapping or str, optional
+        The plan's hand when ``plan["hand"]`` (its name) is not a hand :func:`load_hand`
+        knows (a hand file, an uploaded hand). Without a known hand the plan's own ``J_h``
+        is used instead of the posture (and no ``tip_residual`` is given).
+    task : Task, optional
+        The plan's task when ``plan["task"]`` (its id) is not in the library (a custom task).
+
+    Returns
+    -------
+    dict
+        The module's schema: the contacts (``point_O``, ``normal_O`` outward, the x axis of
+        ``frame_O`` as tangent, ``mu_e`` and ``mu_torsion_e`` per contact), the plan's
+        contact model, cone edges, torque scale, gamma, measure, mass, task and task frame
+        (see the module docstring), and the posture ``{hand, q, X_PO}`` (or the plan's
+        ``J_h``); JSON types but for a ``hand`` given as a :class:`Hand`.
+    """
+    if not isinstance(plan, Mapping) or not isinstance(plan.get("top"), list):
+        raise ValueError("plan: expected a plan document (grasp-planner plan --out) with 'top'")
+    if not plan.get("found") or not plan["top"]:
+        raise ValueError(f"plan: no grasp was found ({plan.get('reason') or 'no reason given'})")
+    if isinstance(top, bool) or not isinstance(top, int) or not 0 <= top < len(plan["top"]):
+        raise ValueError(f"top: must be an integer in [0, {len(plan['top']) - 1}], got {top!r}")
+    grasp = plan["top"][top]
+    planar = np.asarray(grasp["G"]).shape[0] == 3
+    dim = 2 if planar else 3
+    contacts = []
+    for contact in grasp["contacts"]:
+        entry = {
+            "point": list(contact["point_O"][:dim]),
+            "normal": list(contact["normal_O"][:dim]),
+            "mu": contact["mu_e"],
+            "mu_torsion": contact.get("mu_torsion_e", plan["mu_torsion0"]),
+        }
+        if not planar:
+            entry["tangent"] = [row[0] for row in contact["frame_O"]]
+        contacts.append(entry)
+    out: dict[str, Any] = {
+        "planar": planar,
+        "contacts": contacts,
+        "normals": "outward",
+        "contact_model": plan["contact_model"],
+        "cone_edges": plan.get("cone_edges", 8),
+        "torque_scale": plan["torque_scale"],
+        "gamma": plan["gamma"],
+        "measure": plan["measure"],
+    }
+    if plan.get("mass") is not None:
+        out["mass"] = plan["mass"]
+    if task is not None or plan.get("task") is not None:
+        resolved = task if task is not None else get_task(plan["task"])
+        out["task"] = plan["task"] if task is None else jsonable(task.to_dict())
+        rotation = np.eye(dim)
+        if not planar and resolved.frame == "mesh_at_com" and plan.get("X_MO") is not None:
+            rotation = np.asarray(plan["X_MO"], dtype=float)[:3, :3].T  # R_OM
+        out["task_frame_rotation"] = rotation.tolist()
+    if hand is None and not _known_hand(plan["hand"]):
+        out["J_h"] = grasp["J_h"]
+    else:
+        posture_hand = plan["hand"] if hand is None else hand
+        out["posture"] = {"hand": posture_hand, "q": grasp["q"], "X_PO": grasp["X_PO"]}
+    return out
+
+
+def _known_hand(name: str) -> bool:
+    """Whether :func:`load_hand` finds a hand under ``name`` (built in, or a file)."""
+    try:
+        load_hand(name)
+    except (HandError, OSError):
+        return False
+    return True

@@ -283,8 +283,9 @@ class Grasp:
         The same in the mesh file's frame M (None without a mesh).
     faces : ndarray of int, shape (k,) or None
         Mesh faces the contacts lie on.
-    mu_e, c, c_hat : ndarray, shape (k,)
-        Effective friction (a-9), conforming coefficient (a-7), m, and c / (pi a).
+    mu_e, mu_torsion_e, c, c_hat : ndarray, shape (k,)
+        Effective friction (a-9) and torsional friction (m) narrowed alike, conforming
+        coefficient (a-7), m, and c / (pi a).
     q : ndarray, shape (m,)
         Joint values, in ``Hand.joint_names`` order.
     X_PO : ndarray, shape (4, 4)
@@ -314,6 +315,7 @@ class Grasp:
     normals_M: np.ndarray | None
     faces: np.ndarray | None
     mu_e: np.ndarray
+    mu_torsion_e: np.ndarray
     c: np.ndarray
     c_hat: np.ndarray
     q: np.ndarray
@@ -335,6 +337,7 @@ class Grasp:
                 "normal_O": self.normals_O[i],
                 "frame_O": self.frames_O[i],
                 "mu_e": self.mu_e[i],
+                "mu_torsion_e": self.mu_torsion_e[i],
                 "c": self.c[i],
                 "c_hat": self.c_hat[i],
             }
@@ -384,6 +387,8 @@ class PlanResult:
     contact_model : str
     mu0, mu_torsion0 : float
     curvature : bool
+    cone_edges : int
+        Edges of each linearised friction cone.
     torque_scale : float
     X_MO : ndarray (4, 4) or None
         The body frame O in the mesh frame M.
@@ -416,6 +421,7 @@ class PlanResult:
     mu0: float
     mu_torsion0: float
     curvature: bool
+    cone_edges: int
     torque_scale: float
     X_MO: np.ndarray | None
     mass: float | None
@@ -482,6 +488,7 @@ class PlanResult:
                 "mu0": self.mu0,
                 "mu_torsion0": self.mu_torsion0,
                 "curvature": self.curvature,
+                "cone_edges": self.cone_edges,
                 "torque_scale": self.torque_scale,
                 "X_MO": self.X_MO,
                 "mass": self.mass,
@@ -711,6 +718,7 @@ def make_grasp(
         normals_M=None if body is None else body.mesh_from_body_vectors(normals_O),
         faces=faces,
         mu_e=mu,
+        mu_torsion_e=mu_t,
         c=c,
         c_hat=c_hat,
         q=q,
@@ -1228,9 +1236,10 @@ def plan(
         mu0=problem.mu0,
         mu_torsion0=problem.mu_torsion0,
         curvature=options.curvature,
+        cone_edges=options.cone_edges,
         torque_scale=problem.torque_scale,
         X_MO=None if problem.model is None else problem.model.body.X_MO,
-        mass=None if problem.model is None else problem.model.body.mass,
+        mass=options.mass if problem.model is None else problem.model.body.mass,
         counts=counts,
         refinements=refinements,
         timings=timings,

@@ -29,16 +29,18 @@ from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, Field
 
 from api.errors import Conflict, NotFound, PayloadTooLarge
-from api.models import InlineMesh, PlanRecord, PlanRequest, Problem
-from api.pool import PlanPoolDep
+from api.models import EvaluationResult, InlineMesh, PlanRecord, PlanRequest, Problem
+from api.pool import PlanPoolDep, PoolDep
 from api.resolve import resolve_hand
 from api.routers.meshes import store_mesh
 from api.settings import Settings, SettingsDep
 from api.store import Store, StoreDep
+from planner.evaluate import evaluate_grasp, plan_evaluation_input
 from planner.geometry.body import body_frame, mesh_in_body_frame
 from planner.geometry.mesh import MeshError, ObjectMesh, load_mesh, mesh_from_bytes
 from planner.plan import PlanOptions, plan
 from planner.render import grasp_scene, render_png, taking_overlays, write_scene
+from planner.serialize import jsonable
 from planner.tasks import Task, TaskError, task_from_dict, task_library
 
 router = APIRouter(prefix="/plans", tags=["plans"])
@@ -366,3 +368,47 @@ async def get_plan_scene(
     plan_id: PlanId, pool: PlanPoolDep, store: StoreDep, settings: SettingsDep
 ) -> Response:
     return await _artifact(plan_id, "scene_glb", pool, store, settings)
+
+
+def plan_evaluation(store: Store, record: dict[str, Any], top: int) -> dict[str, Any]:
+    """In the evaluation pool: ``evaluate_grasp`` of the plan's grasp ``top``, with the plan's
+    own hand and task resolved from its request (:func:`planner.evaluate.plan_evaluation_input`:
+    the plan's per-contact friction, torque scale and task frame, so its measures come back)."""
+    request = record["request"]
+    data = plan_evaluation_input(
+        record["result"],
+        top,
+        hand=resolve_hand(store, request["hand"]),
+        task=resolve_task(store, request["task"]),
+    )
+    result = jsonable(evaluate_grasp(data))
+    return {"dimension": result.pop("d"), **result}
+
+
+@router.get(
+    "/{plan_id}/evaluation",
+    operation_id="evaluate_plan_grasp",
+    summary="every measure of a planned grasp, as POST /v1/evaluations gives them (equal to "
+    "the plan's own)",
+    response_model=EvaluationResult,
+    response_model_exclude_unset=True,
+    responses={
+        404: {"model": Problem, "description": "unknown plan id"},
+        409: {"model": Problem, "description": "the plan found no grasp"},
+        422: {"model": Problem, "description": "top beyond the plan's grasps"},
+        429: {"model": Problem},
+    },
+)
+async def get_plan_evaluation(
+    plan_id: PlanId,
+    pool: PoolDep,
+    store: StoreDep,
+    top: Annotated[int, Query(ge=0, le=10_000, description="which grasp of top (0: first)")] = 0,
+) -> Any:
+    record = _stored(store, plan_id)
+    if not record["result"]["found"]:
+        raise Conflict(
+            f"plan {plan_id!r} found no grasp ({record['result']['reason']}); "
+            "there is nothing to evaluate"
+        )
+    return await pool.run(plan_evaluation, store, record, top)

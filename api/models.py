@@ -16,6 +16,15 @@ from pydantic import (
     model_validator,
 )
 
+from planner.limits import (
+    MAX_CONE_EDGES,
+    MAX_FRICTION,
+    MAX_LENGTH,
+    MAX_MASS,
+    MAX_TORSION,
+    MIN_LENGTH,
+)
+
 __all__ = [
     "Contact",
     "EvaluationRequest",
@@ -41,9 +50,6 @@ __all__ = [
     "TaskInfo",
     "TaskList",
 ]
-
-MAX_CONE_EDGES = 256
-"""Edges of a linearised cone at most (memory grows with contacts x edges)."""
 
 Vector = list[float]
 Matrix = list[list[float]]
@@ -77,10 +83,16 @@ class Contact(BaseModel):
     normal: Vector = Field(description="surface normal (inward or outward, see `normals`)")
     tangent: Vector | None = Field(None, description="first tangent direction (spatial only)")
     mu: float | None = Field(
-        None, ge=0, description="this contact's Coulomb coefficient (replaces the top-level mu)"
+        None,
+        ge=0,
+        le=MAX_FRICTION,
+        description="this contact's Coulomb coefficient (replaces the top-level mu)",
     )
     mu_torsion: float | None = Field(
-        None, ge=0, description="this contact's torsional coefficient, m (replaces mu_torsion)"
+        None,
+        ge=0,
+        le=MAX_TORSION,
+        description="this contact's torsional coefficient, m (replaces mu_torsion)",
     )
 
 
@@ -143,16 +155,16 @@ class EvaluationRequest(BaseModel):
     contacts: list[Contact] = Field(min_length=1)
     normals: Literal["inward", "outward"]
     contact_model: Literal["frictionless", "pcwf", "soft"] = "pcwf"
-    mu: float = Field(0.5, ge=0)
-    mu_torsion: float = Field(0.0, ge=0)
+    mu: float = Field(0.5, ge=0, le=MAX_FRICTION)
+    mu_torsion: float = Field(0.0, ge=0, le=MAX_TORSION, description="m")
     cone_edges: int = Field(8, ge=3, le=MAX_CONE_EDGES)
     center_of_mass: Vector | None = None
-    torque_scale: float | None = Field(None, gt=0)
+    torque_scale: float | None = Field(None, ge=MIN_LENGTH, le=MAX_LENGTH, description="m")
     task: str | dict[str, Any] | None = Field(
         None, description="a task id (library or custom) or an inline task entry"
     )
     gamma: float | None = Field(None, ge=0, le=1)
-    mass: float | None = Field(None, gt=0)
+    mass: float | None = Field(None, gt=0, le=MAX_MASS, description="kg")
     task_frame_rotation: Matrix | None = None
     J_h: Matrix | None = Field(
         None,
@@ -342,8 +354,12 @@ class PlanOptionsModel(BaseModel):
     contact_model: Literal["frictionless", "pcwf", "soft"] | None = Field(
         None, description="default the hand's"
     )
-    mu: float | None = Field(None, ge=0, description="nominal friction mu_0; default the hand's")
-    mu_torsion: float | None = Field(None, ge=0, description="torsional coefficient, m")
+    mu: float | None = Field(
+        None, ge=0, le=MAX_FRICTION, description="nominal friction mu_0; default the hand's"
+    )
+    mu_torsion: float | None = Field(
+        None, ge=0, le=MAX_TORSION, description="torsional coefficient, m"
+    )
     curvature: bool = Field(True, description="narrow the cones by the curvature (Appendix A)")
     candidates: int = Field(384, ge=1, description="contact sets sampled in stage 1")
     refine: int = Field(1, ge=0, le=MAX_PLAN_REFINE, description="grasps refined by IPOPT")
@@ -355,7 +371,10 @@ class PlanOptionsModel(BaseModel):
     cone_edges: int = Field(8, ge=3, le=MAX_PLAN_CONE_EDGES)
     clearance: float = Field(0.0, ge=0, le=1, description="least link-object distance, m")
     mass: float | None = Field(
-        None, gt=0, description="object mass, kg; default a uniform solid of water density"
+        None,
+        gt=0,
+        le=MAX_MASS,
+        description="object mass, kg; default a uniform solid of water density",
     )
     fingertip_only: bool = Field(
         False, description="plan a hand without link collision geometry (a fingertip study)"

@@ -94,9 +94,13 @@ def wrench_basis(model: str | ContactModel, planar: bool = False) -> np.ndarray:
 
 
 def _unit(v: np.ndarray, field: str) -> np.ndarray:
-    norm = np.linalg.norm(v, axis=-1, keepdims=True)
     if np.any(~np.isfinite(v)):
         raise ValueError(f"{field}: values must be finite (no NaN or infinity)")
+    with np.errstate(over="ignore"):
+        norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    if not np.all(np.isfinite(norm)):  # entries near 1e300: the norm of v / max|v_i| instead
+        largest = np.abs(v).max(axis=-1, keepdims=True)
+        norm = largest * np.linalg.norm(v / largest, axis=-1, keepdims=True)
     if np.any(norm < 1e-12):
         raise ValueError(f"{field}: zero vector; each {field[:-1]} must have non-zero length")
     return v / norm

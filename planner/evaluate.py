@@ -60,6 +60,19 @@ from planner.hands.description import HandError, hand_from_dict, load_hand
 from planner.hands.ik import joint_limits
 from planner.hands.kinematics import forward_kinematics, hand_jacobian_from_object, joint_values
 from planner.hands.model import Hand
+from planner.limits import (
+    MAX_CONE_EDGES,
+    MAX_FRICTION,
+    MAX_JACOBIAN,
+    MAX_JOINT,
+    MAX_LENGTH,
+    MAX_MASS,
+    MAX_TORSION,
+    MIN_LENGTH,
+    check_array,
+    check_grasp_size,
+    check_number,
+)
 from planner.quality import (
     epsilon_l1,
     epsilon_linf,
@@ -120,14 +133,6 @@ def _shape_text(shape: tuple[int | None, ...]) -> str:
     return "[" + ", ".join("any" if s is None else str(s) for s in shape) + "]"
 
 
-def _number(value: Any, field: str, *, low: float = 0.0, strict: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
-        raise ValueError(f"{field}: expected a finite number, got {value!r}")
-    if value < low or (strict and value == low):
-        raise ValueError(f"{field}: must be {'>' if strict else '>='} {low:g}, got {value!r}")
-    return float(value)
-
-
 def _check_fields(data: Any, allowed: set[str], field: str, required: set[str]) -> None:
     if not isinstance(data, Mapping):
         raise ValueError(f"{field}: expected an object, got {type(data).__name__}")
@@ -141,11 +146,18 @@ def _check_fields(data: Any, allowed: set[str], field: str, required: set[str]) 
         raise ValueError(f"{field}: missing required field {missing[0]!r}")
 
 
-def _contact_friction(data: Mapping, key: str, default: float) -> np.ndarray:
-    """``key`` ("mu" or "mu_torsion") per contact (k,): a contact's own, else ``default``."""
+FRICTION = {"mu": (0.5, MAX_FRICTION, ""), "mu_torsion": (0.0, MAX_TORSION, "m")}
+"""Default, largest value and unit of the two friction coefficients."""
+
+
+def _contact_friction(data: Mapping, key: str) -> np.ndarray:
+    """``key`` ("mu" or "mu_torsion") per contact (k,): a contact's own, else the top-level
+    one, else the default (:data:`FRICTION`)."""
+    default, high, unit = FRICTION[key]
+    default = check_number(data.get(key, default), key, high, unit=unit)
     return np.array(
         [
-            _number(c[key], f"contacts[{i}].{key}") if key in c else default
+            check_number(c[key], f"contacts[{i}].{key}", high, unit=unit) if key in c else default
             for i, c in enumerate(data["contacts"])
         ]
     )
@@ -161,7 +173,8 @@ def _parse_contacts(data: Mapping, planar: bool) -> tuple[np.ndarray, np.ndarray
     points, frames = [], []
     for i, contact in enumerate(contacts):
         _check_fields(contact, CONTACT_FIELDS, f"contacts[{i}]", {"point", "normal"})
-        points.append(_array(contact["point"], f"contacts[{i}].point", (dim,)))
+        point = _array(contact["point"], f"contacts[{i}].point", (dim,))
+        points.append(check_array(point, f"contacts[{i}].point", MAX_LENGTH, "m"))
         normal = _array(contact["normal"], f"contacts[{i}].normal", (dim,))
         tangent = None
         if "tangent" in contact:
@@ -193,7 +206,9 @@ def _parse_task(data: Mapping, d: int) -> Task | None:
 
 def _task_ellipsoids(data: Mapping, task: Task) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(D_A, c, D_B) of the task in body coordinates (object axes at the centre of mass)."""
-    mass = _number(data["mass"], "mass", strict=True) if "mass" in data else None
+    mass = None
+    if "mass" in data:
+        mass = check_number(data["mass"], "mass", MAX_MASS, strict_low=True, unit="kg")
     D_A, c, D_B = task.wrench_shape(), task.wrench_centre(mass), task.twist_shape()
     if "task_frame_rotation" in data:
         dim = 3 if task.dimension == 6 else 2
@@ -218,7 +233,7 @@ def _task_ellipsoids(data: Mapping, task: Task) -> tuple[np.ndarray, np.ndarray,
 
 def _given_jacobian(data: Mapping, n: int) -> np.ndarray:
     """``J_h`` as given: (n, m), m >= 1."""
-    J_h = _array(data["J_h"], "J_h", (n, None))
+    J_h = check_array(_array(data["J_h"], "J_h", (n, None)), "J_h", MAX_JACOBIAN)
     if J_h.shape[1] == 0:
         raise ValueError("J_h: needs at least one column (joint)")
     return J_h
@@ -260,9 +275,10 @@ def _posture_hand(spec: Any, planar: bool, k: int) -> Hand:
 def _posture_q(value: Any, hand: Hand) -> np.ndarray:
     """``posture.q`` (m,) in ``hand.joint_names`` order, finite (:func:`joint_values`)."""
     try:
-        return joint_values(hand, value)
+        q = joint_values(hand, value)
     except ValueError as exc:  # "q: ..." -> "posture.q: ..."
         raise ValueError(f"posture.{exc}") from None
+    return check_array(q, "posture.q", MAX_JOINT, "(rad or m)")
 
 
 def _posture_pose(value: Any, planar: bool) -> np.ndarray:
@@ -286,6 +302,7 @@ def _posture_pose(value: Any, planar: bool) -> np.ndarray:
             )
         X = X[np.ix_([0, 1, 3], [0, 1, 3])]
     dim = len(X) - 1
+    check_array(X[:dim, dim], f"{field} translation", MAX_LENGTH, "m")
     R = X[:dim, :dim]
     if not np.allclose(R.T @ R, np.eye(dim), atol=RIGID_TOL) or np.linalg.det(R) < 0:
         raise ValueError(
@@ -387,29 +404,30 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
     if planar and model is ContactModel.SOFT:
         raise ValueError("contact_model: 'soft' has no planar form; use 'frictionless' or 'pcwf'")
     edges = data.get("cone_edges", 8)
-    if isinstance(edges, bool) or not isinstance(edges, int) or edges < 3:
-        raise ValueError(f"cone_edges: expected an integer >= 3, got {edges!r}")
+    if isinstance(edges, bool) or not isinstance(edges, int) or not 3 <= edges <= MAX_CONE_EDGES:
+        raise ValueError(f"cone_edges: expected an integer in [3, {MAX_CONE_EDGES}], got {edges!r}")
     measure = data.get("measure", "task" if "task" in data else "minmax")
     if measure not in PM_MEASURES:
         raise ValueError(f"measure: unknown {measure!r}; allowed: {', '.join(PM_MEASURES)}")
     points, frames = _parse_contacts(data, planar)
-    mu = _contact_friction(data, "mu", _number(data.get("mu", 0.5), "mu"))
-    mu_torsion = _contact_friction(
-        data, "mu_torsion", _number(data.get("mu_torsion", 0.0), "mu_torsion")
-    )
+    mu = _contact_friction(data, "mu")
+    mu_torsion = _contact_friction(data, "mu_torsion")
     posture = None  # before the measures: a bad posture is refused at once
     if "posture" in data:
         posture = _posture(data["posture"], planar, model, points, frames)
     com = _array(
         data.get("center_of_mass", np.zeros(points.shape[1])), "center_of_mass", (points.shape[1],)
     )
+    check_array(com, "center_of_mass", MAX_LENGTH, "m")
+    radius = check_grasp_size(points, com)
     k = len(points)
     G = grasp_map(points, frames, model, com)
     n = G.shape[1]
 
-    radius = float(np.linalg.norm(points - com, axis=1).max())
     if "torque_scale" in data:
-        torque_scale = _number(data["torque_scale"], "torque_scale", strict=True)
+        torque_scale = check_number(
+            data["torque_scale"], "torque_scale", MAX_LENGTH, low=MIN_LENGTH, unit="m"
+        )
     else:
         torque_scale = radius if radius > 0 else 1.0
     scale = np.ones(d)
@@ -456,7 +474,7 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
         return out
 
     gamma = (
-        _number(data["gamma"], "gamma")
+        check_number(data["gamma"], "gamma", 1.0)
         if "gamma" in data
         else (task.gamma if task is not None else 0.5)
     )

@@ -53,6 +53,17 @@ from planner.hands.description import load_hand
 from planner.hands.ik import joint_limits, solve_ik, solve_ik_palm_free
 from planner.hands.kinematics import forward_kinematics
 from planner.hands.model import Hand
+from planner.limits import (
+    MAX_CLEARANCE,
+    MAX_CONE_EDGES,
+    MAX_FRICTION,
+    MAX_LENGTH,
+    MAX_MASS,
+    MAX_TORSION,
+    check_array,
+    check_grasp_size,
+    check_number,
+)
 from planner.search import (
     MEASURES,
     ObjectModel,
@@ -236,6 +247,10 @@ def _check_options(options: PlanOptions) -> None:
         value = getattr(options, name)
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise ValueError(f"{name}: expected an integer >= {low}, got {value!r}")
+    if options.cone_edges > MAX_CONE_EDGES:
+        raise ValueError(
+            f"cone_edges: expected an integer in [3, {MAX_CONE_EDGES}], got {options.cone_edges}"
+        )
     budget = options.time_budget
     if not isinstance(budget, int | float) or not math.isfinite(budget) or budget <= 0:
         raise ValueError(
@@ -244,10 +259,15 @@ def _check_options(options: PlanOptions) -> None:
         )
     if options.gamma is not None and not 0.0 <= options.gamma <= 1.0:
         raise ValueError(f"gamma: must lie in [0, 1], got {options.gamma!r}")
-    for name in ("mu", "mu_torsion", "clearance"):
-        value = getattr(options, name)
-        if value is not None and (not math.isfinite(value) or value < 0):
-            raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
+    for name, high, unit in (
+        ("mu", MAX_FRICTION, ""),
+        ("mu_torsion", MAX_TORSION, "m"),
+        ("clearance", MAX_CLEARANCE, "m"),
+    ):
+        if getattr(options, name) is not None:
+            check_number(getattr(options, name), name, high, unit=unit)
+    if options.mass is not None:
+        check_number(options.mass, "mass", MAX_MASS, strict_low=True, unit="kg")
     if options.verify is not None:
         from planner.physics.protocols import PROTOCOLS
 
@@ -1000,6 +1020,8 @@ def _fixed_contacts(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
             )
         if not np.all(np.isfinite(a)):
             raise ValueError(f"contacts.{name}: must be finite")
+    check_array(points, "contacts.points", MAX_LENGTH, "m")
+    check_grasp_size(points, np.zeros(dim), "contacts.points")
     norms = np.linalg.norm(normals, axis=1)
     if np.any(norms < 1e-12):
         raise ValueError("contacts.normals: must be non-zero")

@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from planner.limits import MAX_ACCELERATION, MAX_TASK_RADIUS, MIN_TASK_RADIUS
+
 __all__ = [
     "DIMENSIONS",
     "FRAMES",
@@ -374,7 +376,14 @@ def task_from_dict(data: Mapping[str, Any], source: str = "<inline>") -> Task:
     if not _ID.fullmatch(task_id):
         raise _fail(source, "id", f"expected [a-z0-9_]+, got {task_id!r}")
     d = _choice(data.get("dimension", 6), source, "dimension", DIMENSIONS)
-    positive = {"check": lambda x: x > 0, "allowed": "positive finite numbers"}
+    positive = {
+        "check": lambda x: MIN_TASK_RADIUS <= x <= MAX_TASK_RADIUS,
+        "allowed": f"numbers in [{MIN_TASK_RADIUS:g}, {MAX_TASK_RADIUS:g}]",
+    }
+    bounded = {
+        "check": lambda x: abs(x) <= MAX_TASK_RADIUS,
+        "allowed": f"numbers at most {MAX_TASK_RADIUS:g} in magnitude",
+    }
 
     wrench = _fields(data["wrench"], source, "wrench", *_WRENCH_FIELDS)
     gravity = None
@@ -386,8 +395,8 @@ def task_from_dict(data: Mapping[str, Any], source: str = "<inline>") -> Task:
             g.get("acceleration", STANDARD_GRAVITY),
             source,
             "wrench.gravity.acceleration",
-            lambda a: a > 0,
-            "a finite number > 0 (m/s^2)",
+            lambda a: 0 < a <= MAX_ACCELERATION,
+            f"a number in (0, {MAX_ACCELERATION:g}] (m/s^2)",
         )
         gravity = Gravity(_unit(direction, source, field), acceleration)
     twist = _fields(data["twist"], source, "twist", *_TWIST_FIELDS)
@@ -400,7 +409,9 @@ def task_from_dict(data: Mapping[str, Any], source: str = "<inline>") -> Task:
         frame=_choice(data.get("frame", FRAMES[0]), source, "frame", FRAMES),
         axes=_text(data["axes"], source, "axes"),
         wrench_radii=_vector(wrench["radii"], source, "wrench.radii", d, **positive),
-        wrench_center=_vector(wrench.get("center", [0.0] * d), source, "wrench.center", d),
+        wrench_center=_vector(
+            wrench.get("center", [0.0] * d), source, "wrench.center", d, **bounded
+        ),
         gravity=gravity,
         twist_radii=_vector(twist["radii"], source, "twist.radii", d, **positive),
         gamma=_real(data["gamma"], source, "gamma", lambda x: 0 <= x <= 1, "a number in [0, 1]"),

@@ -262,23 +262,49 @@ def test_non_finite_numbers_are_422(client, number):
     "body",
     [
         {"contacts": [{"point": [0, 0, 0], "normal": [0, 0, 1]}], "normals": "inward"},
-        {"contacts": [{"point": [1e300, 0, 0], "normal": [0, 0, 1]}], "normals": "inward"},
-        {
-            "contacts": [{"point": [1e300, 0, 0], "normal": [1e300, 0, 1]}] * 3,
-            "normals": "inward",
-            "J_h": [[1e300] * 3] * 9,
-        },
+        {"contacts": [{"point": [1e3, 0, 0], "normal": [1e300, 0, 1]}] * 3, "normals": "inward"},
         {**EXAMPLE_3_8, "J_h": [[0.0] * 4] * 4},
-        {**EXAMPLE_3_8, "torque_scale": 1e-300},
+        {**EXAMPLE_3_8, "torque_scale": 1e-6},
         {**EXAMPLE_3_8, "mass": 1e-300},
     ],
 )
-@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the planner's overflow warnings
 def test_degenerate_grasps_are_answered_not_500(client, body):
     response = client.post("/v1/evaluations", json=body)
     assert response.status_code == 200, response.text
     expected = json.loads(json.dumps(jsonable(evaluate_grasp(body))))
     assert close(response.json(), as_served(expected))
+
+
+@pytest.mark.parametrize(
+    ("body", "detail"),
+    [
+        (
+            {"contacts": [{"point": [1e300, 0, 0], "normal": [0, 0, 1]}], "normals": "inward"},
+            "contacts[0].point: entries must be at most 1000 m in magnitude; entry [0] is 1e+300",
+        ),
+        (
+            {
+                "contacts": [{"point": [1, 0, 0], "normal": [1e300, 0, 1]}] * 9,
+                "normals": "inward",
+                "J_h": [[1e300] * 3] * 27,
+            },
+            "J_h: entries must be at most 1e+06 in magnitude",
+        ),
+        ({**EXAMPLE_3_8, "torque_scale": 1e-300}, "torque_scale: Input should be greater"),
+        (
+            {
+                "contacts": [
+                    {"point": [s * 1e-9, t * 1e-9, 0], "normal": [s, t, 0]}
+                    for s, t in ((1, 0), (-1, 0), (0, 1))
+                ],
+                "normals": "outward",
+            },
+            "contacts: every contact lies within 1e-09 m of the centre of mass",
+        ),
+    ],
+)
+def test_magnitudes_the_measures_cannot_represent_are_422(client, body, detail):
+    assert_problem(client.post("/v1/evaluations", json=body), 422, detail)
 
 
 def test_bad_json_is_422(client):

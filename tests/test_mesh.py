@@ -102,6 +102,24 @@ BAD_BYTES = [
         id="point-cloud",
     ),
     pytest.param(b"OFF\n3\n", "off", "must give the vertex and face counts", id="off-header"),
+    pytest.param(
+        b"v 0 0 0\nv 1 0 0\nf 1 2 3\n",
+        "obj",
+        "line 3: a face refers to vertex 3, but the file defines 2 vertices",
+        id="obj-missing-vertex",
+    ),
+    pytest.param(
+        b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -4\n",
+        "obj",
+        "line 4: a face refers to vertex -4, but the file defines 3 vertices",
+        id="obj-negative-index-too-far",
+    ),
+    pytest.param(
+        b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n",
+        "obj",
+        "line 4: face entry 'x' is not a vertex index",
+        id="obj-face-not-an-index",
+    ),
 ]
 
 
@@ -132,6 +150,7 @@ def test_the_single_triangle_message_explains_the_rule():
         ({"file_type": "stl", "scale": math.inf}, "scale must be a finite number > 0"),
         ({"file_type": "stl", "scale": "1"}, "scale must be a finite number > 0"),
         ({"file_type": "stl", "scale": 1e300}, "coordinates reach 1.5e+299 m"),
+        ({"file_type": "stl", "scale": 1e5}, "at most 1000 m is accepted: are the units right?"),
         ({"file_type": "stl", "max_faces": 0}, "max_faces must be a positive integer"),
         ({"file_type": "stl", "max_faces": 1.5}, "max_faces must be a positive integer"),
         ({}, "bytes given without file_type: pass file_type=one of stl, obj, ply, off, glb"),

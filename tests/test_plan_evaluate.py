@@ -77,7 +77,9 @@ def box_plan():
 
 
 def test_every_grasp_of_a_curved_plan_gets_its_plans_measures(mug_plan):
-    assert mug_plan["task"] == "pour" and not np.allclose(np.asarray(mug_plan["X_MO"])[:3, :3], np.eye(3))
+    assert mug_plan["task"] == "pour" and not np.allclose(
+        np.asarray(mug_plan["X_MO"])[:3, :3], np.eye(3)
+    )
     friction = [c["mu_e"] for g in mug_plan["top"] for c in g["contacts"]]
     assert np.ptp(friction) > 1e-3  # the contacts' friction differs: per-contact mu matters
     assert {g["stage"] for g in mug_plan["top"]} >= {"refined"}
@@ -152,7 +154,7 @@ def test_per_contact_friction_replaces_the_top_level_one(box_plan):
 @pytest.mark.parametrize(
     ("change", "message"),
     [
-        ({"mu": -0.1}, r"contacts\[1\]\.mu: must be >= 0"),
+        ({"mu": -0.1}, r"contacts\[1\]\.mu: must lie in \[0, 10\]"),
         ({"mu": "high"}, r"contacts\[1\]\.mu: expected a finite number"),
         ({"mu": True}, r"contacts\[1\]\.mu: expected a finite number"),
         ({"mu_torsion": float("nan")}, r"contacts\[1\]\.mu_torsion: expected a finite number"),

@@ -332,8 +332,10 @@ def test_missing_gravity_direction_is_named():
 
 BAD_VALUES = [
     # (path, value, field named, what the message says is allowed)
-    (("wrench", "radii"), [1, 2, 3], "wrench.radii", "6 positive finite numbers"),
-    (("twist", "radii"), [1] * 7, "twist.radii", "6 positive finite numbers"),
+    (("wrench", "radii"), [1, 2, 3], "wrench.radii", r"6 numbers in \[1e-09, 1e\+09\]"),
+    (("twist", "radii"), [1] * 7, "twist.radii", r"6 numbers in \[1e-09, 1e\+09\]"),
+    (("twist", "radii"), [1, 1, 1, 1, 1, 1e300], "twist.radii", "entry 5 is float 1e"),
+    (("wrench", "radii"), [1e-12, 1, 1, 1, 1, 1], "wrench.radii", "entry 0 is float 1e-12"),
     (("wrench", "radii"), [1, 1, 0, 1, 1, 1], "wrench.radii", "entry 2"),
     (("wrench", "radii"), [1, 1, 1, -2, 1, 1], "wrench.radii", "entry 3"),
     (("twist", "radii"), [1, 1, 1, 1, math.nan, 1], "twist.radii", "entry 4"),
@@ -341,8 +343,14 @@ BAD_VALUES = [
     (("wrench", "radii"), [1, 1, 1, 1, 1, "1e-3"], "wrench.radii", "1.0e-3"),
     (("wrench", "radii"), [1, 1, 1, 1, 1, True], "wrench.radii", "entry 5"),
     (("wrench", "radii"), "1 2 3 4 5 6", "wrench.radii", "a list of 6"),
-    (("wrench", "center"), [0, 0, math.nan, 0, 0, 0], "wrench.center", "finite numbers"),
-    (("wrench", "center"), [0, 0, 0], "wrench.center", "a list of 6 finite numbers"),
+    (("wrench", "center"), [0, 0, math.nan, 0, 0, 0], "wrench.center", "entry 2 is float nan"),
+    (("wrench", "center"), [0, 0, 0], "wrench.center", "a list of 6 numbers at most 1e\\+09"),
+    (
+        ("wrench", "center"),
+        [0, 0, -1e10, 0, 0, 0],
+        "wrench.center",
+        "entry 2 is float -10000000000.0",
+    ),
     (("wrench",), [1, 2, 3], "wrench", "a mapping"),
     (("twist",), None, "twist", "a mapping"),
     (("gamma",), 1.5, "gamma", r"in \[0, 1\]"),
@@ -377,8 +385,21 @@ def test_bad_value_names_field_and_what_is_allowed(path, value, field, allowed):
     [
         ({"direction": [0, 0, 0]}, "wrench.gravity.direction", "nonzero"),
         ({"direction": [0, -1]}, "wrench.gravity.direction", "a list of 3"),
-        ({"direction": [0, 0, -1], "acceleration": 0}, "wrench.gravity.acceleration", "> 0"),
-        ({"direction": [0, 0, -1], "acceleration": -9.81}, "wrench.gravity.acceleration", "> 0"),
+        (
+            {"direction": [0, 0, -1], "acceleration": 0},
+            "wrench.gravity.acceleration",
+            r"\(0, 1000\]",
+        ),
+        (
+            {"direction": [0, 0, -1], "acceleration": -9.81},
+            "wrench.gravity.acceleration",
+            r"\(0, 1000\]",
+        ),
+        (
+            {"direction": [0, 0, -1], "acceleration": 1e9},
+            "wrench.gravity.acceleration",
+            r"\(0, 1000\]",
+        ),
         ([0, 0, -1], "wrench.gravity", "a mapping"),
     ],
 )
@@ -391,7 +412,7 @@ def test_bad_gravity(gravity, field, allowed):
 
 def test_planar_lengths_follow_dimension():
     data = minimal(dimension=3, twist={"radii": [1, 1, 1]})  # wrench radii still has 6
-    with pytest.raises(TaskError, match=r"'wrench.radii'.*3 positive finite numbers"):
+    with pytest.raises(TaskError, match=r"'wrench.radii'.*3 numbers in \[1e-09, 1e\+09\]"):
         task_from_dict(data)
     wrench = {"radii": [1, 1, 1], "gravity": {"direction": [0, 0, -1]}}
     with pytest.raises(TaskError, match=r"'wrench.gravity.direction'.*a list of 2"):

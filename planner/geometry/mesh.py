@@ -63,6 +63,8 @@ import trimesh
 from scipy import sparse
 from scipy.sparse import csgraph
 
+from planner.limits import MAX_LENGTH
+
 __all__ = [
     "DEFAULT_MAX_FACES",
     "FILE_TYPES",
@@ -81,8 +83,9 @@ FILE_TYPES = ("stl", "obj", "ply", "off", "glb")
 MERGE_TOL = trimesh.tol.merge
 """Vertices closer than this (m, after scaling) are merged; faces thinner than this are
 degenerate."""
-MAX_COORDINATE = 1e6
-"""Largest accepted coordinate magnitude after scaling, m (a larger one means wrong units)."""
+MAX_COORDINATE = MAX_LENGTH
+"""Largest accepted coordinate magnitude after scaling, m (a larger one means wrong units;
+:mod:`planner.limits`)."""
 FLATNESS_RTOL = 1e-9
 """A mesh is flat (not a solid) when the smallest standard deviation of its vertices along any
 direction is below ``FLATNESS_RTOL`` times the largest."""
@@ -577,11 +580,41 @@ def _parsed_arrays(data: bytes, file_type: str, label: str) -> tuple[np.ndarray,
                 vertices = np.concatenate(points) if points else np.zeros((0, 3))
                 return vertices.reshape(-1, 3), np.zeros((0, 3), dtype=np.int64)
     except Exception as exc:  # trimesh raises many types for malformed input
+        if file_type == "obj":
+            _check_obj_indices(data, label)  # says which face line, if that is the cause
         raise MeshError(
             f"{label}: not a valid {_FORMAT_NAMES[file_type]} file: could not be read "
             f"({type(exc).__name__}: {exc})"
         ) from None
     return _concatenated(parts)
+
+
+def _check_obj_indices(data: bytes, label: str) -> None:
+    """A MeshError naming the first ``f`` line of an OBJ file that refers to a vertex the file
+    does not define (indices count from 1 over all ``v`` lines; negative ones back from the
+    last ``v`` line before the face)."""
+    lines = [line.split() for line in data.decode("utf-8", "replace").splitlines()]
+    total = sum(1 for words in lines if words[:1] == ["v"])
+    before = 0
+    for number, words in enumerate(lines, start=1):
+        if words[:1] == ["v"]:
+            before += 1
+        if words[:1] != ["f"]:
+            continue
+        for word in words[1:]:
+            try:
+                index = int(word.split("/")[0])
+            except ValueError:
+                raise MeshError(
+                    f"{label}: line {number}: face entry {word!r} is not a vertex index "
+                    "(expected v, v/vt, v//vn or v/vt/vn with integers)"
+                ) from None
+            if not (1 <= index <= total or -before <= index <= -1):
+                raise MeshError(
+                    f"{label}: line {number}: a face refers to vertex {index}, but the file "
+                    f"defines {_count(total, 'vertex', 'vertices')} (OBJ indices count from 1; "
+                    "negative ones back from the last vertex before the face)"
+                )
 
 
 def _utf8(data: bytes) -> bytes:
@@ -641,7 +674,7 @@ def _scaled(vertices: np.ndarray, scale: float, label: str) -> np.ndarray:
     if not largest <= MAX_COORDINATE:
         raise MeshError(
             f"{label}: coordinates reach {largest:.3g} m after scaling by {scale!r}; at most "
-            f"{MAX_COORDINATE:.0e} m is accepted: are the units right?"
+            f"{MAX_COORDINATE:g} m is accepted: are the units right?"
         )
     return scaled
 

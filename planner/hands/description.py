@@ -89,6 +89,7 @@ from planner.hands.model import (
     Joint,
     Shape,
 )
+from planner.limits import MAX_FRICTION, MAX_JOINT, MAX_LENGTH, MAX_TORSION
 from planner.transforms import rotation_about, se3
 
 __all__ = [
@@ -240,7 +241,21 @@ def _string(value: Any, path: str, ctx: _Ctx) -> str:
     return value
 
 
-def _number(value: Any, path: str, ctx: _Ctx, *, minimum: float | None = None) -> float:
+MAX_HAND_VALUE = 1e9
+"""Any other number of a hand description (masses, inertias, efforts, gains) at most, in
+magnitude."""
+
+
+def _number(
+    value: Any,
+    path: str,
+    ctx: _Ctx,
+    *,
+    minimum: float | None = None,
+    maximum: float = MAX_HAND_VALUE,
+    unit: str = "",
+) -> float:
+    """A finite number, at most ``maximum`` in magnitude (:mod:`planner.limits`)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ctx.error(path, f"must be a number, got {_kind(value)}")
     value = float(value)
@@ -248,11 +263,18 @@ def _number(value: Any, path: str, ctx: _Ctx, *, minimum: float | None = None) -
         raise ctx.error(path, f"must be finite, got {value}")
     if minimum is not None and value < minimum:
         raise ctx.error(path, f"must be >= {minimum:g}, got {value:g}")
+    if abs(value) > maximum:
+        raise ctx.error(path, f"must be at most {maximum:g}{unit} in magnitude, got {value:g}")
     return value
 
 
-def _positive(value: Any, path: str, ctx: _Ctx) -> float:
-    value = _number(value, path, ctx)
+def _length(value: Any, path: str, ctx: _Ctx, *, minimum: float | None = None) -> float:
+    """A length in metres, at most :data:`MAX_LENGTH`."""
+    return _number(value, path, ctx, minimum=minimum, maximum=MAX_LENGTH, unit=" m")
+
+
+def _positive(value: Any, path: str, ctx: _Ctx, *, maximum: float = MAX_HAND_VALUE) -> float:
+    value = _number(value, path, ctx, maximum=maximum)
     if value <= 0:
         raise ctx.error(path, f"must be > 0, got {value:g}")
     return value
@@ -264,11 +286,16 @@ def _bool(value: Any, path: str, ctx: _Ctx) -> bool:
     return value
 
 
-def _vector(value: Any, path: str, ctx: _Ctx, n: int = 3) -> np.ndarray:
+def _vector(
+    value: Any, path: str, ctx: _Ctx, n: int = 3, *, maximum: float = MAX_HAND_VALUE
+) -> np.ndarray:
     if not isinstance(value, list | tuple) or len(value) != n:
         got = f"{len(value)} values" if isinstance(value, list | tuple) else _kind(value)
         raise ctx.error(path, f"must be a list of {n} numbers, got {got}")
-    return np.array([_number(v, f"{path}[{i}]", ctx) for i, v in enumerate(value)])
+    unit = " m" if maximum == MAX_LENGTH else ""
+    return np.array(
+        [_number(v, f"{path}[{i}]", ctx, maximum=maximum, unit=unit) for i, v in enumerate(value)]
+    )
 
 
 def _list(value: Any, path: str, ctx: _Ctx, *, nonempty: bool = False) -> list:
@@ -314,8 +341,12 @@ def _origin(value: Any, path: str, ctx: _Ctx) -> np.ndarray:
     if isinstance(value, list):
         return _matrix_origin(value, path, ctx)
     value = _mapping(value, path, ctx, _ORIGIN_FIELDS)
-    xyz = _vector(value["xyz"], f"{path}.xyz", ctx) if "xyz" in value else np.zeros(3)
-    rpy = _vector(value["rpy"], f"{path}.rpy", ctx) if "rpy" in value else np.zeros(3)
+    xyz = np.zeros(3)
+    if "xyz" in value:
+        xyz = _vector(value["xyz"], f"{path}.xyz", ctx, maximum=MAX_LENGTH)
+    rpy = np.zeros(3)
+    if "rpy" in value:
+        rpy = _vector(value["rpy"], f"{path}.rpy", ctx, maximum=MAX_JOINT)
     return origin_from_xyz_rpy(xyz, rpy)
 
 
@@ -323,6 +354,8 @@ def _matrix_origin(value: list, path: str, ctx: _Ctx) -> np.ndarray:
     if len(value) != 4:
         raise ctx.error(path, "a matrix origin must be 4 rows of 4 numbers")
     X = np.array([_vector(row, f"{path}[{i}]", ctx, 4) for i, row in enumerate(value)])
+    for i in range(3):
+        _length(X[i, 3], f"{path}[{i}][3]", ctx)
     if not np.allclose(X[3], [0, 0, 0, 1], atol=1e-12):
         raise ctx.error(path, f"the last row of a 4x4 origin must be [0, 0, 0, 1], got {X[3]}")
     R = X[:3, :3]
@@ -341,8 +374,10 @@ def _capsules(value: Any, path: str, ctx: _Ctx, joint: int) -> tuple[Capsule, ..
     for i, item in enumerate(_list(value, path, ctx)):
         p = f"{path}[{i}]"
         item = _mapping(item, p, ctx, _CAPSULE_FIELDS)
-        a, b = _vector(item["a"], f"{p}.a", ctx), _vector(item["b"], f"{p}.b", ctx)
-        out.append(Capsule(joint, a, b, _positive(item["radius"], f"{p}.radius", ctx)))
+        a = _vector(item["a"], f"{p}.a", ctx, maximum=MAX_LENGTH)
+        b = _vector(item["b"], f"{p}.b", ctx, maximum=MAX_LENGTH)
+        radius = _positive(item["radius"], f"{p}.radius", ctx, maximum=MAX_LENGTH)
+        out.append(Capsule(joint, a, b, radius))
     return tuple(out)
 
 
@@ -367,7 +402,7 @@ def _shapes(value: Any, path: str, ctx: _Ctx, joint: int) -> tuple[Shape, ...]:
             continue
         if "size" not in item:
             raise ctx.error(f"{p}.size", f"missing (required for a {kind})")
-        size = _vector(item["size"], f"{p}.size", ctx)
+        size = _vector(item["size"], f"{p}.size", ctx, maximum=MAX_LENGTH)
         needed = 2 if kind == "cylinder" else 3
         if np.any(size[:needed] <= 0):
             raise ctx.error(f"{p}.size", f"the first {needed} sizes of a {kind} must be > 0")
@@ -378,7 +413,8 @@ def _shapes(value: Any, path: str, ctx: _Ctx, joint: int) -> tuple[Shape, ...]:
 def _rows(value: Any, path: str, ctx: _Ctx, width: int, kind: type) -> np.ndarray:
     if not isinstance(value, list) or not value:
         raise ctx.error(path, f"must be a non-empty list of [{width} numbers]")
-    rows = [_vector(row, f"{path}[{i}]", ctx, width) for i, row in enumerate(value)]
+    bound = MAX_LENGTH if kind is float else MAX_HAND_VALUE
+    rows = [_vector(row, f"{path}[{i}]", ctx, width, maximum=bound) for i, row in enumerate(value)]
     array = np.array(rows)
     if kind is int:
         if not np.all(array == np.round(array)):
@@ -390,7 +426,7 @@ def _rows(value: Any, path: str, ctx: _Ctx, width: int, kind: type) -> np.ndarra
 def _inertial(value: Any, path: str, ctx: _Ctx, joint: int) -> Inertial:
     value = _mapping(value, path, ctx, _INERTIAL_FIELDS)
     mass = _positive(value["mass"], f"{path}.mass", ctx)
-    com = _vector(value["com"], f"{path}.com", ctx)
+    com = _vector(value["com"], f"{path}.com", ctx, maximum=MAX_LENGTH)
     ip = f"{path}.inertia"
     given = _mapping(value["inertia"], ip, ctx, _INERTIA_FIELDS)
     e = {k: _number(given.get(k, 0.0), f"{ip}.{k}", ctx) for k in _INERTIA_FIELDS}
@@ -430,8 +466,8 @@ def _joint(value: Any, path: str, ctx: _Ctx) -> Joint:
     axis = _unit_axis(value["axis"], f"{path}.axis", ctx)
     lp = f"{path}.limits"
     limits = _mapping(value["limits"], lp, ctx, _LIMIT_FIELDS)
-    lower = _number(limits["lower"], f"{lp}.lower", ctx)
-    upper = _number(limits["upper"], f"{lp}.upper", ctx)
+    lower = _number(limits["lower"], f"{lp}.lower", ctx, maximum=MAX_JOINT)
+    upper = _number(limits["upper"], f"{lp}.upper", ctx, maximum=MAX_JOINT)
     if lower > upper:
         raise ctx.error(lp, f"lower ({lower:g}) must be <= upper ({upper:g})")
     return Joint(name, kind, origin, axis, lower, upper, **actuator)
@@ -449,11 +485,11 @@ def _tip(value: Any, path: str, ctx: _Ctx) -> tuple[np.ndarray, Fingertip]:
     value = _mapping(value, path, ctx, _TIP_FIELDS)
     origin = _origin(value.get("origin"), f"{path}.origin", ctx)
     shape = _choice(value["shape"], f"{path}.shape", ctx, TIP_SHAPES)
-    patch = _number(value["patch_radius"], f"{path}.patch_radius", ctx, minimum=0.0)
+    patch = _length(value["patch_radius"], f"{path}.patch_radius", ctx, minimum=0.0)
     if shape == "sphere":
         if "radius" not in value:
             raise ctx.error(f"{path}.radius", "missing (required for a sphere fingertip)")
-        radius = _number(value["radius"], f"{path}.radius", ctx, minimum=0.0)
+        radius = _length(value["radius"], f"{path}.radius", ctx, minimum=0.0)
     else:
         radius = _number(value.get("radius", 0.0), f"{path}.radius", ctx)
         if radius != 0.0:
@@ -603,9 +639,9 @@ def _common_fields(data: dict, ctx: _Ctx) -> dict:
     if "contact_model" in data:
         models = tuple(m.value for m in ContactModel)
         out["contact_model"] = _choice(data["contact_model"], "contact_model", ctx, models)
-    for key in ("mu", "mu_torsion"):
+    for key, maximum, unit in (("mu", MAX_FRICTION, ""), ("mu_torsion", MAX_TORSION, " m")):
         if key in data:
-            out[key] = _number(data[key], key, ctx, minimum=0.0)
+            out[key] = _number(data[key], key, ctx, minimum=0.0, maximum=maximum, unit=unit)
     if "extra" in data:
         if not isinstance(data["extra"], dict):
             raise ctx.error("extra", f"must be a mapping, got {_kind(data['extra'])}")
@@ -631,7 +667,7 @@ def _imported_hand(data: dict, ctx: _Ctx, base_dir: Path) -> Hand:
     if "tip_radius" in src:
         kwargs["tip_radius"] = _tip_radius(src["tip_radius"], len(tips), ctx)
     if "patch_radius" in src:
-        kwargs["patch_radius"] = _number(
+        kwargs["patch_radius"] = _length(
             src["patch_radius"], "source.patch_radius", ctx, minimum=0.0
         )
     for key in ("tip_offset", "pad_direction", "pad_cone"):
@@ -661,9 +697,9 @@ def _tip_radius(value: Any, n: int, ctx: _Ctx) -> float | list[float]:
         if len(value) != n:
             raise ctx.error("source.tip_radius", f"a list must have one radius per tip ({n})")
         return [
-            _number(v, f"source.tip_radius[{i}]", ctx, minimum=0.0) for i, v in enumerate(value)
+            _length(v, f"source.tip_radius[{i}]", ctx, minimum=0.0) for i, v in enumerate(value)
         ]
-    return _number(value, "source.tip_radius", ctx, minimum=0.0)
+    return _length(value, "source.tip_radius", ctx, minimum=0.0)
 
 
 def _parse_text(text: str, label: str, suffix: str) -> Any:

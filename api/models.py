@@ -595,6 +595,10 @@ class PlanRecord(BaseModel):
         description="what the time budget cut: stage-1 contact sets, refinements skipped",
     )
     best_sampled_pm: float | None = None
+    mesh_warnings: list[str] = Field(
+        default_factory=list,
+        description="what loading the mesh found doubtful (e.g. 'is the file in millimetres?')",
+    )
     fingertip_only: bool = False
     verification: dict[str, Any] | None = Field(
         None,

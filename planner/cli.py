@@ -280,7 +280,12 @@ def _plan(args: argparse.Namespace) -> int:
         verify=args.verify,
     )
     task = None if args.task in (None, "none") else args.task
-    result = plan(args.mesh, args.hand, task, options)
+    from planner.geometry.mesh import load_mesh
+
+    obj = load_mesh(args.mesh, file_type=args.format, scale=args.scale)
+    for warning in obj.report.warnings:  # before the search: a millimetre file says so now
+        print(f"warning: {obj.report.source}: {warning}", file=sys.stderr)
+    result = plan(obj, args.hand, task, options)
     data = result.to_dict()
     if args.out:
         Path(args.out).write_text(json.dumps(data, indent=2, allow_nan=False))
@@ -305,9 +310,11 @@ def _print_plan_summary(result) -> None:
         f"gamma {result.gamma:g}, seed {result.seed}"
     )
     print(
-        f"stage 1: {counts.sampled} contact sets, {counts.unreachable} unreachable, "
-        f"{counts.not_closure} not in force closure, {counts.ik_failed} without IK, "
-        f"{counts.collision} colliding postures, {counts.scored} scored"
+        f"stage 1: {counts.sampled} contact sets, {counts.tried} finger assignments, each "
+        f"dropped once: {counts.unreachable} unreachable, {counts.not_closure} not in force "
+        f"closure, {counts.ik_failed} without IK, {counts.off_pad} off a pad, "
+        f"{counts.collision} colliding, {counts.self_collision} self-colliding; "
+        f"{counts.scored} scored"
     )
     for r in result.refinements:
         after = r.get("pm_after")
@@ -441,6 +448,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plan", help="plan the grasp that maximises a task's PM (3.1-6)")
     p.add_argument("--mesh", required=True, help="a mesh file, sample:<name> or ycb:<id>")
+    p.add_argument(
+        "--scale",
+        type=float,
+        default=1.0,
+        help="multiplies the mesh's coordinates into metres (0.001 for a file in millimetres)",
+    )
+    p.add_argument(
+        "--format", help="mesh file format when the suffix does not say (stl, obj, ply, off, glb)"
+    )
     p.add_argument("--hand", default="three-finger", help="a built-in hand or a hand file")
     p.add_argument("--task", help="a library task id (grasp-planner tasks list), or none")
     p.add_argument("--measure", default="task", choices=["task", "minmax", "volume", "epsilon"])

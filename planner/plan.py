@@ -426,6 +426,9 @@ class PlanResult:
     budget_cut : list of str
         What the budget cut: stage-1 contact sets not sampled, refinements skipped.
     best_sampled_pm : float
+    mesh_warnings : list of str
+        What loading the mesh found doubtful (units, holes, pieces: ``MeshReport``
+        warnings), so that a millimetre file planned as metres says so.
     """
 
     found: bool
@@ -452,6 +455,7 @@ class PlanResult:
     budget_exhausted: bool
     best_sampled_pm: float
     budget_cut: list[str] = field(default_factory=list)
+    mesh_warnings: list[str] = field(default_factory=list)
     joint_names: list[str] = field(default_factory=list)
     fingertip_only: bool = False
     verification: dict[str, Any] | None = None
@@ -519,6 +523,7 @@ class PlanResult:
                 "budget_exhausted": self.budget_exhausted,
                 "budget_cut": self.budget_cut,
                 "best_sampled_pm": self.best_sampled_pm,
+                "mesh_warnings": self.mesh_warnings,
                 "fingertip_only": self.fingertip_only,
                 "verification": self.verification,
                 "frames": {
@@ -819,11 +824,23 @@ def _timed(timings: dict, key: str, start: float) -> float:
     return now
 
 
-def _surviving(problem: Problem, points, normals, faces, q, X_PO, mu, mu_t, eps, counts, timings):
-    """Collision filter and scores of IK-feasible postures; returns Candidates."""
+OUTCOMES = ("ik_failed", "off_pad", "collision", "self_collision", "scored")
+"""What became of an IK attempt, in the order of the checks (an index into this tuple)."""
+
+
+def _count_outcomes(counts: StageCounts, outcome: np.ndarray) -> None:
+    """Add each row's outcome (indices into :data:`OUTCOMES`) to its count, once."""
+    for code, name in enumerate(OUTCOMES):
+        setattr(counts, name, getattr(counts, name) + int((outcome == code).sum()))
+
+
+def _surviving(problem: Problem, points, normals, faces, q, X_PO, mu, mu_t, eps, timings):
+    """Collision filter and scores of IK-feasible postures: the Candidates kept, and each
+    posture's outcome (B,) (an index into :data:`OUTCOMES`, never 0: IK succeeded)."""
     t = time.perf_counter()
     wrong_side = off_pad(problem.hand, q, X_PO, points) if len(q) else np.zeros(0, bool)
-    counts.off_pad += int(wrong_side.sum())
+    outcome = np.full(len(q), OUTCOMES.index("scored"))
+    outcome[wrong_side] = OUTCOMES.index("off_pad")
     if problem.model is not None and len(q):
         clearance = problem.options.clearance
         link, tip = posture_clearances(
@@ -832,13 +849,13 @@ def _surviving(problem: Problem, points, normals, faces, q, X_PO, mu, mu_t, eps,
         free = (link >= clearance) & (tip >= -TIP_TOLERANCE)
     else:
         free = np.ones(len(q), dtype=bool)
-    counts.collision += int((~free & ~wrong_side).sum())
+    outcome[~free & ~wrong_side] = OUTCOMES.index("collision")
     free &= ~wrong_side
     if problem.hand.has_link_geometry and not problem.planar:
         for b in np.flatnonzero(free):
             if _self_penetration(problem.hand, q[b]) > SELF_TOLERANCE:
                 free[b] = False
-                counts.self_collision += 1
+                outcome[b] = OUTCOMES.index("self_collision")
     t = _timed(timings, "collision", t)
     keep = np.flatnonzero(free)
     pm = np.zeros(0)
@@ -855,9 +872,8 @@ def _surviving(problem: Problem, points, normals, faces, q, X_PO, mu, mu_t, eps,
             eps[keep],
         )
         pm = s["pm"]
-    counts.scored += int(keep.size)
     _timed(timings, "score", t)
-    return Candidates(
+    kept = Candidates(
         points[keep],
         normals[keep],
         None if faces is None else faces[keep],
@@ -866,6 +882,7 @@ def _surviving(problem: Problem, points, normals, faces, q, X_PO, mu, mu_t, eps,
         pm,
         keep,
     )
+    return kept, outcome
 
 
 def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng):
@@ -935,6 +952,8 @@ def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng):
             continue
         centres = points + geometry.radii[:, None] * normals
         open_sets = np.arange(len(idx))
+        # each assignment counted once, by the furthest check any start posture reached
+        furthest = np.zeros(len(idx), dtype=int)  # 0: no start posture's IK succeeded
         for a, (curl, angle) in enumerate(START_POSTURES):
             if open_sets.size == 0 or (a >= 4 and len(found.pm) >= ENOUGH_SURVIVORS):
                 break
@@ -953,11 +972,9 @@ def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng):
                 seed=opts.seed + batch_index,
             )
             ok = ik.success
-            if a == len(START_POSTURES) - 1:
-                counts.ik_failed += int((~ok).sum())
             rows = open_sets[ok]
             t = _timed(timings, "ik", t)
-            survivors = _surviving(
+            survivors, outcome = _surviving(
                 problem,
                 points[rows],
                 normals[rows],
@@ -967,13 +984,14 @@ def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng):
                 mu[rows],
                 mu_t[rows],
                 eps[rows],
-                counts,
                 timings,
             )
+            furthest[rows] = np.maximum(furthest[rows], outcome)
             found = found.extend(survivors)
             done = np.zeros(len(idx), dtype=bool)
             done[rows[survivors.kept]] = True
             open_sets = open_sets[~done[open_sets]]
+        _count_outcomes(counts, furthest)
         batch_index += 1
     if found.faces is not None and len(found.faces):
         found.faces = model.faces[found.faces]
@@ -1080,7 +1098,7 @@ def _stage1_fixed(problem: Problem, counts, timings, rng):
     counts.ik_failed += int((~ok).sum())
     t = _timed(timings, "ik", t)
     B = int(ok.sum())
-    out = _surviving(
+    out, outcome = _surviving(
         problem,
         np.broadcast_to(points, (len(ok), k, 3))[ok],
         np.broadcast_to(normals, (len(ok), k, 3))[ok],
@@ -1090,9 +1108,9 @@ def _stage1_fixed(problem: Problem, counts, timings, rng):
         np.broadcast_to(mu, (len(ok), k))[:B] if B else np.zeros((0, k)),
         np.broadcast_to(mu_t, (len(ok), k))[:B] if B else np.zeros((0, k)),
         np.full(B, eps[0]),
-        counts,
         timings,
     )
+    _count_outcomes(counts, outcome)
     return out, None  # one unit of work, never cut
 
 
@@ -1209,8 +1227,9 @@ def plan(
         )
         if is_valid(problem, grasp)[0]:
             top.append(grasp)
-        else:
-            counts.collision += 1  # the fine check found what the screening did not
+        else:  # the fine check found what the screening did not: dropped here, not scored
+            counts.scored -= 1
+            counts.collision += 1
         if len(top) == wanted:
             break
     t = _timed(timings, "check", t)
@@ -1269,6 +1288,7 @@ def plan(
         budget_exhausted=bool(budget_cut),
         budget_cut=budget_cut,
         best_sampled_pm=best_sampled,
+        mesh_warnings=[] if problem.model is None else list(problem.model.obj.report.warnings),
         joint_names=problem.hand.joint_names,
         fingertip_only=not problem.hand.has_link_geometry,
         verification=verification,

@@ -824,11 +824,14 @@ def off_pad(hand: Hand, q: np.ndarray, X_PO: np.ndarray, points_O: np.ndarray) -
 class StageCounts:
     """How many candidates each step of stage 1 saw, and dropped.
 
-    ``sampled`` contact sets (with their assignments ``tried``), ``unreachable`` (fingertip
-    distances the hand cannot take), ``not_closure`` (not in force closure with mu_e),
-    ``ik_failed``, ``off_pad`` (a contact off its fingertip's usable side), ``collision``
-    (link or palm too close, or a fingertip inside the object), ``self_collision`` (two parts
-    of the hand overlapping), ``scored`` (the survivors).
+    ``sampled`` contact sets (with their finger assignments ``tried``), and each assignment
+    counted once, by the check that dropped it: ``unreachable`` (fingertip distances the hand
+    cannot take), ``not_closure`` (not in force closure with mu_e), ``ik_failed`` (no start
+    posture's IK reached it), ``off_pad`` (a contact off its fingertip's usable side),
+    ``collision`` (link or palm too close, or a fingertip inside the object), ``self_collision``
+    (two parts of the hand overlapping), ``scored`` (the survivors). An assignment tried from
+    several start postures counts by the furthest check any of them reached, so the seven
+    counts sum to ``tried``.
     """
 
     sampled: int = 0

@@ -1,8 +1,10 @@
 """The ``grasp-planner meshes`` commands: inspect, list, fetch; and their errors."""
 
+import io
 import json
 
 import numpy as np
+import pytest
 
 from planner.cli import main
 
@@ -71,3 +73,35 @@ def test_mesh_errors_exit_2_with_one_line(tmp_path, capsys):
         assert main(argv) == 2, argv
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1, (argv, err)
+
+
+def test_plan_takes_the_unit_and_warns_of_a_millimetre_mesh(tmp_path, capsys):
+    """A box in millimetres planned as metres: the plan says so on stderr, before the search,
+    and in its JSON; with --scale 0.001 it is the box of sample:box, planned alike."""
+    import trimesh
+
+    from planner.geometry.samples import sample_stl_bytes
+
+    box = trimesh.load(io.BytesIO(sample_stl_bytes("box")), file_type="stl")
+    box.apply_scale(1000.0)
+    path = tmp_path / "box_mm.stl"
+    box.export(path)
+    quick = ["--candidates", "48", "--refine", "0", "--seed", "0", "--task", "lift_and_place"]
+    out = tmp_path / "mm.json"
+    main(["plan", "--mesh", str(path), *quick, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert "warning: " in err and "largest extent 80 m: is the file in millimetres?" in err
+    assert any("millimetres" in w for w in json.loads(out.read_text())["mesh_warnings"])
+
+    scaled = tmp_path / "scaled.json"
+    assert (
+        main(["plan", "--mesh", str(path), "--scale", "0.001", *quick, "--out", str(scaled)]) == 0
+    )
+    assert "warning" not in capsys.readouterr().err
+    reference = tmp_path / "sample.json"
+    assert main(["plan", "--mesh", "sample:box", *quick, "--out", str(reference)]) == 0
+    a, b = json.loads(scaled.read_text()), json.loads(reference.read_text())
+    assert a["mesh_warnings"] == [] and a["found"]
+    assert a["grasp"]["pm"] == pytest.approx(b["grasp"]["pm"], rel=1e-6)  # float32 STL
+    assert main(["plan", "--mesh", str(path), "--scale", "-1", *quick]) == 2
+    assert "scale must be a finite number > 0" in capsys.readouterr().err

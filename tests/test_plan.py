@@ -287,6 +287,20 @@ def test_result_json_names_frames_and_round_trips(mug_plan):
     assert data["counts"]["scored"] > 0 and data["seed"] == 3
 
 
+DROPPED = ("unreachable", "not_closure", "ik_failed", "off_pad", "collision", "self_collision")
+
+
+@pytest.mark.parametrize("mesh", ["sample:mug", "sample:cylinder"])
+def test_each_assignment_is_counted_once_by_the_check_that_dropped_it(mesh):
+    """The stage-1 line once read '256 contact sets ... 233 not in force closure, 833
+    colliding': postures retried from several start postures were counted at each try."""
+    result = plan(mesh, "three-finger", "pour", PlanOptions(candidates=128, refine=0, seed=4))
+    counts = result.counts.to_dict()
+    assert counts["tried"] >= counts["sampled"] > 0
+    assert sum(counts[key] for key in DROPPED) + counts["scored"] == counts["tried"]
+    assert all(counts[key] <= counts["sampled"] * 3 for key in (*DROPPED, "scored"))
+
+
 # --------------------------------------------------------------------------------------------
 # Appendix A: the narrowed cones keep contacts off edges
 # --------------------------------------------------------------------------------------------

@@ -514,6 +514,38 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--top", type=int, default=0, help="which grasp of the top list (0: best)")
     verify.set_defaults(run=_verify)
 
+    export = sub.add_parser(
+        "export",
+        help="a plan's grasp for a robot: a MoveIt grasp, a joint state or the palm's pose",
+    )
+    export.add_argument("plan", help="a plan's JSON (grasp-planner plan --out), or - for stdin")
+    export.add_argument(
+        "--format",
+        required=True,
+        choices=["moveit-grasp", "joint-state", "palm-pose"],
+        help="moveit-grasp: moveit_msgs/Grasp (pose in the mesh frame); joint-state: "
+        "sensor_msgs/JointState; palm-pose: the palm's pose in the mesh frame and its inverse",
+    )
+    export.add_argument("--top", type=int, default=0, help="which grasp of the top list (0: best)")
+    export.add_argument(
+        "--posture",
+        choices=["grasp", "squeeze", "pregrasp"],
+        help="joint-state: which posture (default grasp, the plan's q); moveit-grasp: the "
+        "grasp_posture's positions, grasp (default) or squeeze (the squeeze targets)",
+    )
+    export.add_argument(
+        "--frame-id",
+        help="moveit-grasp: the object's name in the planning scene, whose frame is the mesh "
+        "file's (default object)",
+    )
+    export.add_argument(
+        "--approach-frame",
+        choices=["object", "palm"],
+        help="moveit-grasp: the frame of the approach and retreat directions (default object)",
+    )
+    export.add_argument("--out", metavar="FILE.json", help="write the JSON here instead")
+    export.set_defaults(run=_export)
+
     reproduce = sub.add_parser("reproduce", help="reproduce a figure of the paper")
     reproduce.add_argument("figure", choices=["figure-11", "figure-5", "figure-6"])
     reproduce.add_argument("--plot", metavar="FILE.png", help="figure-11: write the plot")
@@ -678,6 +710,35 @@ def _verify(args: argparse.Namespace) -> int:
     )  # fmt: skip
     _print_json(result)
     return 0 if result["success"] else 1
+
+
+def _export(args: argparse.Namespace) -> None:
+    """A plan's grasp for a robot (planner.export): a MoveIt grasp, a joint state or the
+    palm's pose in the mesh frame, printed as JSON or written to --out."""
+    from planner.export import export
+
+    options: dict[str, Any] = {}
+    if args.posture is not None:
+        if args.format == "palm-pose":
+            raise UsageError("export: --posture applies to moveit-grasp and joint-state only")
+        options["posture"] = args.posture
+    if args.frame_id is not None:
+        if args.format != "moveit-grasp":
+            raise UsageError("export: --frame-id applies to moveit-grasp only")
+        options["frame_id"] = args.frame_id
+    if args.approach_frame is not None:
+        if args.format != "moveit-grasp":
+            raise UsageError("export: --approach-frame applies to moveit-grasp only")
+        options["approach_frame"] = args.approach_frame
+    result = export(_read_json(args.plan), args.format, args.top, **options)
+    if args.out:
+        try:
+            Path(args.out).write_text(json.dumps(result, indent=2, allow_nan=False) + "\n")
+        except OSError as error:
+            raise UsageError(f"{args.out}: cannot write: {error.strerror}") from None
+        print(f"wrote {args.out}: {args.format} of grasp {args.top}")
+        return
+    _print_json(result)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -664,3 +664,188 @@ class JobRecord(BaseModel):
 
 class JobList(BaseModel):
     jobs: list[JobRecord] = Field(description="in the order they were created (and are run)")
+
+
+# exports of a plan's grasp (planner.export) -------------------------------------------------
+# The ROS messages as JSON, field for field: the names and nesting of the message definitions
+# (ROS 2: builtin_interfaces Time and Duration have sec and nanosec).
+
+
+class RosTime(BaseModel):
+    """``builtin_interfaces/Time`` (zero: the latest available transform)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    sec: int
+    nanosec: int = Field(ge=0, lt=1_000_000_000)
+
+
+class RosDuration(BaseModel):
+    """``builtin_interfaces/Duration``."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    sec: int
+    nanosec: int = Field(ge=0, lt=1_000_000_000)
+
+
+class RosHeader(BaseModel):
+    """``std_msgs/Header``."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    stamp: RosTime
+    frame_id: str
+
+
+class RosJointTrajectoryPoint(BaseModel):
+    """``trajectory_msgs/JointTrajectoryPoint``: values in the order of ``joint_names``."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    positions: list[float] = Field(description="rad or m")
+    velocities: list[float] = Field(description="empty: not specified")
+    accelerations: list[float] = Field(description="empty: not specified")
+    effort: list[float] = Field(description="N m or N; empty: not specified")
+    time_from_start: RosDuration
+
+
+class RosJointTrajectory(BaseModel):
+    """``trajectory_msgs/JointTrajectory``."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    header: RosHeader
+    joint_names: list[str] = Field(description="the hand's joints, in the plan's order")
+    points: list[RosJointTrajectoryPoint]
+
+
+class RosPoint(BaseModel):
+    """``geometry_msgs/Point`` (m)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    x: float
+    y: float
+    z: float
+
+
+class RosQuaternion(BaseModel):
+    """``geometry_msgs/Quaternion``: unit, w >= 0."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    x: float
+    y: float
+    z: float
+    w: float
+
+
+class RosPose(BaseModel):
+    """``geometry_msgs/Pose``."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    position: RosPoint
+    orientation: RosQuaternion
+
+
+class RosPoseStamped(BaseModel):
+    """``geometry_msgs/PoseStamped``."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    header: RosHeader
+    pose: RosPose
+
+
+class RosVector3(BaseModel):
+    """``geometry_msgs/Vector3``."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    x: float
+    y: float
+    z: float
+
+
+class RosVector3Stamped(BaseModel):
+    """``geometry_msgs/Vector3Stamped``."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    header: RosHeader
+    vector: RosVector3
+
+
+class MoveItGripperTranslation(BaseModel):
+    """``moveit_msgs/GripperTranslation``: a straight motion of the palm."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    direction: RosVector3Stamped = Field(description="unit, in the header's frame")
+    desired_distance: float = Field(description="m")
+    min_distance: float = Field(description="m")
+
+
+class MoveItGrasp(BaseModel):
+    """``moveit_msgs/Grasp`` of a plan's grasp (``planner.export.moveit_grasp``): the palm
+    pose in the mesh frame M (the frame of the collision object made from the mesh file),
+    the approach along the palm's +z, the retreats back along it, the pre-grasp posture and
+    the grasp posture with the squeeze torques as efforts."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    id: str
+    pre_grasp_posture: RosJointTrajectory
+    grasp_posture: RosJointTrajectory
+    grasp_pose: RosPoseStamped = Field(description="the palm frame P in M: X_MO inv(X_PO)")
+    grasp_quality: float = Field(description="the grasp's PM")
+    pre_grasp_approach: MoveItGripperTranslation
+    post_grasp_retreat: MoveItGripperTranslation
+    post_place_retreat: MoveItGripperTranslation
+    max_contact_force: float = Field(description="N; 0: no limit")
+    allowed_touch_objects: list[str]
+
+
+class RosJointState(BaseModel):
+    """``sensor_msgs/JointState`` of one posture of a plan's grasp
+    (``planner.export.joint_state``)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    header: RosHeader
+    name: list[str] = Field(description="the hand's joint names (a URDF's, when imported)")
+    position: list[float] = Field(description="rad or m, in the order of name")
+    velocity: list[float]
+    effort: list[float] = Field(description="the squeeze torques (N m), or empty")
+
+
+class FramedPose(BaseModel):
+    """The pose of frame ``child`` in frame ``parent`` (``name`` is ``X_<parent><child>``)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    parent: str
+    child: str
+    name: str
+    matrix: Matrix = Field(description="4x4 homogeneous, row-major")
+    position: RosPoint
+    orientation: RosQuaternion
+
+
+class PalmPose(BaseModel):
+    """The palm's pose relative to the object (``planner.export.palm_pose``): in the mesh
+    frame M, or the body frame O for a plan without a mesh (``frame``), and its inverse."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    hand: str | None
+    mesh: str | None
+    top: int
+    pm: float
+    frame: Literal["M", "O"]
+    frames: dict[str, str] = Field(description="what each frame letter means")
+    palm_in_object: FramedPose = Field(description="X_MP = X_MO inv(X_PO)")
+    object_in_palm: FramedPose = Field(description="X_PM, the inverse")
+    joints: dict[str, float] = Field(description="the grasp posture, joint name -> value")

@@ -20,7 +20,7 @@ import base64
 import tempfile
 import uuid
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from fastapi import APIRouter, Query
@@ -29,13 +29,23 @@ from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, Field
 
 from api.errors import Conflict, NotFound, PayloadTooLarge
-from api.models import EvaluationResult, InlineMesh, PlanRecord, PlanRequest, Problem
+from api.models import (
+    EvaluationResult,
+    InlineMesh,
+    MoveItGrasp,
+    PalmPose,
+    PlanRecord,
+    PlanRequest,
+    Problem,
+    RosJointState,
+)
 from api.pool import PlanPoolDep, PoolDep
 from api.resolve import resolve_hand
 from api.routers.meshes import store_mesh
 from api.settings import Settings, SettingsDep
 from api.store import Store, StoreDep
 from planner.evaluate import evaluate_grasp, plan_evaluation_input
+from planner.export import export
 from planner.geometry.body import body_frame, mesh_in_body_frame
 from planner.geometry.mesh import MeshError, ObjectMesh, load_mesh, mesh_from_bytes
 from planner.plan import PlanOptions, plan
@@ -412,3 +422,76 @@ async def get_plan_evaluation(
             "there is nothing to evaluate"
         )
     return await pool.run(plan_evaluation, store, record, top)
+
+
+# --------------------------------------------------------------------------------------------
+# exports for a robot (planner.export)
+# --------------------------------------------------------------------------------------------
+
+ExportFormat = Literal["moveit-grasp", "joint-state", "palm-pose"]
+ExportPosture = Literal["grasp", "squeeze", "pregrasp"]
+FRAME_ID_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9_./-]*$"
+
+
+@router.get(
+    "/{plan_id}/export",
+    operation_id="export_plan_grasp",
+    summary="a planned grasp for a robot: moveit_msgs/Grasp, sensor_msgs/JointState or the "
+    "palm's pose, in the mesh frame (planner.export)",
+    response_model=MoveItGrasp | RosJointState | PalmPose,
+    responses={
+        200: {"description": "the export; its shape is the format's"},
+        404: {"model": Problem, "description": "unknown plan id"},
+        409: {"model": Problem, "description": "the plan found no grasp"},
+        422: {
+            "model": Problem,
+            "description": "a bad format, posture or frame id, top beyond the plan's grasps, "
+            "or a grasp without the pre-grasp and squeeze the export needs",
+        },
+    },
+)
+def get_plan_export(
+    plan_id: PlanId,
+    store: StoreDep,
+    export_format: Annotated[
+        ExportFormat,
+        Query(
+            alias="format",
+            description="moveit-grasp (default), joint-state or palm-pose",
+        ),
+    ] = "moveit-grasp",
+    top: Annotated[int, Query(ge=0, le=10_000, description="which grasp of top (0: first)")] = 0,
+    posture: Annotated[
+        ExportPosture | None,
+        Query(
+            description="joint-state: grasp (default), squeeze or pregrasp; moveit-grasp: the "
+            "grasp_posture, grasp (default) or squeeze"
+        ),
+    ] = None,
+    frame_id: Annotated[
+        str | None,
+        Query(
+            min_length=1,
+            max_length=200,
+            pattern=FRAME_ID_PATTERN,
+            description="moveit-grasp: the object's name in the planning scene, whose frame is "
+            "the mesh file's (default object)",
+        ),
+    ] = None,
+) -> Any:
+    record = _stored(store, plan_id)
+    if not record["result"]["found"]:
+        raise Conflict(
+            f"plan {plan_id!r} found no grasp ({record['result']['reason']}); "
+            "there is nothing to export"
+        )
+    options: dict[str, Any] = {}
+    if posture is not None:
+        options["posture"] = posture
+    if export_format == "moveit-grasp":
+        options["grasp_id"] = f"{plan_id}/{top}"
+        if frame_id is not None:
+            options["frame_id"] = frame_id
+    elif frame_id is not None:
+        raise ValueError("frame_id: applies to format moveit-grasp only")
+    return export(record["result"], export_format, top, **options)

@@ -679,3 +679,30 @@ def test_openapi_documents_the_message_shapes(service):
 
     for schema_name, ros_type in zip(refs, FORMAT_MESSAGE.values(), strict=True):
         check(schema_name, ros_type)
+
+
+def test_service_answers_match_the_openapi_document(service):
+    """Every answer of the route, 200 of each format and its errors, conforms to the document
+    (the generated requests of tests/test_api_schemathesis.py only reach unknown plans)."""
+    schemathesis = pytest.importorskip("schemathesis")
+    from schemathesis.checks import (
+        content_type_conformance,
+        response_schema_conformance,
+        status_code_conformance,
+    )
+
+    client, record, none_id = service
+    schema = schemathesis.openapi.from_asgi("/openapi.json", client.app)
+    operation = schema["/v1/plans/{plan_id}/export"]["GET"]
+    checks = [status_code_conformance, content_type_conformance, response_schema_conformance]
+    for plan_id, query, status in [
+        *((record["id"], {"format": fmt, "top": 1}, 200) for fmt in FORMAT_MESSAGE),
+        (record["id"], {"format": "joint-state", "posture": "squeeze"}, 200),
+        (none_id, {}, 409),
+        ("0123456789abcdef", {}, 404),
+        (record["id"], {"top": 99}, 422),
+    ]:
+        case = operation.Case(path_parameters={"plan_id": plan_id}, query=query)
+        response = case.call()
+        assert response.status_code == status, response.text
+        case.validate_response(response, checks=checks)

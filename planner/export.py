@@ -539,8 +539,14 @@ def moveit_grasp(
         )
     if max_contact_force is None:
         max_contact_force = _max_contact_force(taking, len(grasp.get("contacts") or []))
-    elif isinstance(max_contact_force, bool) or not isinstance(max_contact_force, int | float):
-        raise ValueError(f"max_contact_force: expected a number (N), got {max_contact_force!r}")
+    elif (
+        isinstance(max_contact_force, bool)
+        or not isinstance(max_contact_force, int | float)
+        or not math.isfinite(max_contact_force)
+    ):
+        raise ValueError(
+            f"max_contact_force: expected a finite number (N), got {max_contact_force!r}"
+        )
     if allowed_touch_objects is None:
         allowed_touch_objects = [frame_id]
     if not isinstance(allowed_touch_objects, list) or not all(

@@ -498,6 +498,10 @@ def test_bad_options_and_a_grasp_without_a_squeeze(doc):
         moveit_grasp(doc, approach_frame="world")
     with pytest.raises(ValueError, match="min_distance: at most the approach distance"):
         moveit_grasp(doc, min_distance=1.0)
+    with pytest.raises(ValueError, match="max_contact_force: expected a finite number"):
+        moveit_grasp(doc, max_contact_force=float("inf"))
+    with pytest.raises(ValueError, match="time_from_start"):
+        moveit_grasp(doc, time_from_start=-1.0)
     with pytest.raises(ValueError, match="format: unknown 'urdf'"):
         export(doc, "urdf")
     with pytest.raises(ValueError, match="palm-pose: does not take posture"):

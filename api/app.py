@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 from contextlib import asynccontextmanager
 from http import HTTPStatus
 from typing import Any
@@ -18,10 +19,12 @@ from api.pool import WorkerPool
 from api.routers import evaluations, hands, health, jobs, meshes, plans, tasks
 from api.routers.health import Metrics, MetricsMiddleware
 from api.routers.plans import prune_plans
-from api.settings import Settings
+from api.settings import Settings, setting_warnings, store_line
 from api.store import Store
 
 __all__ = ["create_app"]
+
+log = logging.getLogger("api")
 
 
 class BodyLimitMiddleware:
@@ -124,8 +127,15 @@ def _problem_media_types(schema: dict[str, Any]) -> dict[str, Any]:
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
-    """The service, with its own store, worker pools (default and plans) and metrics."""
-    settings = settings or Settings()
+    """The service, with its own store, worker pools (default and plans) and metrics.
+
+    Without ``settings`` (``uvicorn api.app:create_app --factory``) they are read from the
+    environment, and the variables nothing reads and the store's folder are logged."""
+    if settings is None:
+        for warning in setting_warnings():
+            log.warning(warning)
+        settings = Settings()
+        log.info(store_line(settings))
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):

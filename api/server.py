@@ -8,6 +8,9 @@ throughput of a 2-core machine; BENCHMARKS.md, "Service load".) The parent only 
 it restarts a process that dies (unless it died while starting: then it stops them all and
 exits with status 1) and stops them all on SIGINT or SIGTERM. Where the platform
 has no ``SO_REUSEPORT`` the processes fall back to uvicorn's shared socket.
+
+At start-up ``serve`` names on stderr each ``GRASP_PLANNER_*`` variable
+that nothing reads (a misspelt setting) and says where the store is.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import multiprocessing
 import os
 import signal
 import socket
+import sys
 import threading
 import time
 
@@ -70,21 +74,29 @@ def serve(
         _supervise(host, port, processes, access_log)
 
 
+def _say(line: str) -> None:
+    print(f"grasp-planner serve: {line}", file=sys.stderr, flush=True)
+
+
 def _check_settings() -> None:
     """Read the settings once here, so that a bad one stops ``serve`` at once with a message
-    (ValueError) instead of failing in every server process."""
+    (ValueError) instead of failing in every server process; warn of the variables nothing
+    reads first (a misspelt name may be why a setting is bad), then say where the store is."""
     from pydantic import ValidationError
 
-    from api.settings import Settings
+    from api.settings import Settings, setting_warnings, store_line
 
+    for warning in setting_warnings():
+        _say(f"warning: {warning}")
     try:
-        Settings()
+        settings = Settings()
     except ValidationError as error:
         problems = "; ".join(
             f"GRASP_PLANNER_{'_'.join(str(p) for p in e['loc']).upper()}: {e['msg']}"
             for e in error.errors()
         )
         raise ValueError(f"settings: {problems}") from None
+    _say(store_line(settings))
 
 
 def _shared_socket(host: str, port: int, listen: bool = True) -> socket.socket:
@@ -106,8 +118,10 @@ def _run(host: str, port: int, access_log: bool, sock: socket.socket | None) -> 
     import uvicorn
 
     from api.app import create_app
+    from api.settings import Settings
 
-    config = uvicorn.Config(create_app(), host=host, port=port, access_log=access_log)
+    # the settings given: create_app() would report them again, in each process
+    config = uvicorn.Config(create_app(Settings()), host=host, port=port, access_log=access_log)
     server = uvicorn.Server(config)
     server.run(sockets=None if sock is None else [sock])
 

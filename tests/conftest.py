@@ -33,6 +33,15 @@ def random_rotation(rng):
     )
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _data_home(tmp_path_factory):
+    """``$XDG_DATA_HOME`` in a temporary folder for the whole run (servers started by tests
+    inherit it): the service's default store is never the real home's."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("XDG_DATA_HOME", str(tmp_path_factory.mktemp("data-home")))
+        yield
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)

@@ -15,9 +15,9 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from api.affinity import available_cores, claim_core, pin_thread
 from api.errors import PROBLEM_JSON, install_error_handlers, require_api_key
 from api.jobs import JobRunner
+from api.metrics import Metrics, MetricsMiddleware
 from api.pool import WorkerPool
 from api.routers import evaluations, hands, health, jobs, meshes, plans, tasks
-from api.routers.health import Metrics, MetricsMiddleware
 from api.routers.plans import prune_plans
 from api.settings import Settings, setting_warnings, store_line
 from api.store import Store
@@ -180,6 +180,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         initializer=lambda: pin_thread(everywhere),  # started from the pinned event loop
     )
     app.state.metrics = Metrics()
+    app.state.metrics.watch(app.state.pool)
+    app.state.metrics.watch(app.state.plan_pool)
     app.state.jobs = JobRunner(app.state.store, settings)
     install_error_handlers(app)
 

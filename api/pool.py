@@ -65,6 +65,13 @@ class WorkerPool:
         self._pending = 0
         self._running = 0
         self.rejected = 0
+        self.listener: Callable[[bool], None] | None = None
+        """Called after each change of the counts, under the pool's lock, with whether a job
+        was refused (:meth:`api.metrics.Metrics.watch`)."""
+
+    def _changed(self, refused: bool = False) -> None:
+        if self.listener is not None:
+            self.listener(refused)
 
     @property
     def pending(self) -> int:
@@ -84,21 +91,25 @@ class WorkerPool:
         if not self._slots.acquire(blocking=False):
             with self._lock:
                 self.rejected += 1
+                self._changed(refused=True)
             raise PoolFull(
                 self.busy.format(capacity=self.capacity) + "; retry later", self.retry_after
             )
         with self._lock:
             self._pending += 1
+            self._changed()
 
         def job() -> T:
             with self._lock:
                 self._running += 1
+                self._changed()
             try:
                 return fn(*args)
             finally:
                 with self._lock:
                     self._running -= 1
                     self._pending -= 1
+                    self._changed()
                 self._slots.release()
 
         try:
@@ -106,6 +117,7 @@ class WorkerPool:
         except RuntimeError:  # shut down
             with self._lock:
                 self._pending -= 1
+                self._changed()
             self._slots.release()
             raise
 

@@ -9,7 +9,9 @@ it restarts a process that dies (unless it died while starting: then it stops th
 exits with status 1) and stops them all on SIGINT or SIGTERM. Where the platform
 has no ``SO_REUSEPORT`` the processes fall back to uvicorn's shared socket.
 
-At start-up ``serve`` names on stderr each ``GRASP_PLANNER_*`` variable
+The processes of one server share a fresh folder for their metrics, removed when the server
+stops, so that ``/metrics`` reports the server's totals whichever process answers
+(:mod:`api.metrics`). At start-up ``serve`` names on stderr each ``GRASP_PLANNER_*`` variable
 that nothing reads (a misspelt setting) and says where the store is.
 """
 
@@ -57,21 +59,30 @@ def serve(
     if workers is not None:  # read by Settings() in every process
         os.environ["GRASP_PLANNER_WORKERS"] = str(workers)
     _check_settings()
+    # the metrics of one process stay in memory; those of several go to a folder of this
+    # server's own (api.metrics), never one from the environment that another may share.
+    # Before anything imports prometheus_client: it reads the variable as it is imported.
+    for name in ("PROMETHEUS_MULTIPROC_DIR", "prometheus_multiproc_dir"):
+        os.environ.pop(name, None)
     if processes <= 1:
         _run(host, port, access_log, None)
-    elif not hasattr(socket, "SO_REUSEPORT"):  # pragma: no cover - not Linux or BSD
-        import uvicorn
+        return
+    from api.metrics import server_directory
 
-        uvicorn.run(
-            "api.app:create_app",
-            factory=True,
-            host=host,
-            port=port,
-            workers=processes,
-            access_log=access_log,
-        )
-    else:
-        _supervise(host, port, processes, access_log)
+    with server_directory() as directory:
+        if not hasattr(socket, "SO_REUSEPORT"):  # pragma: no cover - not Linux or BSD
+            import uvicorn
+
+            uvicorn.run(
+                "api.app:create_app",
+                factory=True,
+                host=host,
+                port=port,
+                workers=processes,
+                access_log=access_log,
+            )
+        else:
+            _supervise(host, port, processes, access_log, directory)
 
 
 def _say(line: str) -> None:
@@ -139,8 +150,11 @@ def _orphan_watch(parent: int) -> None:
     os.kill(os.getpid(), signal.SIGTERM)
 
 
-def _supervise(host: str, port: int, processes: int, access_log: bool) -> None:
-    """Start ``processes`` servers, keep them running, stop them on SIGINT or SIGTERM."""
+def _supervise(host: str, port: int, processes: int, access_log: bool, metrics: str) -> None:
+    """Start ``processes`` servers, keep them running, stop them on SIGINT or SIGTERM;
+    ``metrics`` is the folder of their metric files."""
+    from api.metrics import process_gone
+
     # bound (not listening) here first: a port in use fails at once, in the parent
     probe = _shared_socket(host, port, listen=False)
     context = multiprocessing.get_context("spawn")
@@ -171,6 +185,7 @@ def _supervise(host: str, port: int, processes: int, access_log: bool) -> None:
                         f"grasp-planner serve: a server process exited {lived:.1f} s after it "
                         f"started (exit code {child.exitcode}); its error is above"
                     )
+                process_gone(metrics, child.pid)  # its gauges go, its counts stay
                 time.sleep(RESTART_PAUSE)
                 children[i], births[i] = started(), time.monotonic()
             time.sleep(0.2)

@@ -10,7 +10,9 @@ them a fresh folder of their own (:func:`server_directory`) in ``PROMETHEUS_MULT
 read by prometheus_client as it is imported, so each process writes its values into files
 there and ``/metrics``, whichever process answers, sums them (prometheus_client's
 multiprocess mode). Counters and histograms keep the counts of processes that have exited;
-the pool gauges add up the live processes only (``livesum``).
+the pool gauges add up the live processes only (``livesum``). The supervisor removes the folder
+when it stops; when it was killed, its processes remove it as they stop
+(:func:`leave_directory`).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import tempfile
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram, generate_latest
 from prometheus_client.multiprocess import MultiProcessCollector, mark_process_dead
@@ -32,6 +35,7 @@ __all__ = [
     "MULTIPROCESS_VARIABLE",
     "Metrics",
     "MetricsMiddleware",
+    "leave_directory",
     "process_gone",
     "route_template",
     "server_directory",
@@ -196,3 +200,17 @@ def server_directory() -> Iterator[str]:
 def process_gone(directory: str, pid: int) -> None:
     """Drop the live gauges of the server process ``pid`` that has exited (its counts stay)."""
     mark_process_dead(pid, directory)
+
+
+def leave_directory() -> None:
+    """For a server process whose supervisor was killed (nothing else removes the folder):
+    remove this process's metric files, and the folder once it is empty (the last to go)."""
+    directory = os.environ.get(MULTIPROCESS_VARIABLE)
+    if not directory:
+        return
+    for path in Path(directory).glob(f"*_{os.getpid()}.db"):
+        path.unlink(missing_ok=True)
+    try:
+        os.rmdir(directory)
+    except OSError:  # another process's files are still there, or it is gone already
+        pass

@@ -139,8 +139,22 @@ def _run(host: str, port: int, access_log: bool, sock: socket.socket | None) -> 
 
 def _child(host: str, port: int, access_log: bool) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops us with SIGTERM
-    threading.Thread(target=_orphan_watch, args=(os.getppid(),), daemon=True).start()
-    _run(host, port, access_log, _shared_socket(host, port))
+    # uvicorn stops on SIGTERM, then raises it again to end the process: as SystemExit here,
+    # so that the cleanup below runs
+    signal.signal(signal.SIGTERM, _terminated)
+    parent = os.getppid()
+    threading.Thread(target=_orphan_watch, args=(parent,), daemon=True).start()
+    try:
+        _run(host, port, access_log, _shared_socket(host, port))
+    finally:
+        if os.getppid() != parent:  # the supervisor was killed: it removes no folder now
+            from api.metrics import leave_directory
+
+            leave_directory()
+
+
+def _terminated(signum: int, _frame: object) -> None:
+    raise SystemExit(128 + signum)
 
 
 def _orphan_watch(parent: int) -> None:

@@ -18,7 +18,7 @@ from api.app import create_app
 from api.metrics import MULTIPROCESS_VARIABLE, Metrics, MetricsMiddleware, server_directory
 from api.settings import Settings
 from tests.test_api_e2e import wait_ready
-from tests.test_api_server import HOST, free_port, servers, start
+from tests.test_api_server import HOST, free_port, servers, start, wait_gone
 
 httpx = pytest.importorskip("httpx")
 fastapi_testclient = pytest.importorskip("fastapi.testclient")
@@ -172,6 +172,26 @@ def test_two_processes_report_their_totals_in_every_scrape(tmp_path, monkeypatch
         assert not os.listdir(shared)
         process.send_signal(signal.SIGTERM)
         assert process.wait(timeout=60) == 0
+        assert not folder.exists()
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
+@pytest.mark.skipif(not hasattr(socket, "SO_REUSEPORT"), reason="no SO_REUSEPORT")
+def test_servers_of_a_killed_supervisor_remove_their_folder(tmp_path):
+    port = free_port()
+    process = start(tmp_path / "store", port, processes=2)
+    try:
+        wait_ready(process, f"http://{HOST}:{port}")
+        pids = servers(process.pid)
+        (folder,) = {metrics_folder(pid) for pid in pids}
+        assert folder.is_dir()
+        process.kill()  # SIGKILL: the supervisor removes nothing
+        process.wait()
+        assert wait_gone(pids, 60) == set()
         assert not folder.exists()
     finally:
         if process.poll() is None:

@@ -8,6 +8,11 @@ throughput of a 2-core machine; BENCHMARKS.md, "Service load".) The parent only 
 it restarts a process that dies (unless it died while starting: then it stops them all and
 exits with status 1) and stops them all on SIGINT or SIGTERM. Where the platform
 has no ``SO_REUSEPORT`` the processes fall back to uvicorn's shared socket.
+
+The processes of one server share a fresh folder for their metrics, removed when the server
+stops, so that ``/metrics`` reports the server's totals whichever process answers
+(:mod:`api.metrics`). At start-up ``serve`` names on stderr each ``GRASP_PLANNER_*`` variable
+that nothing reads (a misspelt setting) and says where the store is.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import multiprocessing
 import os
 import signal
 import socket
+import sys
 import threading
 import time
 
@@ -53,38 +59,55 @@ def serve(
     if workers is not None:  # read by Settings() in every process
         os.environ["GRASP_PLANNER_WORKERS"] = str(workers)
     _check_settings()
+    # the metrics of one process stay in memory; those of several go to a folder of this
+    # server's own (api.metrics), never one from the environment that another may share.
+    # Before anything imports prometheus_client: it reads the variable as it is imported.
+    for name in ("PROMETHEUS_MULTIPROC_DIR", "prometheus_multiproc_dir"):
+        os.environ.pop(name, None)
     if processes <= 1:
         _run(host, port, access_log, None)
-    elif not hasattr(socket, "SO_REUSEPORT"):  # pragma: no cover - not Linux or BSD
-        import uvicorn
+        return
+    from api.metrics import server_directory
 
-        uvicorn.run(
-            "api.app:create_app",
-            factory=True,
-            host=host,
-            port=port,
-            workers=processes,
-            access_log=access_log,
-        )
-    else:
-        _supervise(host, port, processes, access_log)
+    with server_directory() as directory:
+        if not hasattr(socket, "SO_REUSEPORT"):  # pragma: no cover - not Linux or BSD
+            import uvicorn
+
+            uvicorn.run(
+                "api.app:create_app",
+                factory=True,
+                host=host,
+                port=port,
+                workers=processes,
+                access_log=access_log,
+            )
+        else:
+            _supervise(host, port, processes, access_log, directory)
+
+
+def _say(line: str) -> None:
+    print(f"grasp-planner serve: {line}", file=sys.stderr, flush=True)
 
 
 def _check_settings() -> None:
     """Read the settings once here, so that a bad one stops ``serve`` at once with a message
-    (ValueError) instead of failing in every server process."""
+    (ValueError) instead of failing in every server process; warn of the variables nothing
+    reads first (a misspelt name may be why a setting is bad), then say where the store is."""
     from pydantic import ValidationError
 
-    from api.settings import Settings
+    from api.settings import Settings, setting_warnings, store_line
 
+    for warning in setting_warnings():
+        _say(f"warning: {warning}")
     try:
-        Settings()
+        settings = Settings()
     except ValidationError as error:
         problems = "; ".join(
             f"GRASP_PLANNER_{'_'.join(str(p) for p in e['loc']).upper()}: {e['msg']}"
             for e in error.errors()
         )
         raise ValueError(f"settings: {problems}") from None
+    _say(store_line(settings))
 
 
 def _shared_socket(host: str, port: int, listen: bool = True) -> socket.socket:
@@ -106,16 +129,32 @@ def _run(host: str, port: int, access_log: bool, sock: socket.socket | None) -> 
     import uvicorn
 
     from api.app import create_app
+    from api.settings import Settings
 
-    config = uvicorn.Config(create_app(), host=host, port=port, access_log=access_log)
+    # the settings given: create_app() would report them again, in each process
+    config = uvicorn.Config(create_app(Settings()), host=host, port=port, access_log=access_log)
     server = uvicorn.Server(config)
     server.run(sockets=None if sock is None else [sock])
 
 
 def _child(host: str, port: int, access_log: bool) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops us with SIGTERM
-    threading.Thread(target=_orphan_watch, args=(os.getppid(),), daemon=True).start()
-    _run(host, port, access_log, _shared_socket(host, port))
+    # uvicorn stops on SIGTERM, then raises it again to end the process: as SystemExit here,
+    # so that the cleanup below runs
+    signal.signal(signal.SIGTERM, _terminated)
+    parent = os.getppid()
+    threading.Thread(target=_orphan_watch, args=(parent,), daemon=True).start()
+    try:
+        _run(host, port, access_log, _shared_socket(host, port))
+    finally:
+        if os.getppid() != parent:  # the supervisor was killed: it removes no folder now
+            from api.metrics import leave_directory
+
+            leave_directory()
+
+
+def _terminated(signum: int, _frame: object) -> None:
+    raise SystemExit(128 + signum)
 
 
 def _orphan_watch(parent: int) -> None:
@@ -125,8 +164,11 @@ def _orphan_watch(parent: int) -> None:
     os.kill(os.getpid(), signal.SIGTERM)
 
 
-def _supervise(host: str, port: int, processes: int, access_log: bool) -> None:
-    """Start ``processes`` servers, keep them running, stop them on SIGINT or SIGTERM."""
+def _supervise(host: str, port: int, processes: int, access_log: bool, metrics: str) -> None:
+    """Start ``processes`` servers, keep them running, stop them on SIGINT or SIGTERM;
+    ``metrics`` is the folder of their metric files."""
+    from api.metrics import process_gone
+
     # bound (not listening) here first: a port in use fails at once, in the parent
     probe = _shared_socket(host, port, listen=False)
     context = multiprocessing.get_context("spawn")
@@ -157,6 +199,7 @@ def _supervise(host: str, port: int, processes: int, access_log: bool) -> None:
                         f"grasp-planner serve: a server process exited {lived:.1f} s after it "
                         f"started (exit code {child.exitcode}); its error is above"
                     )
+                process_gone(metrics, child.pid)  # its gauges go, its counts stay
                 time.sleep(RESTART_PAUSE)
                 children[i], births[i] = started(), time.monotonic()
             time.sleep(0.2)

@@ -37,6 +37,7 @@ what to run and records what finished.
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import itertools
 import json
 import os
@@ -358,6 +359,9 @@ class ProcessExecutor:
         return handle.result()
 
 
+RAY_MISSING = "--ray needs Ray: pip install 'grasp-planner[ray]' (or pip install ray)"
+
+
 class RayExecutor:
     """Ray: ``ray.init(address=address)``; a local Ray with ``workers`` CPUs when no address
     is given. Each item is one Ray task running :func:`run_item` (the meshes must be
@@ -367,6 +371,8 @@ class RayExecutor:
     name = "ray"
 
     def __init__(self, address: str | None = None, workers: int | None = None):
+        if importlib.util.find_spec("ray") is None:  # said at once, before any progress shows
+            raise ValueError(RAY_MISSING)
         self.address, self.workers = address, workers
         self._started = False
 
@@ -374,9 +380,7 @@ class RayExecutor:
         try:
             import ray
         except ImportError:
-            raise ValueError(
-                "--ray needs Ray: pip install 'grasp-planner[ray]' (or pip install ray)"
-            ) from None
+            raise ValueError(RAY_MISSING) from None
         self._ray = ray
         if not ray.is_initialized():
             kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,6 +19,8 @@ from planner.serialize import jsonable
 __all__ = ["main"]
 
 EXIT_USAGE = 2
+EXIT_BROKEN_PIPE = 141
+"""128 + SIGPIPE: what a shell reports for a command whose reader closed the pipe."""
 
 
 class UsageError(Exception):
@@ -222,7 +225,8 @@ def _import_hand(args: argparse.Namespace) -> None:
     out = Path(args.out)
     block = {
         "format": kind,
-        "file": str(source.resolve()),
+        # relative to the description's folder (as load_hand resolves it): the two move together
+        "file": _relative_to(source.resolve(), out.resolve().parent),
         "palm": args.palm,
         "tips": [t for t in args.tips.split(",") if t],
     }
@@ -246,6 +250,15 @@ def _import_hand(args: argparse.Namespace) -> None:
         f"wrote {out}: {len(hand.fingers)} fingers, {hand.dof} joints "
         f"({', '.join(f['name'] for f in summary['fingers'])})"
     )
+
+
+def _relative_to(path: Path, folder: Path) -> str:
+    """``path`` relative to ``folder`` (POSIX separators), absolute only where no relative
+    path exists (another drive)."""
+    try:
+        return Path(os.path.relpath(path, folder)).as_posix()
+    except ValueError:
+        return str(path)
 
 
 def _vector_or_list(text: str, flag: str) -> list:
@@ -403,8 +416,10 @@ def _batch(args: argparse.Namespace) -> int:
         bar.refresh()
 
     bar.n = 0
-    summary = run_batch(items, args.out, executor, progress=progress)
-    bar.close()
+    try:
+        summary = run_batch(items, args.out, executor, progress=progress)
+    finally:  # an error is printed after the bar, not under a bar drawn again at exit
+        bar.close()
     held = (
         f", {summary.held} held in MuJoCo" if any("verify" in i["options"] for i in items) else ""
     )
@@ -765,7 +780,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, ValueError) as error:
         print(f"grasp-planner: error: {error}", file=sys.stderr)
         return EXIT_USAGE
+    except BrokenPipeError:  # the reader left (``| head``): stop quietly, as cat does
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
     return status if isinstance(status, int) else 0
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that flushing it at exit raises no second error."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
 
 
 if __name__ == "__main__":

@@ -229,3 +229,24 @@ def test_cancel_stops_submitting_and_leaves_a_consistent_record(uninterrupted, t
     assert all(recorded[k] == reference[k] for k in recorded)
     rest = run_batch(items, out, ProcessExecutor(2))
     assert rest.skipped == 3 and _read(out) == reference
+
+
+def test_ray_missing_is_one_error_before_any_progress(tmp_path, capsys, monkeypatch):
+    """``batch --ray`` without Ray drew the progress bar twice before its error."""
+    import importlib.util
+
+    from planner.cli import main
+
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == "ray" else find_spec(name, *a)
+    )
+    manifest = tmp_path / "jobs.yaml"
+    manifest.write_text("items:\n  - {mesh: sample:box, hand: three-finger, task: pour}\n")
+    out = tmp_path / "results.jsonl"
+    assert main(["batch", str(manifest), "--out", str(out), "--ray", ""]) == 2
+    err = capsys.readouterr().err
+    from planner.batch import RAY_MISSING
+
+    assert err == f"grasp-planner: error: {RAY_MISSING}\n" and "pip install ray" in err
+    assert not out.exists()

@@ -66,6 +66,23 @@ def test_import_a_urdf_into_a_description_that_loads(tmp_path, capsys):
     assert len(hand.fingers) == 2 and hand.dof == 4
 
 
+def test_an_imported_description_names_its_model_relative_to_itself(tmp_path, capsys):
+    """As the docs say: the folder with the model and the description moves as a whole."""
+    models, hands = tmp_path / "project" / "models", tmp_path / "project" / "hands"
+    models.mkdir(parents=True)
+    hands.mkdir()
+    (models / "toy.urdf").write_text(TOY_URDF)
+    out = hands / "toy.yaml"
+    argv = ["hands", "import", str(models / "toy.urdf"), "--palm", "palm", "--tips", "a_tip,b_tip"]
+    assert main([*argv, "--tip-radius", "0.01", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert yaml.safe_load(out.read_text())["source"]["file"] == "../models/toy.urdf"
+    moved = tmp_path / "elsewhere"
+    (tmp_path / "project").rename(moved)
+    hand = load_hand(moved / "hands" / "toy.yaml")
+    assert len(hand.fingers) == 2 and hand.dof == 4
+
+
 def test_hand_errors_exit_2_with_one_line(tmp_path, capsys):
     urdf = tmp_path / "toy.urdf"
     urdf.write_text(TOY_URDF)

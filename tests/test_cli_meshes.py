@@ -105,3 +105,21 @@ def test_plan_takes_the_unit_and_warns_of_a_millimetre_mesh(tmp_path, capsys):
     assert a["grasp"]["pm"] == pytest.approx(b["grasp"]["pm"], rel=1e-6)  # float32 STL
     assert main(["plan", "--mesh", str(path), "--scale", "-1", *quick]) == 2
     assert "scale must be a finite number > 0" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [["meshes", "list"], ["tasks", "list"], ["hands", "list"]])
+def test_a_closed_pipe_ends_quietly(argv):
+    """``grasp-planner meshes list | head`` printed a BrokenPipeError traceback."""
+    import os
+    import subprocess
+    import sys
+
+    read, write = os.pipe()
+    os.close(read)  # the reader has gone before anything is written
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "planner.cli", *argv], stdout=write, stderr=subprocess.PIPE
+        )
+    finally:
+        os.close(write)
+    assert done.returncode == 141 and done.stderr == b"", done.stderr.decode()

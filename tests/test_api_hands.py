@@ -430,8 +430,11 @@ def test_bad_archive_fields_are_422(client, tmp_path, fields, title, detail):
 def test_missing_archive_fields_are_422(client):
     content = zip_of({"toy/toy.urdf": TOY_URDF})
     response = client.post("/v1/hands/archives", files={"archive": ("t.zip", content)})
-    body = assert_problem(response, 422, "model: Field required")
-    assert "palm" in body["detail"] and "tips" in body["detail"]
+    assert_problem(response, 422, "model: Field required")
+    response = client.post(
+        "/v1/hands/archives", files={"archive": ("t.zip", content)}, data={"model": "toy/toy.urdf"}
+    )  # palm and tips: required with a model file, not with a description
+    assert_problem(response, 422, "palm: required with a model file ('toy/toy.urdf')")
 
 
 @pytest.mark.parametrize(
@@ -450,3 +453,69 @@ def test_importer_errors_are_422_without_server_paths(client, tmp_path, files, d
     assert body["title"] == "Invalid hand model"
     assert str(tmp_path) not in body["detail"]
     assert not staging_dirs(tmp_path)
+
+
+# a description with its files, in one archive ----------------------------------------------
+
+
+def imported_description(tmp_path: Path) -> tuple[bytes, dict]:
+    """What `grasp-planner hands import` writes next to its model, zipped as a project."""
+    from planner.cli import main
+
+    project = tmp_path / "project"
+    (project / "models").mkdir(parents=True)
+    (project / "hands").mkdir()
+    (project / "models" / "toy.urdf").write_text(TOY_URDF)
+    out = project / "hands" / "toy.yaml"
+    argv = ["hands", "import", str(project / "models/toy.urdf"), "--palm", "palm"]
+    assert main([*argv, "--tips", "a_tip,b_tip", "--tip-radius", "0.008", "--out", str(out)]) == 0
+    members = {
+        "hands/toy.yaml": out.read_text(),
+        "models/toy.urdf": TOY_URDF,
+    }
+    return zip_of(members), hand_summary(load_hand(out))
+
+
+def post_archive(client, content: bytes, **fields):
+    return client.post("/v1/hands/archives", files={"archive": ("p.zip", content)}, data=fields)
+
+
+def test_a_described_model_uploads_in_one_archive(client, tmp_path, capsys):
+    content, local = imported_description(tmp_path)
+    capsys.readouterr()
+    response = post_archive(client, content, model="hands/toy.yaml")
+    assert response.status_code == 201, response.text
+    record = response.json()
+    assert record["format"] == "urdf" and record["parameters"] == {"description": "hands/toy.yaml"}
+    assert close(record["summary"], json_of(local) | {"source": "hands/toy.yaml"})
+    assert close(client.get(f"/v1/hands/{record['id']}").json(), record["summary"])
+    again = post_archive(client, content, model="hands/toy.yaml")  # the same upload: 200
+    assert again.status_code == 200 and again.json()["id"] == record["id"]
+
+
+@pytest.mark.parametrize(
+    ("file", "detail"),
+    [
+        ("/etc/passwd", "must be a path relative to the description that stays inside"),
+        ("../../outside.urdf", "must be a path relative to the description that stays inside"),
+        ("../models/missing.urdf", "no such file"),
+    ],
+)
+def test_a_description_reaching_outside_its_archive_is_refused(client, tmp_path, file, detail):
+    description = {
+        "name": "toy",
+        "source": {"format": "urdf", "file": file, "palm": "palm", "tips": ["a_tip", "b_tip"]},
+    }
+    content = zip_of({"hands/toy.json": json.dumps(description), "models/toy.urdf": TOY_URDF})
+    response = post_archive(client, content, model="hands/toy.json")
+    assert_problem(response, 422, detail)
+    assert str(tmp_path) not in response.text  # no server path in the answer
+    assert not staging_dirs(tmp_path)
+
+
+def test_fields_a_description_gives_are_refused_and_a_model_needs_palm_and_tips(client, tmp_path):
+    content, _ = imported_description(tmp_path)
+    response = post_archive(client, content, model="hands/toy.yaml", palm="palm")
+    assert_problem(response, 422, "palm: the description 'hands/toy.yaml' gives it")
+    response = post_archive(client, content, model="models/toy.urdf", tips="a_tip")
+    assert_problem(response, 422, "palm: required with a model file ('models/toy.urdf')")

@@ -321,7 +321,7 @@ def _import_archive(
             max_members=settings.max_archive_members,
             max_bytes=settings.max_archive_bytes,
         )
-        model = parameters["model"]
+        model = parameters.get("description") or parameters["model"]
         if model not in files:
             models = [f for f in files if PurePosixPath(f).suffix.lower() in MODEL_SUFFIXES]
             listed = ", ".join(models[:20]) + (", ..." if len(models) > 20 else "")
@@ -329,15 +329,23 @@ def _import_archive(
                 f"model: no file {model!r} in the archive; its model files (.urdf, .xml, "
                 f".mjcf): {listed or 'none'}"
             )
-        importer = hand_from_urdf if parameters["format"] == "urdf" else hand_from_mjcf
-        options = {
-            k: parameters[k] for k in ("tip_radius", "patch_radius", "name") if k in parameters
-        }
         path = staging.joinpath(*PurePosixPath(model).parts)
         try:
-            hand = importer(
-                path, palm=parameters["palm"], tips=parameters["tips"], root=staging, **options
-            )
+            if "description" in parameters:
+                hand, file_format = _described_hand(path, model, staging)
+                if "name" in parameters:
+                    hand = replace(hand, name=parameters["name"])
+            else:
+                importer = hand_from_urdf if parameters["format"] == "urdf" else hand_from_mjcf
+                options = {
+                    k: parameters[k]
+                    for k in ("tip_radius", "patch_radius", "name")
+                    if k in parameters
+                }
+                hand = importer(
+                    path, palm=parameters["palm"], tips=parameters["tips"], root=staging, **options
+                )
+                file_format = parameters["format"]
         except ValueError as exc:
             raise _public_message(exc, staging) from None
         hand = replace(hand, source=model)
@@ -351,7 +359,7 @@ def _import_archive(
                     raise
         store.put_hand(
             identifier,
-            file_format=parameters["format"],
+            file_format=file_format,
             filename=filename,
             size=len(content),
             parameters=parameters,
@@ -360,6 +368,34 @@ def _import_archive(
         )
     finally:
         remove_tree(staging)
+
+
+def _described_hand(path: Path, member: str, staging: Path) -> tuple[Hand, str]:
+    """The hand of a description inside an archive (what ``grasp-planner hands import``
+    writes, its ``source.file`` relative to it), and its model's format. Its files must lie
+    in the archive: ``source.file`` and ``source.root`` relative and inside, mesh and
+    ``package://`` references confined to the archive (``root`` defaults to its top)."""
+    data = parse_description_text(
+        path.read_text(encoding="utf-8", errors="replace"), member, PurePosixPath(member).suffix
+    )
+    if not isinstance(data, dict) or not isinstance(data.get("source"), dict):
+        return description_hand(data, member)[0], "description"
+    source = dict(data["source"])
+    for key in ("file", "root"):
+        if key in source:
+            value = source[key]
+            if not isinstance(value, str) or not value or "\x00" in value or "\\" in value:
+                raise HandError(f"{member}: source.{key}: expected a relative path, got {value!r}")
+            resolved = path.parent.joinpath(value).resolve()
+            if PurePosixPath(value).is_absolute() or not resolved.is_relative_to(staging.resolve()):
+                raise InvalidArchive(
+                    f"{member}: source.{key} {value!r}: must be a path relative to the "
+                    "description that stays inside the archive"
+                )
+            source[key] = str(staging / resolved.relative_to(staging.resolve()))
+    source.setdefault("root", str(staging))
+    hand = hand_from_dict({**data, "source": source}, member, base_dir=path.parent)
+    return hand, str(source.get("format", "description"))
 
 
 @router.post(
@@ -375,16 +411,28 @@ async def upload_hand_archive(
         UploadFile, File(description="a .zip or .tar.gz of the model file and its meshes")
     ],
     model: Annotated[
-        str, Form(description="the URDF or MJCF file's path inside the archive", max_length=1000)
-    ],
-    palm: Annotated[str, Form(description="the palm link (URDF) or body (MJCF)")],
-    tips: Annotated[
-        list[str],
-        Form(description="fingertip links (URDF) or bodies/sites (MJCF): repeated or a,b,c"),
+        str,
+        Form(
+            description="the URDF or MJCF file's path inside the archive; or a hand "
+            "description's (.yaml, .yml, .json: what `grasp-planner hands import` writes, its "
+            "source.file relative to it), which then gives palm, tips and the rest",
+            max_length=1000,
+        ),
     ],
     pool: PoolDep,
     store: StoreDep,
     settings: SettingsDep,
+    palm: Annotated[
+        str | None,
+        Form(description="the palm link (URDF) or body (MJCF); required with a model file"),
+    ] = None,
+    tips: Annotated[
+        list[str] | None,
+        Form(
+            description="fingertip links (URDF) or bodies/sites (MJCF): repeated or a,b,c; "
+            "required with a model file"
+        ),
+    ] = None,
     format: Annotated[
         Literal["urdf", "mjcf"] | None,
         Form(description="default: from the model file's suffix (.urdf; .xml, .mjcf)"),
@@ -399,15 +447,32 @@ async def upload_hand_archive(
     if len(content) > settings.max_upload_bytes:
         raise PayloadTooLarge(f"the archive exceeds {settings.max_upload_bytes} bytes")
     model_path = member_path(model, "model")
-    parameters: dict[str, Any] = {
-        "format": _model_format(format, model_path),
-        "model": str(model_path),
-        "palm": palm,
-        "tips": _split_names(tips),
-    }
-    for key, value in (("tip_radius", tip_radius), ("patch_radius", patch_radius)):
-        if value is not None:
-            parameters[key] = value
+    if model_path.suffix.lower() in DESCRIPTION_SUFFIXES:
+        given = {"palm": palm, "tips": tips, "format": format, "tip_radius": tip_radius}
+        given |= {"patch_radius": patch_radius}
+        for key, value in given.items():
+            if value is not None:
+                raise InvalidArchive(
+                    f"{key}: the description {str(model_path)!r} gives it (its source block); "
+                    "leave the field out, or give the model file as model"
+                )
+        parameters: dict[str, Any] = {"description": str(model_path)}
+    else:
+        for key, value in (("palm", palm), ("tips", tips)):
+            if not value:
+                raise InvalidArchive(
+                    f"{key}: required with a model file ({str(model_path)!r}); or give a hand "
+                    "description inside the archive as model"
+                )
+        parameters = {
+            "format": _model_format(format, model_path),
+            "model": str(model_path),
+            "palm": palm,
+            "tips": _split_names(tips),
+        }
+        for key, value in (("tip_radius", tip_radius), ("patch_radius", patch_radius)):
+            if value is not None:
+                parameters[key] = value
     if name:
         parameters["name"] = name
     filename = PurePosixPath(archive.filename).name if archive.filename else None

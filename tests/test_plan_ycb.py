@@ -18,11 +18,15 @@ its contacts, joint values and object pose alone, with independent code paths:
   exempts; no fingertip sphere sinks deeper than the planner's documented 5e-4 m tolerance;
 - the PM equals, to 1e-6 relative, ``pm_task`` of :func:`planner.evaluate.evaluate_grasp`
   given the contacts (with the grasp's tangents, so that the rows of J_h match), the task,
-  gamma, the mass and the task frame's orientation in O.
+  gamma, the mass and the task frame's orientation in O;
+- the plan's JSON, given to the evaluator as a user would (``grasp-planner evaluate
+  PLAN.json --top N``: :func:`planner.evaluate.plan_evaluation_input`), gives back every
+  measure the plan reports to 1e-9 relative, with J_h computed again from the posture.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from pathlib import Path
@@ -31,7 +35,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from planner.evaluate import evaluate_grasp
+from planner.evaluate import evaluate_grasp, plan_evaluation_input
 from planner.geometry import ycb
 from planner.geometry.mesh import load_mesh
 from planner.hands import vendor
@@ -41,6 +45,7 @@ from planner.hands.kinematics import forward_kinematics
 from planner.hands.mjcf import hand_from_mjcf
 from planner.plan import PlanOptions, plan
 from planner.tasks import get_task
+from tests.test_plan_evaluate import SHARED
 
 pytestmark = pytest.mark.slow
 
@@ -103,8 +108,11 @@ def allegro(cache):
 def recheck(result, obj, hand) -> list[str]:
     """Every problem found with every grasp of ``result`` (empty when all is well)."""
     problems = []
+    document = json.loads(json.dumps(result.to_dict()))  # what plan --out writes
     for rank, grasp in enumerate(result.top):
         for why in recheck_grasp(result, grasp, obj, hand):
+            problems.append(f"top[{rank}] ({grasp.stage}): {why}")
+        for why in recheck_evaluation(document, rank, hand):
             problems.append(f"top[{rank}] ({grasp.stage}): {why}")
     if result.found and result.grasp is not result.top[0]:
         problems.append("grasp is not top[0]")
@@ -188,6 +196,22 @@ def recheck_grasp(result, grasp, obj, hand) -> list[str]:
     pm = evaluate_grasp(data)["pm_task"]
     if not np.isclose(pm, grasp.pm, rtol=PM_RTOL, atol=0.0):
         problems.append(f"PM {grasp.pm!r} but the evaluator gives {pm!r}")
+    return problems
+
+
+def recheck_evaluation(document: dict, rank: int, hand) -> list[str]:
+    """The plan's own measures of grasp ``rank`` against ``grasp-planner evaluate``'s."""
+    out = evaluate_grasp(plan_evaluation_input(document, rank, hand=hand))
+    measures = document["top"][rank]["measures"]
+    problems = [
+        f"evaluate gives {key} = {out[key]!r}, the plan {measures[key]!r}"
+        for key in SHARED
+        if not np.isclose(out[key], measures[key], rtol=1e-9, atol=1e-12)
+    ]
+    if out["force_closure"] is not measures["force_closure"]:
+        problems.append("evaluate and the plan disagree on force closure")
+    if abs(out["tip_residual"] - measures["ik_residual"]) > 1e-12:
+        problems.append(f"tip residual {out['tip_residual']!r}, IK {measures['ik_residual']!r}")
     return problems
 
 

@@ -222,3 +222,52 @@ def test_fixed_contacts_far_away_are_refused():
     far = FixedContacts(points=[[2e3, 0], [-2e3, 0]], normals=[[1, 0], [-1, 0]])
     with pytest.raises(ValueError, match=r"contacts\.points: entries must be at most 1000 m"):
         plan(None, "planar-two-finger", "planar_unit", PlanOptions(contacts=far))
+
+
+# --------------------------------------------------------------------------------------------
+# the service: an absurd plan option is a 422 before any planning
+# --------------------------------------------------------------------------------------------
+
+
+def above(low: float):
+    return st.floats(min_value=low, exclude_min=True, allow_infinity=False)
+
+
+def below(high: float):
+    return st.floats(max_value=high, allow_infinity=False)
+
+
+ABSURD_OPTIONS = {
+    "mu": st.one_of(above(10.0), below(-1e-9)),
+    "mu_torsion": above(1.0),
+    "mass": st.one_of(above(1e4), below(0.0)),
+    "gamma": st.one_of(above(1.0), below(-1e-9)),
+    "clearance": above(1.0),
+    "time_budget": st.one_of(below(0.0), above(1e6)),
+    "candidates": st.one_of(st.integers(max_value=0), st.integers(min_value=10**6)),
+    "refine": st.integers(min_value=17),
+    "top_k": st.one_of(st.integers(max_value=0), st.integers(min_value=51)),
+    "cone_edges": st.one_of(st.integers(max_value=2), st.integers(min_value=65)),
+    "seed": st.one_of(st.integers(max_value=-1), st.integers(min_value=2**63)),
+}
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory):
+    pytest.importorskip("fastapi")
+    from tests.test_api import make_client
+
+    with make_client(tmp_path_factory.mktemp("store")) as c:
+        yield c
+
+
+@settings(max_examples=80, deadline=None, database=None, suppress_health_check=list(HealthCheck))
+@given(data=st.data())
+def test_an_absurd_plan_option_is_a_422_naming_it(client, data):
+    name = data.draw(st.sampled_from(sorted(ABSURD_OPTIONS)))
+    value = data.draw(ABSURD_OPTIONS[name])
+    body = {"mesh": "sample:box", "hand": "three-finger", "task": "pour"}
+    response = client.post("/v1/plans", json=body | {"options": {name: value}})
+    assert response.status_code == 422, (name, value, response.text)
+    assert response.headers["content-type"].startswith("application/problem+json")
+    assert name in response.json()["detail"], response.text

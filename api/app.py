@@ -13,6 +13,7 @@ from fastapi import APIRouter, Depends, FastAPI
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from api.affinity import available_cores, claim_core, pin_thread
+from api.docs import install_docs
 from api.errors import PROBLEM_JSON, install_error_handlers, require_api_key
 from api.jobs import JobRunner
 from api.metrics import Metrics, MetricsMiddleware
@@ -160,6 +161,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version="0.1.0",
         description="Task-oriented grasp evaluation after Li, Hsu & Sastry (1987).",
         lifespan=lifespan,
+        docs_url=None,  # api.docs serves them with their assets: no CDN
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.store = Store(settings.storage_dir)
@@ -190,6 +193,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         v1.include_router(module.router)
     app.include_router(v1)
     app.include_router(health.router)
+    install_docs(app)
 
     default_openapi = app.openapi
 

@@ -1,0 +1,57 @@
+"""The API's documentation pages, offline: ``/docs`` (Swagger UI) and ``/redoc`` (ReDoc) with
+their scripts, styles and icon served by this service from the ``fastapi-offline`` package
+(PyPI, MIT), never from a CDN, so they work on a machine without internet access. No Google
+fonts either. ``/`` leads to ``/docs`` until the service has a page of its own.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+
+from fastapi import FastAPI
+from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
+from fastapi.responses import HTMLResponse, RedirectResponse
+from fastapi.staticfiles import StaticFiles
+
+__all__ = ["ASSETS", "install_docs"]
+
+ASSETS = "/static/docs"
+"""Where the documentation's assets are served."""
+
+
+def _assets_folder() -> str:
+    """The folder of the packaged Swagger UI and ReDoc bundles."""
+    return str(resources.files("fastapi_offline") / "static")
+
+
+def install_docs(app: FastAPI) -> None:
+    """Serve ``/docs``, ``/redoc`` and their assets from this service, and ``/`` -> ``/docs``.
+
+    ``app`` must be built with ``docs_url=None, redoc_url=None`` (FastAPI's own pages load
+    their assets from a CDN)."""
+    app.mount(ASSETS, StaticFiles(directory=_assets_folder()), name="docs-assets")
+    title = f"{app.title} {app.version}"
+
+    @app.get("/docs", include_in_schema=False)
+    def swagger_ui() -> HTMLResponse:
+        return get_swagger_ui_html(
+            openapi_url=app.openapi_url,
+            title=f"{title}: API",
+            swagger_js_url=f"{ASSETS}/swagger-ui-bundle.js",
+            swagger_css_url=f"{ASSETS}/swagger-ui.css",
+            swagger_favicon_url=f"{ASSETS}/favicon.png",
+        )
+
+    @app.get("/redoc", include_in_schema=False)
+    def redoc() -> HTMLResponse:
+        return get_redoc_html(
+            openapi_url=app.openapi_url,
+            title=f"{title}: API reference",
+            redoc_js_url=f"{ASSETS}/redoc.standalone.js",
+            redoc_favicon_url=f"{ASSETS}/favicon.png",
+            with_google_fonts=False,
+        )
+
+    @app.get("/", include_in_schema=False)
+    def home() -> RedirectResponse:
+        return RedirectResponse("/docs")

@@ -462,27 +462,29 @@ class PlanResult:
     hand_model: Hand | None = field(default=None, repr=False)
     object_model: ObjectModel | None = field(default=None, repr=False)
 
-    def _drawing_args(self) -> tuple:
+    def _drawing_args(self, frame: str = "O") -> tuple:
+        """What :mod:`planner.render` draws of the best grasp, in frame ``frame`` ("O", or
+        "M": the mesh file's frame, the object upright as the user's file has it)."""
         if self.grasp is None or self.object_model is None or self.hand_model is None:
             raise ValueError("nothing to draw: no grasp was found, or the plan had no mesh")
+        if frame not in ("O", "M"):
+            raise ValueError(f"frame: expected 'O' (body frame) or 'M' (mesh file), got {frame!r}")
         g = self.grasp
-        return (
-            self.object_model.mesh_O,
-            self.hand_model,
-            g.q,
-            g.X_PO,
-            g.points_O,
-            g.normals_O,
-            g.mu_e,
-        )
+        if frame == "M":
+            X_PM = g.X_PO @ np.linalg.inv(self.X_MO)
+            mesh = self.object_model.obj.mesh
+            return (mesh, self.hand_model, g.q, X_PM, g.points_M, g.normals_M, g.mu_e)
+        mesh = self.object_model.mesh_O
+        return (mesh, self.hand_model, g.q, g.X_PO, g.points_O, g.normals_O, g.mu_e)
 
-    def render_png(self, path: str, title: str | None = None) -> None:
-        """Draw the best grasp (mesh, fingers, contacts, friction cones) to a PNG, frame O."""
+    def render_png(self, path: str, title: str | None = None, frame: str = "M") -> None:
+        """Draw the best grasp (mesh, fingers, contacts, friction cones) to a PNG, in the
+        mesh file's frame M (the object as the file stands it) or the body frame O."""
         from planner.render import render_png
 
         if title is None:
-            title = f"{self.hand} on {self.mesh}, task {self.task}: PM = {self.grasp.pm:.4g}"
-        render_png(path, *self._drawing_args(), title=title)
+            title = plan_title(self.hand, self.mesh, self.task, self.grasp.pm)
+        render_png(path, *self._drawing_args(frame), title=f"{title} (frame {frame})")
 
     def write_scene(self, path: str) -> None:
         """Write the best grasp as a GLB scene (any glTF viewer opens it), frame O, with its
@@ -533,6 +535,15 @@ class PlanResult:
                 },
             }
         )
+
+
+def plan_title(hand: str, mesh: str | None, task: str | None, pm: float) -> str:
+    """A picture's title: the hand, the mesh (a path by its file name, a long id cut short),
+    the task and the PM."""
+    name = "no mesh" if mesh is None else mesh.replace("\\", "/").rsplit("/", 1)[-1]
+    if len(name) > 32:
+        name = name[:12] + "..."
+    return f"{hand} on {name}, task {task or 'none'}: PM = {pm:.4g}"
 
 
 # --------------------------------------------------------------------------------------------

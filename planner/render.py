@@ -645,6 +645,7 @@ def render_png(
     cone_edges: int = 8,
     views: int = 2,
     dpi: int = 120,
+    legend: bool = True,
 ) -> None:
     """Draw the grasp of :func:`grasp_scene` into a PNG: ``views`` 3-D axes side by side.
 
@@ -653,7 +654,9 @@ def render_png(
     diameter, fingertips markers as large as their spheres, contacts red dots and cones green
     wire frames (apex to base vertices, and the base polygon). Axes have equal scale, in m.
     The views turn about z by 360/``views`` degrees from azimuth -60; a planar hand's first
-    view looks down the z axis.
+    view looks down the z axis. Each fingertip is labelled with its finger's name, each axis
+    has at most four ticks, and a legend below says what the colours are. The frame is the
+    one the inputs are in (a plan draws in the mesh file's frame M, upright as given).
 
     Parameters
     ----------
@@ -667,6 +670,8 @@ def render_png(
         Number of views, 1 to 6.
     dpi : int
         Resolution, >= 10 (each view is 4.5 x 4.5 inches).
+    legend : bool
+        Draw the legend (object, links, fingertips, contacts, friction cones).
 
     Raises
     ------
@@ -675,6 +680,7 @@ def render_png(
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
 
     path = _suffix(path, ".png")
     views = _count(views, "views", 1)
@@ -688,12 +694,18 @@ def render_png(
     triangles = vertices[faces]
     colours = _shaded(triangles)
     lo, span = _limits(g, vertices)
-    fig = Figure(figsize=(4.5 * views, 4.5 + (0.4 if title else 0.0)), dpi=dpi)
+    extra = (0.4 if title else 0.0) + (0.5 if legend else 0.0)
+    fig = Figure(figsize=(4.5 * views, 4.5 + extra), dpi=dpi)
     FigureCanvasAgg(fig)
     per_m = 0.45 * 4.5 * 72 / span.max()
     for i in range(views):
         ax = fig.add_subplot(1, views, i + 1, projection="3d")
         _draw(ax, g, triangles, colours, per_m)
+        for name, tip in zip(g.tip_names, g.tips, strict=True):
+            ax.text(*tip, f" {name.removesuffix('.tip')}", fontsize=7, zorder=10)
+        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+            axis.set_major_locator(MaxNLocator(4))
+        ax.tick_params(labelsize=7)
         ax.set(xlim=(lo[0], lo[0] + span[0]), ylim=(lo[1], lo[1] + span[1]))
         ax.set(zlim=(lo[2], lo[2] + span[2]), xlabel="x (m)", ylabel="y (m)", zlabel="z (m)")
         ax.set_box_aspect(tuple(span))  # (it scales an array argument in place)
@@ -703,4 +715,29 @@ def render_png(
             ax.set(zticks=[], zlabel="")
     if title:
         fig.suptitle(title)
+    if legend:
+        fig.legend(
+            handles=_legend_handles(g),
+            loc="lower center",
+            ncol=5,
+            fontsize=8,
+            frameon=False,
+        )
     fig.savefig(path, dpi=dpi)
+
+
+def _legend_handles(g: _Grasp) -> list:
+    """Proxy artists for the legend of :func:`render_png`."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    def dot(kind: str, label: str, size: float) -> Line2D:
+        return Line2D([], [], ls="", marker="o", ms=size, color=_rgb(kind), label=label)
+
+    return [
+        Patch(color=_rgb("object", 0.5), label="object"),
+        Line2D([], [], color=_rgb("link"), lw=3, label="links and palm"),
+        dot("fingertip", "fingertips (named)", 8),
+        dot("contact", "contacts", 5),
+        Line2D([], [], color=_rgb("cone", 0.9), lw=1, label="friction cones (mu_e)"),
+    ]

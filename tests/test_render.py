@@ -304,3 +304,61 @@ def test_a_plan_without_taking_draws_no_overlays():
 
     assert taking_overlays(None, np.zeros((6, 9)), 3) == {}
     assert taking_overlays({"forces": {}}, np.zeros((6, 9)), 3) == {}
+
+
+@pytest.fixture(scope="module")
+def mug():
+    """A mug whose body frame O is not its file frame M (it lies on its side in O)."""
+    from planner.plan import PlanOptions, plan
+
+    result = plan("sample:mug", "three-finger", "pour", PlanOptions(candidates=64, refine=0))
+    assert result.found and not np.allclose(result.X_MO[:3, :3], np.eye(3))
+    return result
+
+
+def test_plans_draw_in_the_mesh_files_frame_by_default(mug, tmp_path):
+    """Upright as the user's file has it: the drawn mesh is the file's, and the hand's
+    fingertips, placed by X_PM, sit on the contacts given in M."""
+    from planner.hands.kinematics import forward_kinematics
+
+    mesh, hand, q, X_PM, points_M, normals_M, _ = mug._drawing_args("M")
+    np.testing.assert_array_equal(mesh.vertices, mug.object_model.obj.mesh.vertices)
+    X_MP = np.linalg.inv(X_PM)
+    tips_M = forward_kinematics(hand, q)[:, :3, 3] @ X_MP[:3, :3].T + X_MP[:3, 3]
+    radii = np.array([f.fingertip.radius for f in hand.fingers])[:, None]
+    np.testing.assert_allclose(tips_M, points_M + radii * normals_M, atol=1e-6)
+    # the same picture in O is another one: the two frames differ for this mug
+    m_path, o_path = tmp_path / "m.png", tmp_path / "o.png"
+    mug.render_png(m_path)
+    mug.render_png(o_path, frame="O")
+    assert m_path.read_bytes() != o_path.read_bytes()
+    with pytest.raises(ValueError, match="frame: expected 'O'"):
+        mug.render_png(tmp_path / "x.png", frame="P")
+
+
+def test_titles_name_the_file_and_cut_long_ids():
+    from planner.plan import plan_title
+
+    assert plan_title("three-finger", "/data/objects/mug.stl", "pour", 0.8537) == (
+        "three-finger on mug.stl, task pour: PM = 0.8537"
+    )
+    title = plan_title("allegro", "a" * 64, None, 1.0)
+    assert title == "allegro on aaaaaaaaaaaa..., task none: PM = 1" and len(title) < 60
+
+
+def test_the_png_has_a_legend_and_named_fingertips(three, tmp_path, monkeypatch):
+    """What the figure holds, read from matplotlib before it is written."""
+    from matplotlib.figure import Figure
+
+    saved = {}
+    monkeypatch.setattr(Figure, "savefig", lambda fig, *a, **k: saved.setdefault("fig", fig))
+    hand, q, X_PO, mesh, p, n, mu = three
+    render_png(tmp_path / "a.png", mesh, hand, q, X_PO, p, n, mu, title="t", dpi=30)
+    fig = saved["fig"]
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == ["object", "links and palm", "fingertips (named)", "contacts",
+                      "friction cones (mu_e)"]  # fmt: skip
+    for ax in fig.axes:
+        names = {t.get_text().strip() for t in ax.texts}
+        assert names == {f.name for f in hand.fingers}
+        assert len(ax.get_xticks()) <= 6  # MaxNLocator(4): no crowded labels

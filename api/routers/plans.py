@@ -17,6 +17,7 @@ no request makes the server read one of its files.
 from __future__ import annotations
 
 import base64
+import re
 import tempfile
 import uuid
 from pathlib import Path
@@ -48,7 +49,7 @@ from planner.evaluate import evaluate_grasp, plan_evaluation_input
 from planner.export import export
 from planner.geometry.body import body_frame, mesh_in_body_frame
 from planner.geometry.mesh import MeshError, ObjectMesh, load_mesh, mesh_from_bytes
-from planner.plan import PlanOptions, plan
+from planner.plan import PlanOptions, plan, plan_title
 from planner.render import grasp_scene, render_png, taking_overlays, write_scene
 from planner.serialize import jsonable
 from planner.tasks import Task, TaskError, task_from_dict, task_library
@@ -181,24 +182,40 @@ def prune_plans(store: Store, settings: Settings) -> int:
     return store.prune_plans(settings.max_plans, settings.plan_retention_days)
 
 
-def _drawing_args(store: Store, settings: Settings, record: dict[str, Any]) -> tuple:
-    """What ``planner.render`` draws, rebuilt from the stored plan: the object in its body
-    frame (same mesh, ``body_frame(obj, mass=stored mass)``), the hand and the best grasp."""
+def _drawing_args(
+    store: Store, settings: Settings, record: dict[str, Any], frame: str = "O"
+) -> tuple:
+    """What ``planner.render`` draws, rebuilt from the stored plan: the object (in the mesh
+    file's frame M, upright as the file has it, or in its body frame O: the same mesh,
+    ``body_frame(obj, mass=stored mass)``), the hand and the best grasp in that frame."""
     request, result = record["request"], record["result"]
     obj = resolve_mesh(store, settings, request["mesh"])
-    mesh_O = mesh_in_body_frame(obj, body_frame(obj, mass=result["mass"]))
     hand = resolve_hand(store, request["hand"])
     grasp = result["grasp"]
     contacts = grasp["contacts"]
+    X_PO = np.asarray(grasp["X_PO"], dtype=float)
+    if frame == "M":
+        mesh, X_PF = obj.mesh, X_PO @ np.linalg.inv(np.asarray(result["X_MO"], dtype=float))
+    else:
+        mesh, X_PF = mesh_in_body_frame(obj, body_frame(obj, mass=result["mass"])), X_PO
     return (
-        mesh_O,
+        mesh,
         hand,
         np.asarray(grasp["q"], dtype=float),
-        np.asarray(grasp["X_PO"], dtype=float),
-        np.array([c["point_O"] for c in contacts], dtype=float),
-        np.array([c["normal_O"] for c in contacts], dtype=float),
+        X_PF,
+        np.array([c[f"point_{frame}"] for c in contacts], dtype=float),
+        np.array([c[f"normal_{frame}"] for c in contacts], dtype=float),
         np.array([c["mu_e"] for c in contacts], dtype=float),
     )
+
+
+def _mesh_label(store: Store, reference: str) -> str:
+    """How a picture names the mesh: an upload by its file name, else the reference."""
+    if re.fullmatch(r"[0-9a-f]{64}", reference):
+        stored = store.get_mesh(reference)
+        if stored is not None and stored.get("filename"):
+            return str(stored["filename"])
+    return reference
 
 
 def make_artifact(store: Store, settings: Settings, record: dict[str, Any], kind: str) -> bytes:
@@ -206,18 +223,17 @@ def make_artifact(store: Store, settings: Settings, record: dict[str, Any], kind
     cached = store.get_plan_artifact(record["id"], kind)
     if cached is not None:
         return cached
-    args = _drawing_args(store, settings, record)
     _, suffix = ARTIFACTS[kind]
     with tempfile.TemporaryDirectory(prefix="grasp-plan-") as folder:
         path = Path(folder) / f"grasp{suffix}"
-        if kind == "render_png":
+        if kind == "render_png":  # upright, as the user's file stands the object
+            args = _drawing_args(store, settings, record, "M")
             result = record["result"]
-            title = (
-                f"{result['hand']} on {result['mesh']}, task {result['task']}: "
-                f"PM = {result['grasp']['pm']:.4g}"
-            )
-            render_png(path, *args, title=title)
+            mesh = _mesh_label(store, record["request"]["mesh"])
+            title = plan_title(result["hand"], mesh, result["task"], result["grasp"]["pm"])
+            render_png(path, *args, title=f"{title} (frame M)")
         else:
+            args = _drawing_args(store, settings, record)
             grasp = record["result"]["grasp"]
             overlays = taking_overlays(grasp.get("taking"), grasp["G"], len(grasp["contacts"]))
             write_scene(path, grasp_scene(*args, **overlays))

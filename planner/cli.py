@@ -310,7 +310,7 @@ def _plan(args: argparse.Namespace) -> int:
         if args.render:
             result.render_png(args.render)
         if args.scene:
-            result.write_scene(args.scene)
+            result.write_scene(args.scene, frame=args.scene_frame)
     elif args.render or args.scene:
         print("nothing drawn: no grasp was found", file=sys.stderr)
     return 0 if result.found else 1
@@ -495,8 +495,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mass", type=float, help="object mass in kg (default: water density)")
     p.add_argument("--out", metavar="grasp.json", help="write the whole result as JSON")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--render", metavar="grasp.png", help="draw the best grasp")
+    p.add_argument("--render", metavar="grasp.png", help="draw the best grasp (frame M)")
     p.add_argument("--scene", metavar="grasp.glb", help="write the best grasp as a glTF scene")
+    p.add_argument(
+        "--scene-frame",
+        choices=["O", "M"],
+        default="O",
+        help="the scene's frame: O, the body frame (default), or M, the mesh file's",
+    )
     p.set_defaults(run=_plan)
 
     b = sub.add_parser("batch", help="plan every item of a manifest, resumably")

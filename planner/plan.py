@@ -486,14 +486,22 @@ class PlanResult:
             title = plan_title(self.hand, self.mesh, self.task, self.grasp.pm)
         render_png(path, *self._drawing_args(frame), title=f"{title} (frame {frame})")
 
-    def write_scene(self, path: str) -> None:
-        """Write the best grasp as a GLB scene (any glTF viewer opens it), frame O, with its
-        pre-grasp posture, approach and squeeze forces (:func:`planner.render.grasp_scene`)."""
+    def write_scene(self, path: str, frame: str = "O") -> None:
+        """Write the best grasp as a GLB scene (any glTF viewer opens it), in the body frame
+        O or the mesh file's frame M, with its pre-grasp posture, approach and squeeze forces
+        (:func:`planner.render.grasp_scene`)."""
         from planner.render import grasp_scene, taking_overlays, write_scene
 
         g = self.grasp
+        args = self._drawing_args(frame)
         overlays = taking_overlays(g.taking, g.G, len(g.fingers))
-        write_scene(path, grasp_scene(*self._drawing_args(), **overlays))
+        if frame == "M":  # the approach and the forces are vectors in O: turned by R_MO
+            R_MO = self.X_MO[:3, :3]
+            overlays = {
+                key: value @ R_MO.T if key in ("approach_O", "forces_O") else value
+                for key, value in overlays.items()
+            }
+        write_scene(path, grasp_scene(*args, **overlays))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON types (the schema of ``grasp-planner plan --out``)."""

@@ -85,8 +85,8 @@ COLOURS: dict[str, tuple[int, int, int, int]] = {
 _RIGID_TOL = 1e-6  # |R^T R - I|, |det R - 1| and the last row of X_PO
 _PLANAR_TOL = 1e-9  # |n_z| of a planar hand's unit contact normals
 _MAX_PNG_FACES = 3000
-_CONE_HEIGHT_FRACTION = 0.25  # of the mesh's bounding-box diagonal
-_CONTACT_FRACTION = 0.015  # contact marker radius, of the bounding-box diagonal
+_CONE_HEIGHT_FRACTION = 0.25  # of the mesh's size (_size: the same in every frame)
+_CONTACT_FRACTION = 0.015  # contact marker radius, of the mesh's size
 _MARKER_FRACTION = 0.01  # point-fingertip marker radius, of the hand's reach
 
 
@@ -270,7 +270,7 @@ def _grasp(mesh_O, hand, q, X_PO, points, normals, mu, cone_height, cone_edges) 
     X_OP = se3_inverse(_rigid(X_PO))
     p, n, mu = _contacts(points, normals, mu, hand.planar)
     edges = _count(cone_edges, "cone_edges", 3)
-    diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    diagonal = _size(mesh.vertices)
     h = _CONE_HEIGHT_FRACTION * diagonal if cone_height is None else cone_height
     h = _positive(h, "cone_height")
 
@@ -289,6 +289,13 @@ def _grasp(mesh_O, hand, q, X_PO, points, normals, mu, cone_height, cone_edges) 
         marker=marker,
         **_posed(hand, q, X_OP, marker),
     )
+
+
+def _size(vertices: np.ndarray) -> float:
+    """Twice the largest distance of a vertex from the vertices' mean: a size that, unlike a
+    bounding box's diagonal, is the same in every frame (a picture in M is the one in O
+    moved)."""
+    return 2.0 * float(np.linalg.norm(vertices - vertices.mean(axis=0), axis=1).max())
 
 
 def _posed(hand: Hand, q: np.ndarray, X_OP: np.ndarray, marker: float) -> dict[str, Any]:
@@ -405,8 +412,8 @@ def grasp_scene(
     mu : float or array_like, shape (k,)
         Coulomb friction coefficient of each contact, >= 0.
     cone_height : float, optional
-        Height h of the drawn cones (m); default a quarter of the mesh's bounding-box
-        diagonal. The base radius is ``h mu``.
+        Height h of the drawn cones (m); default a quarter of the mesh's size (twice its
+        largest vertex distance from the vertex mean). The base radius is ``h mu``.
     cone_edges : int
         Edges of each spatial cone (>= 3); planar cones have their two exact edges.
     q_pregrasp : array_like, shape (m,), optional

@@ -63,7 +63,10 @@ def assert_same_grasp(served: dict, expected: dict) -> None:
 
 
 def test_plan_equals_the_planner_and_is_stored(client):
-    served = post_plan(client, BOX_PLAN)
+    response = client.post("/v1/plans", json=BOX_PLAN)
+    assert response.status_code == 201 and response.headers["content-type"] == "application/json"
+    served = response.json()
+    assert response.headers["location"] == f"/v1/plans/{served['id']}"  # where it is kept
     assert len(served["id"]) == 32 and int(served["id"], 16) >= 0  # uuid4 hex
     assert served["found"] is True and served["reason"] is None
     assert served["request"] == {

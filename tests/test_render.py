@@ -105,7 +105,9 @@ def test_capsules_surround_their_segments(three):
 def test_cones_open_outwards_with_half_angle_atan_mu(three, height):
     hand, q, X_PO, mesh, p, n, mu = three
     scene = grasp_scene(mesh, hand, q, X_PO, p, n, mu, cone_height=height, cone_edges=6)
-    h = 0.25 * np.linalg.norm(mesh.extents) if height is None else height
+    v = mesh.vertices  # the default: a quarter of the size, the same in every frame
+    size = 2 * np.linalg.norm(v - v.mean(axis=0), axis=1).max()
+    h = 0.25 * size if height is None else height
     for i in range(len(p)):
         v = placed(scene, f"cone[{i}]")
         assert v.shape == (8, 3)  # apex, 6 base vertices, base centre
@@ -362,3 +364,22 @@ def test_the_png_has_a_legend_and_named_fingertips(three, tmp_path, monkeypatch)
         names = {t.get_text().strip() for t in ax.texts}
         assert names == {f.name for f in hand.fingers}
         assert len(ax.get_xticks()) <= 6  # MaxNLocator(4): no crowded labels
+
+
+def test_the_scene_in_frame_m_is_the_scene_in_o_moved_by_x_mo(mug, tmp_path):
+    """Every node of the GLB in M is the node in O moved by X_MO (a rigid motion: the
+    approach arrow and the force arrows turn with it); the object exactly, the hand's
+    capsules and arrows, tessellated about their own axes, by their centroids and areas."""
+    o_path, m_path = tmp_path / "o.glb", tmp_path / "m.glb"
+    mug.write_scene(o_path)
+    mug.write_scene(m_path, frame="M")
+    in_O = trimesh.load(o_path, file_type="glb")
+    in_M = trimesh.load(m_path, file_type="glb")
+    assert set(in_O.geometry) == set(in_M.geometry) and "approach" in in_O.geometry
+    X_MO = mug.X_MO
+    moved = in_O.geometry["object"].vertices @ X_MO[:3, :3].T + X_MO[:3, 3]
+    np.testing.assert_allclose(in_M.geometry["object"].vertices, moved, atol=1e-6)
+    for name, mesh in in_O.geometry.items():
+        centre = mesh.centroid @ X_MO[:3, :3].T + X_MO[:3, 3]
+        np.testing.assert_allclose(in_M.geometry[name].centroid, centre, atol=1e-4, err_msg=name)
+        assert in_M.geometry[name].area == pytest.approx(mesh.area, rel=1e-2), name

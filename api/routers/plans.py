@@ -270,7 +270,7 @@ async def create_plan(
     check_limits(body, settings)
     content = decode_inline_mesh(body.mesh, settings) if isinstance(body.mesh, InlineMesh) else None
     record = await pool.run(make_plan, store, settings, body, content)
-    return JSONResponse(record, status_code=201)
+    return JSONResponse(record, status_code=201, headers={"Location": f"/v1/plans/{record['id']}"})
 
 
 class PlanSummary(BaseModel):

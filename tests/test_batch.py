@@ -23,7 +23,9 @@ from planner.batch import (
 )
 from planner.geometry.samples import SAMPLES
 
-FAST = {"candidates": 24, "refine": 0, "pool_size": 64, "top_k": 1}
+FAST = {"candidates": 24, "refine": 0, "pool_size": 64, "top_k": 1, "time_budget": 120.0}
+"""Small plans with a budget no busy machine reaches: what they find never depends on the clock
+(a budget-cut plan is not reproducible, and the runs here are compared item by item)."""
 
 
 def _manifest(meshes=None, hands=("three-finger", "four-finger"), tasks=("lift_and_place", "pour")):
@@ -164,7 +166,10 @@ def uninterrupted(tmp_path_factory):
     out = tmp_path_factory.mktemp("batch") / "pool.jsonl"
     summary = run_batch(items, out, ProcessExecutor(2))
     assert summary.done == len(items) and summary.skipped == 0
-    return items, _read(out)
+    reference = _read(out)
+    cut = [k for k, line in reference.items() if line["ok"] and line["result"]["budget_exhausted"]]
+    assert not cut, f"the budget cut {cut}: those plans are not reproducible, compare nothing"
+    return items, reference
 
 
 @pytest.mark.slow

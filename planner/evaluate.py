@@ -535,13 +535,9 @@ def plan_evaluation_input(
         (see the module docstring), and the posture ``{hand, q, X_PO}`` (or the plan's
         ``J_h``); JSON types but for a ``hand`` given as a :class:`Hand`.
     """
-    if not isinstance(plan, Mapping) or not isinstance(plan.get("top"), list):
-        raise ValueError("plan: expected a plan document (grasp-planner plan --out) with 'top'")
-    if not plan.get("found") or not plan["top"]:
-        raise ValueError(f"plan: no grasp was found ({plan.get('reason') or 'no reason given'})")
-    if isinstance(top, bool) or not isinstance(top, int) or not 0 <= top < len(plan["top"]):
-        raise ValueError(f"top: must be an integer in [0, {len(plan['top']) - 1}], got {top!r}")
-    grasp = plan["top"][top]
+    from planner.export import planned_grasp
+
+    grasp = planned_grasp(plan, top, "evaluate")
     planar = np.asarray(grasp["G"]).shape[0] == 3
     dim = 2 if planar else 3
     contacts = []

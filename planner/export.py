@@ -52,6 +52,7 @@ __all__ = [
     "joint_state",
     "moveit_grasp",
     "palm_pose",
+    "planned_grasp",
     "pose_message",
     "quaternion_xyzw",
 ]
@@ -81,8 +82,9 @@ FRAME_NAMES = {
 # --------------------------------------------------------------------------------------------
 
 
-def _grasp(plan: Any, top: int) -> dict[str, Any]:
-    """``plan["top"][top]``, after checking that ``plan`` is a plan document that found one."""
+def planned_grasp(plan: Any, top: int, purpose: str = "export") -> dict[str, Any]:
+    """``plan["top"][top]``, after checking that ``plan`` is a plan document that found one
+    (``purpose``, what the grasp is for, ends the message when there is none)."""
     if (
         not isinstance(plan, Mapping)
         or "found" not in plan
@@ -95,7 +97,7 @@ def _grasp(plan: Any, top: int) -> dict[str, Any]:
     if not plan["found"] or not plan["top"]:
         raise ValueError(
             f"plan: no grasp was found ({plan.get('reason') or 'no reason given'}); there is "
-            "nothing to export"
+            f"nothing to {purpose}"
         )
     n = len(plan["top"])
     if isinstance(top, bool) or not isinstance(top, int) or not 0 <= top < n:
@@ -346,7 +348,7 @@ def palm_pose(plan: Mapping, top: int = 0) -> dict[str, Any]:
         {x, y, z} (m) and ``orientation`` {x, y, z, w} (unit, w >= 0). Also ``hand``,
         ``mesh``, ``top``, ``pm`` and ``joints`` ({name: value}, the grasp posture).
     """
-    grasp = _grasp(plan, top)
+    grasp = planned_grasp(plan, top)
     X_PO = _pose(grasp["X_PO"], f"top[{top}].X_PO")
     X_MO, frame = _object_frame(plan)
     X_MP = X_MO @ _inverse(X_PO)
@@ -401,7 +403,7 @@ def joint_state(
         ``effort``: with the grasp and squeeze postures, the joint torques of the squeeze
         :math:`J_h^T x_0` (N m or N) when the plan's taking has them, else empty.
     """
-    grasp = _grasp(plan, top)
+    grasp = planned_grasp(plan, top)
     if not isinstance(frame_id, str):
         raise ValueError(f"frame_id: expected a string, got {frame_id!r}")
     names, _ = _joints(grasp, top)
@@ -495,7 +497,7 @@ def moveit_grasp(
         The joint trajectories name the hand's joints in the plan's order (the keys of
         ``joints``).
     """
-    grasp = _grasp(plan, top)
+    grasp = planned_grasp(plan, top)
     frame_id = _frame_id(frame_id)
     taking = _taking(grasp, top, "a MoveIt grasp")
     if posture not in ("squeeze", "grasp"):

@@ -174,12 +174,17 @@ def test_bad_measure_is_refused(box_plan):
 
 
 def test_asking_for_a_grasp_that_is_not_there(box_plan):
-    with pytest.raises(ValueError, match=r"top: must be an integer in \[0, 4\], got 5"):
+    with pytest.raises(
+        ValueError, match=r"top: must be an integer in \[0, 4\] \(the plan's grasps\), got 5"
+    ):
         plan_evaluation_input(box_plan, len(box_plan["top"]))
     with pytest.raises(ValueError, match="top: must be an integer"):
         plan_evaluation_input(box_plan, -1)
     nothing = {**box_plan, "found": False, "top": [], "reason": "not in force closure"}
-    with pytest.raises(ValueError, match=r"plan: no grasp was found \(not in force closure\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"plan: no grasp was found \(not in force closure\); there is nothing to evaluate",
+    ):
         plan_evaluation_input(nothing)
     with pytest.raises(ValueError, match="plan: expected a plan document"):
         plan_evaluation_input({"contacts": []})
@@ -191,7 +196,7 @@ def test_cli_evaluates_a_plans_output(box_plan, tmp_path, capsys):
     assert main(["evaluate", str(path), "--top", "2", "--with-matrices"]) == 0
     assert_plan_measures(json.loads(capsys.readouterr().out), box_plan["top"][2])
     assert main(["evaluate", str(path), "--top", "7"]) == 2
-    assert "top: must be an integer in [0, 4], got 7" in capsys.readouterr().err
+    assert "top: must be an integer in [0, 4] (the plan's grasps), got 7" in capsys.readouterr().err
     grasp = tmp_path / "grasp.json"
     grasp.write_text(json.dumps(plan_evaluation_input(box_plan)))
     assert main(["evaluate", str(grasp), "--top", "1"]) == 2
@@ -261,7 +266,9 @@ def test_api_evaluation_errors(client):
     found = client.post("/v1/plans", json=base | {"options": options}).json()
     n = len(found["top"])
     response = client.get(f"/v1/plans/{found['id']}/evaluation", params={"top": n})
-    assert_problem(response, 422, f"top: must be an integer in [0, {n - 1}], got {n}")
+    assert_problem(
+        response, 422, f"top: must be an integer in [0, {n - 1}] (the plan's grasps), got {n}"
+    )
     response = client.get(f"/v1/plans/{found['id']}/evaluation", params={"top": -1})
     assert response.status_code == 422 and "top" in response.text
     nothing = client.post("/v1/plans", json=base | {"options": options | {"mu": 0.0}}).json()

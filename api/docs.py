@@ -24,6 +24,15 @@ def _assets_folder() -> str:
     return str(resources.files("fastapi_offline") / "static")
 
 
+def _serving(page: HTMLResponse):
+    """An endpoint without parameters that answers ``page``."""
+
+    def endpoint() -> HTMLResponse:
+        return page
+
+    return endpoint
+
+
 def install_docs(app: FastAPI) -> None:
     """Serve ``/docs``, ``/redoc`` and their assets from this service, and ``/`` -> ``/docs``.
 
@@ -32,25 +41,22 @@ def install_docs(app: FastAPI) -> None:
     app.mount(ASSETS, StaticFiles(directory=_assets_folder()), name="docs-assets")
     title = f"{app.title} {app.version}"
 
-    @app.get("/docs", include_in_schema=False)
-    def swagger_ui() -> HTMLResponse:
-        return get_swagger_ui_html(
-            openapi_url=app.openapi_url,
-            title=f"{title}: API",
-            swagger_js_url=f"{ASSETS}/swagger-ui-bundle.js",
-            swagger_css_url=f"{ASSETS}/swagger-ui.css",
-            swagger_favicon_url=f"{ASSETS}/favicon.png",
-        )
-
-    @app.get("/redoc", include_in_schema=False)
-    def redoc() -> HTMLResponse:
-        return get_redoc_html(
-            openapi_url=app.openapi_url,
-            title=f"{title}: API reference",
-            redoc_js_url=f"{ASSETS}/redoc.standalone.js",
-            redoc_favicon_url=f"{ASSETS}/favicon.png",
-            with_google_fonts=False,
-        )
+    swagger = get_swagger_ui_html(
+        openapi_url=app.openapi_url,
+        title=f"{title}: API",
+        swagger_js_url=f"{ASSETS}/swagger-ui-bundle.js",
+        swagger_css_url=f"{ASSETS}/swagger-ui.css",
+        swagger_favicon_url=f"{ASSETS}/favicon.png",
+    )
+    reference = get_redoc_html(
+        openapi_url=app.openapi_url,
+        title=f"{title}: API reference",
+        redoc_js_url=f"{ASSETS}/redoc.standalone.js",
+        redoc_favicon_url=f"{ASSETS}/favicon.png",
+        with_google_fonts=False,
+    )
+    for path, page in (("/docs", swagger), ("/redoc", reference)):
+        app.add_api_route(path, _serving(page), include_in_schema=False)
 
     @app.get("/", include_in_schema=False)
     def home() -> RedirectResponse:

@@ -694,37 +694,35 @@ class JobList(BaseModel):
 # (ROS 2: builtin_interfaces Time and Duration have sec and nanosec).
 
 
-class RosTime(BaseModel):
+class RosMessage(BaseModel):
+    """A ROS message's fields exactly: no others, JSON types as given."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+
+class RosTime(RosMessage):
     """``builtin_interfaces/Time`` (zero: the latest available transform)."""
 
-    model_config = ConfigDict(extra="forbid", strict=True)
-
     sec: int
     nanosec: int = Field(ge=0, lt=1_000_000_000)
 
 
-class RosDuration(BaseModel):
+class RosDuration(RosMessage):
     """``builtin_interfaces/Duration``."""
 
-    model_config = ConfigDict(extra="forbid", strict=True)
-
     sec: int
     nanosec: int = Field(ge=0, lt=1_000_000_000)
 
 
-class RosHeader(BaseModel):
+class RosHeader(RosMessage):
     """``std_msgs/Header``."""
-
-    model_config = ConfigDict(extra="forbid", strict=True)
 
     stamp: RosTime
     frame_id: str
 
 
-class RosJointTrajectoryPoint(BaseModel):
+class RosJointTrajectoryPoint(RosMessage):
     """``trajectory_msgs/JointTrajectoryPoint``: values in the order of ``joint_names``."""
-
-    model_config = ConfigDict(extra="forbid", strict=True)
 
     positions: list[float] = Field(description="rad or m")
     velocities: list[float] = Field(description="empty: not specified")
@@ -733,30 +731,24 @@ class RosJointTrajectoryPoint(BaseModel):
     time_from_start: RosDuration
 
 
-class RosJointTrajectory(BaseModel):
+class RosJointTrajectory(RosMessage):
     """``trajectory_msgs/JointTrajectory``."""
-
-    model_config = ConfigDict(extra="forbid", strict=True)
 
     header: RosHeader
     joint_names: list[str] = Field(description="the hand's joints, in the plan's order")
     points: list[RosJointTrajectoryPoint]
 
 
-class RosPoint(BaseModel):
+class RosPoint(RosMessage):
     """``geometry_msgs/Point`` (m)."""
-
-    model_config = ConfigDict(extra="forbid", strict=True)
 
     x: float
     y: float
     z: float
 
 
-class RosQuaternion(BaseModel):
+class RosQuaternion(RosMessage):
     """``geometry_msgs/Quaternion``: unit, w >= 0."""
-
-    model_config = ConfigDict(extra="forbid", strict=True)
 
     x: float
     y: float
@@ -764,60 +756,48 @@ class RosQuaternion(BaseModel):
     w: float
 
 
-class RosPose(BaseModel):
+class RosPose(RosMessage):
     """``geometry_msgs/Pose``."""
-
-    model_config = ConfigDict(extra="forbid", strict=True)
 
     position: RosPoint
     orientation: RosQuaternion
 
 
-class RosPoseStamped(BaseModel):
+class RosPoseStamped(RosMessage):
     """``geometry_msgs/PoseStamped``."""
-
-    model_config = ConfigDict(extra="forbid", strict=True)
 
     header: RosHeader
     pose: RosPose
 
 
-class RosVector3(BaseModel):
+class RosVector3(RosMessage):
     """``geometry_msgs/Vector3``."""
-
-    model_config = ConfigDict(extra="forbid", strict=True)
 
     x: float
     y: float
     z: float
 
 
-class RosVector3Stamped(BaseModel):
+class RosVector3Stamped(RosMessage):
     """``geometry_msgs/Vector3Stamped``."""
-
-    model_config = ConfigDict(extra="forbid", strict=True)
 
     header: RosHeader
     vector: RosVector3
 
 
-class MoveItGripperTranslation(BaseModel):
+class MoveItGripperTranslation(RosMessage):
     """``moveit_msgs/GripperTranslation``: a straight motion of the palm."""
-
-    model_config = ConfigDict(extra="forbid", strict=True)
 
     direction: RosVector3Stamped = Field(description="unit, in the header's frame")
     desired_distance: float = Field(description="m")
     min_distance: float = Field(description="m")
 
 
-class MoveItGrasp(BaseModel):
+class MoveItGrasp(RosMessage):
     """``moveit_msgs/Grasp`` of a plan's grasp (``planner.export.moveit_grasp``): the palm
     pose in the mesh frame M (the frame of the collision object made from the mesh file),
     the approach along the palm's +z, the retreats back along it, the pre-grasp posture and
     the grasp posture with the squeeze torques as efforts."""
-
-    model_config = ConfigDict(extra="forbid", strict=True)
 
     id: str
     pre_grasp_posture: RosJointTrajectory
@@ -831,11 +811,9 @@ class MoveItGrasp(BaseModel):
     allowed_touch_objects: list[str]
 
 
-class RosJointState(BaseModel):
+class RosJointState(RosMessage):
     """``sensor_msgs/JointState`` of one posture of a plan's grasp
     (``planner.export.joint_state``)."""
-
-    model_config = ConfigDict(extra="forbid", strict=True)
 
     header: RosHeader
     name: list[str] = Field(description="the hand's joint names (a URDF's, when imported)")

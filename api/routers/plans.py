@@ -256,6 +256,17 @@ def _stored(store: Store, plan_id: str) -> dict[str, Any]:
     return record
 
 
+def _with_grasp(store: Store, plan_id: str, purpose: str) -> dict[str, Any]:
+    """The stored plan, 409 when it found no grasp (there is nothing to ``purpose``)."""
+    record = _stored(store, plan_id)
+    if not record["result"]["found"]:
+        raise Conflict(
+            f"plan {plan_id!r} found no grasp ({record['result']['reason']}); "
+            f"there is nothing to {purpose}"
+        )
+    return record
+
+
 @router.post(
     "",
     operation_id="create_plan",
@@ -338,13 +349,8 @@ def delete_plan(plan_id: PlanId, store: StoreDep) -> Response:
 async def _artifact(
     plan_id: str, kind: str, pool: PlanPoolDep, store: StoreDep, settings: SettingsDep
 ) -> Response:
-    record = _stored(store, plan_id)
+    record = _with_grasp(store, plan_id, "draw")
     media_type, _ = ARTIFACTS[kind]
-    if not record["result"]["found"]:
-        raise Conflict(
-            f"plan {plan_id!r} found no grasp ({record['result']['reason']}); "
-            "there is nothing to draw"
-        )
     cached = store.get_plan_artifact(plan_id, kind)
     if cached is None:
         cached = await pool.run(make_artifact, store, settings, record, kind)
@@ -431,12 +437,7 @@ async def get_plan_evaluation(
     store: StoreDep,
     top: Annotated[int, Query(ge=0, le=10_000, description="which grasp of top (0: first)")] = 0,
 ) -> Any:
-    record = _stored(store, plan_id)
-    if not record["result"]["found"]:
-        raise Conflict(
-            f"plan {plan_id!r} found no grasp ({record['result']['reason']}); "
-            "there is nothing to evaluate"
-        )
+    record = _with_grasp(store, plan_id, "evaluate")
     return await pool.run(plan_evaluation, store, record, top)
 
 
@@ -495,12 +496,7 @@ def get_plan_export(
         ),
     ] = None,
 ) -> Any:
-    record = _stored(store, plan_id)
-    if not record["result"]["found"]:
-        raise Conflict(
-            f"plan {plan_id!r} found no grasp ({record['result']['reason']}); "
-            "there is nothing to export"
-        )
+    record = _with_grasp(store, plan_id, "export")
     options: dict[str, Any] = {}
     if posture is not None:
         options["posture"] = posture

@@ -331,9 +331,14 @@ def _print_plan_summary(result) -> None:
     )
     for r in result.refinements:
         after = r.get("pm_after")
+        where = ""
+        if r["accepted"]:
+            where = f", ranked {r['rank']}" if r.get("rank") is not None else ", not in the list"
+            if r.get("rank") is None or not r.get("collision_free", True):
+                where += _taking_words(r)
         print(
             f"refinement {r['index']}: {r['status']}, PM {r['pm_before']:.4g} -> "
-            f"{'n/a' if after is None else f'{after:.4g}'}: {r['reason']}"
+            f"{'n/a' if after is None else f'{after:.4g}'}: {r['reason']}{where}"
         )
     if result.budget_cut:
         print(
@@ -359,6 +364,7 @@ def _print_plan_summary(result) -> None:
         )
     if g.taking is not None:
         _print_taking(g.taking)
+        _print_ranking(result)
     if result.verification is not None:
         v = result.verification
         if v["held"]:
@@ -389,6 +395,34 @@ def _print_taking(t: dict) -> None:
             f"  pre-grasp {1e3 * t['pregrasp_clearance']:.0f} mm off the contacts, approach "
             f"{1e3 * t['approach']['distance']:.0f} mm along the palm's z, {free}"
         )
+
+
+def _taking_words(r: dict) -> str:
+    """ " (not holdable)" or " (not collision-free on its approach or closing)", or ""."""
+    if r.get("holdable") is False:
+        return " (not holdable as planned)"
+    if r.get("collision_free") is False:
+        return " (not collision-free on its approach or closing)"
+    return ""
+
+
+def _print_ranking(result) -> None:
+    """Why the best grasp is first when another of the top list has a higher PM: grasps the
+    hand can take (holdable, then a collision-free approach and closing) come first."""
+    g = result.grasp
+    higher = [o for o in result.top if o.pm > g.pm and o.taking is not None]
+    if not higher:
+        return
+    other = max(higher, key=lambda o: o.pm)
+    t = other.taking
+    if not t["holdable"]:
+        why = f"not holdable ({t['not_holdable_because']})"
+    else:
+        why = "not collision-free on its approach or closing"
+    print(
+        f"  ranked first: a {other.stage} grasp with PM {other.pm:.4g} is {why}; grasps the "
+        "hand can take come first"
+    )
 
 
 def _family(result) -> str:

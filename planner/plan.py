@@ -416,7 +416,9 @@ class PlanResult:
     counts : StageCounts
     refinements : list of dict
         Per refined grasp: the solver's status, iterations, PM before and after, whether it
-        was accepted and why.
+        was accepted and why; an accepted one also its ``rank`` in ``top`` (None: ranked
+        below ``top_k``, behind grasps the hand can take) and, with a mesh, ``holdable`` and
+        ``collision_free`` (its taking).
     timings : dict of float
         Seconds per step (prepare, sample, closure, ik, collision, score, refine, total).
     seed : int
@@ -1254,9 +1256,11 @@ def plan(
     t = _timed(timings, "check", t)
     best_sampled = top[0].pm if top else 0.0
     refinements: list[dict] = []
+    refined: dict[int, Grasp] = {}
     if top and options.refine > 0:
         refinements = _refinements(problem, top, budget_start + options.time_budget, budget_cut)
-        top += [r.pop("grasp") for r in refinements if r["accepted"]]
+        refined = {id(r): r.pop("grasp") for r in refinements if r["accepted"]}
+        top += list(refined.values())
         t = _timed(timings, "refine", t)
     top.sort(key=lambda g: -g.pm)
     verification = None
@@ -1269,7 +1273,11 @@ def plan(
         if options.verify is not None and top:
             top, verification = _verified(problem, top[:VERIFY_POOL], options.verify, options.top_k)
             t = _timed(timings, "verify", t)
+    ranked = list(top)  # every checked grasp, with its taking, before the cut to top_k
     top = top[: options.top_k]
+    for r in refinements:  # where each accepted refinement ended up in the ranking
+        if r["accepted"]:
+            r |= _placement(refined[id(r)], ranked, top)
     timings["total"] = time.perf_counter() - start
     reason = None
     if not top:
@@ -1317,6 +1325,22 @@ def plan(
 
 
 _SCENES: OrderedDict = OrderedDict()
+
+
+def _placement(grasp: Grasp, ranked: list[Grasp], top: list[Grasp]) -> dict[str, Any]:
+    """Where a refined grasp ended up: its ``rank`` in ``top`` (None: cut by ``top_k``) and
+    its taking's ``holdable`` and ``collision_free``. Grasps are matched by posture (the
+    taking and the verification copy them)."""
+
+    def same(g: Grasp) -> bool:
+        return np.array_equal(g.q, grasp.q) and np.array_equal(g.X_PO, grasp.X_PO)
+
+    out: dict[str, Any] = {"rank": next((i for i, g in enumerate(top) if same(g)), None)}
+    taken = next((g for g in ranked if same(g)), None)
+    if taken is not None and taken.taking is not None:
+        out["holdable"] = bool(taken.taking["holdable"])
+        out["collision_free"] = bool(taken.taking["collision_free"])
+    return out
 
 
 def _self_penetration(hand: Hand, q: np.ndarray) -> float:

@@ -470,3 +470,25 @@ def test_stage_one_samples_more_rounds_only_while_nothing_survives():
     assert not result.found and not result.budget_exhausted
     assert result.counts.sampled == STAGE1_ROUNDS * options.candidates
     assert "cannot reach" in result.reason
+
+
+@pytest.mark.parametrize("mesh", ["sample:mug", "sample:cylinder"])
+def test_each_accepted_refinement_says_where_it_ranks(mesh):
+    """ "valid and better" and yet not first (or not listed): the report says where it went
+    and why (the grasps the hand can take come first)."""
+    result = plan(mesh, "three-finger", "pour", PlanOptions(candidates=96, seed=1, top_k=2))
+    accepted = [r for r in result.refinements if r["accepted"]]
+    assert accepted, result.refinements
+    for r in accepted:
+        key = (not r["holdable"], not r["collision_free"])
+        if r["rank"] is None:  # cut: top_k grasps at least as takeable came first
+            assert len(result.top) == 2
+            assert all((not g.taking["holdable"], not g.taking["collision_free"]) <= key
+                       for g in result.top)  # fmt: skip
+        else:
+            g = result.top[r["rank"]]
+            assert g.stage == "refined" and g.pm == pytest.approx(r["pm_after"], rel=1e-12)
+            assert (g.taking["holdable"], g.taking["collision_free"]) == (
+                r["holdable"],
+                r["collision_free"],
+            )

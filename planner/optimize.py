@@ -564,10 +564,11 @@ def refine_grasp(
 
 REPORT_KEYS = (
     "status", "iterations", "derivatives", "pm_before", "pm_nlp", "pm_lifted", "pm_after",
-    "step", "accepted", "reason",
+    "step", "accepted", "reason", "rank", "holdable", "collision_free",
 )  # fmt: skip
 """The keys of every refinement report (:func:`refine_grasp`, and the planner's own for a
-refinement the time budget skipped)."""
+refinement the time budget skipped). ``rank``, ``holdable`` and ``collision_free`` are None
+until the planner has ranked an accepted grasp (``planner.plan._placement``)."""
 
 
 def report(
@@ -595,6 +596,9 @@ def report(
         "step": step,
         "accepted": step is not None,
         "reason": reason,
+        "rank": None,
+        "holdable": None,
+        "collision_free": None,
     }
 
 

@@ -201,7 +201,7 @@ class ObjectModel:
         return self._nodes[a]
 
 
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 """Bumped whenever the conforming coefficient's computation changes (invalidates the disk
 cache)."""
 

@@ -368,3 +368,22 @@ def test_solve_fit_is_the_least_norm_solution():
     np.testing.assert_array_equal(deg, deg_ref)
     assert not deg[:40].any() and deg[40:].all()
     np.testing.assert_allclose(x, x_ref, rtol=1e-12, atol=1e-12 * np.abs(x_ref).max())
+
+
+@pytest.mark.parametrize("name", ["mug", "cylinder"])
+def test_a_fit_does_not_depend_on_the_batch_it_is_computed_in(name):
+    """Bit for bit: a site fitted alone, in a batch, or in the batch's reverse gives the same
+    dN (a cold disk cache, which fits the pool in one batch, and a warm one, which fits a
+    contact alone, once differed in the last bit of c, and so of mu_e)."""
+    from planner.geometry.curvature import quadric_shape_operator
+    from planner.geometry.samples import sample_mesh
+
+    mesh = sample_mesh(name)
+    points, faces = trimesh.sample.sample_surface(mesh, 300, seed=7)
+    normals = mesh.face_normals[faces]
+    together, _ = quadric_shape_operator(mesh, points, normals, 0.004)
+    reverse, _ = quadric_shape_operator(mesh, points[::-1], normals[::-1], 0.004)
+    np.testing.assert_array_equal(reverse[::-1], together)
+    for i in (0, 17, 299):
+        alone, _ = quadric_shape_operator(mesh, points[i : i + 1], normals[i : i + 1], 0.004)
+        np.testing.assert_array_equal(alone[0], together[i])

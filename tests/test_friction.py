@@ -410,6 +410,10 @@ def test_pool_only_field_equals_full_field(source):
         c_full = isotropic_conforming_coefficient(k_full, 1 / r, a)
         np.testing.assert_allclose(c_lazy, c_full, rtol=1e-12, atol=0)
     np.testing.assert_allclose(k_lazy, k_full, rtol=0, atol=1e-12 * np.abs(k_full).max())
+    # the same fits evaluated everywhere first: the same bits (a fit is batch-independent)
+    everywhere = ShapeOperatorField(mesh, a / 3)
+    everywhere.evaluate_all()
+    np.testing.assert_array_equal(everywhere.principal_at(X).reshape(k_lazy.shape), k_lazy)
     # the planner's pool path (node curvatures, then c per fingertip) and the direct call
     k_pool = node_principal_curvatures(mesh, points, a, face_index=faces)
     assert shape_operator_field(mesh, a / 3).evaluated_sites <= len(lazy)

@@ -683,16 +683,26 @@ FIT_BLOCK = 1024
 """Rows per block of :func:`_blocks_by_width`."""
 
 
+WIDTH_STEP = 8
+"""Fit widths are whole multiples of this many columns (:func:`_blocks_by_width`)."""
+
+
 def _blocks_by_width(w: np.ndarray) -> list[tuple[np.ndarray, int]]:
-    """Rows (sorted by their last weighted column) in blocks of ``FIT_BLOCK``, each with the
-    number of leading columns that hold all of its weighted samples."""
+    """Rows in blocks of at most ``FIT_BLOCK``, each with the number of leading columns that
+    hold all of its rows' weighted samples.
+
+    A row's width is its own last weighted column rounded up to a multiple of
+    :data:`WIDTH_STEP` (at most the full width), never its block's: a fit then sums the same
+    columns in the same order whichever other rows are fitted with it, so a value does not
+    depend on the batch it is computed in (a cold and a warm cache give the same bits)."""
     last = w.shape[1] - np.argmax(w[:, ::-1] > 0, axis=1)
     last[~np.any(w > 0, axis=1)] = 1
-    order = np.argsort(last, kind="stable")
+    width = np.minimum(-(-last // WIDTH_STEP) * WIDTH_STEP, w.shape[1])
     blocks = []
-    for start in range(0, len(order), FIT_BLOCK):
-        rows = order[start : start + FIT_BLOCK]
-        blocks.append((rows, int(last[rows].max())))
+    for value in np.unique(width):
+        same = np.flatnonzero(width == value)
+        for start in range(0, len(same), FIT_BLOCK):
+            blocks.append((same[start : start + FIT_BLOCK], int(value)))
     return blocks
 
 

@@ -8,12 +8,18 @@ Input (an object; unknown fields are errors)::
                     mu_e, mu_torsion_e) replaces the top-level one at that contact
     normals         "inward" | "outward" (required: which way the given normals point)
     contact_model   "frictionless" | "pcwf" | "soft", default "pcwf"
-    mu              Coulomb coefficient >= 0, default 0.5
-    mu_torsion      torsional coefficient (m) >= 0, default 0 (soft fingers)
-    cone_edges      edges m of each linearised cone, integer >= 3, default 8
+    mu              Coulomb coefficient in [0, 10], default 0.5
+    mu_torsion      torsional coefficient in [0, 1] m, default 0 (soft fingers)
+    cone_edges      edges m of each linearised cone, integer in [3, 256], default 8
     center_of_mass  the body frame origin in the object frame, default 0
-    torque_scale    length (m) dividing torques in the classic metrics, > 0; default the
-                    largest distance from the centre of mass to a contact
+    torque_scale    length dividing torques in the classic metrics, in [1e-6, 1e3] m;
+                    default the largest distance from the centre of mass to a contact
+
+Magnitudes the computation cannot represent are refused (:mod:`planner.limits`): point and
+centre-of-mass coordinates beyond 1 km, contacts all within 1 um of the centre of mass (but
+not exactly at it), masses beyond 1e4 kg, J_h entries beyond 1e6, posture translations beyond
+1 km and joint values beyond 1e3.
+
     task            a task id of the library or an inline task entry, optional
     gamma           PM weight in [0, 1], default the task's gamma, else 0.5
     measure         which PM is ``pm``: "task" | "minmax" | "volume" | "epsilon" (epsilon_l1,

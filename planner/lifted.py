@@ -65,6 +65,7 @@ the reason and the refinement uses finite differences.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -77,7 +78,10 @@ from planner.contacts import wrench_basis
 if TYPE_CHECKING:
     from planner.search import TaskEllipsoids
 
-__all__ = ["LIFTED_MEASURES", "LiftedMeasure", "grasp_map_sx", "hand_jacobian_sx", "lifted_pm"]
+__all__ = [
+    "LIFTED_MEASURES", "LiftedMeasure", "grasp_map_sx", "hand_jacobian_sx", "lifted_pm",
+    "row_blocks",
+]  # fmt: skip
 
 LIFTED_MEASURES = ("task", "minmax", "volume")
 """The PM families with an exact lifted form."""
@@ -208,8 +212,8 @@ class _Degenerate(Exception):
 class _Program:
     """Accumulates lifted variables with their start values, and equations in G, J."""
 
-    def __init__(self, G0: np.ndarray, J0: np.ndarray):
-        self.G0, self.J0 = G0, J0
+    def __init__(self, G0: np.ndarray, J0: np.ndarray, blocks: tuple[np.ndarray, ...]):
+        self.G0, self.J0, self.blocks = G0, J0, blocks
         self.G, self.J = ca.SX.sym("G", *G0.shape), ca.SX.sym("J", *J0.shape)
         self.vars, self.start, self.bounds, self.eqs = [], [], [], []
 
@@ -291,14 +295,64 @@ class _Program:
         )
 
 
-def _sigma_max_J(p: _Program) -> ca.SX:
-    """sigma_max(J_h): s with s^2 I - J J^T >= 0 and singular."""
-    JJ0 = p.J0 @ p.J0.T
-    s2_0 = float(np.linalg.eigvalsh(JJ0)[-1])
-    s = p.variable("s", np.sqrt(s2_0), lower=DENOMINATOR_FLOOR * np.sqrt(s2_0))
-    n = JJ0.shape[0]
-    p.boundary_psd("s", s**2 * ca.SX.eye(n) - ca.mtimes(p.J, p.J.T), s2_0 * np.eye(n) - JJ0)
-    return s
+def _block_singular_values(p: _Program, name: str, largest: bool) -> list[tuple[ca.SX, float]]:
+    r"""Each row block's extreme singular value :math:`s_b` of J_h (the largest, or the
+    smallest) on the boundary of :math:`s_b^2 I - J_b J_b^T \succeq 0` (or
+    :math:`J_b J_b^T - s_b^2 I \succeq 0`), smooth while it is simple in its block; with
+    its start value."""
+    out = []
+    for i, rows in enumerate(p.blocks):
+        J0, J = p.J0[rows], p.J[rows.tolist(), :]
+        JJ0, JJ = J0 @ J0.T, ca.mtimes(J, J.T)
+        e = np.linalg.eigvalsh(JJ0)
+        e2 = float(e[-1] if largest else e[0])
+        floor = DENOMINATOR_FLOOR * np.sqrt(e2) if largest else 0.0
+        s_b = p.variable(f"{name}{i}", np.sqrt(e2), lower=floor)
+        eye, eye0 = ca.SX.eye(len(rows)), np.eye(len(rows))
+        if largest:
+            p.boundary_psd(f"{name}{i}", s_b**2 * eye - JJ, e2 * eye0 - JJ0)
+        else:
+            p.boundary_psd(f"{name}{i}", JJ - s_b**2 * eye, JJ0 - e2 * eye0)
+        out.append((s_b, np.sqrt(e2)))
+    return out
+
+
+def _inverse_sigma_max_J(p: _Program) -> ca.SX:
+    r"""1 / sigma_max(J_h).
+
+    J_h J_h^T is block diagonal over :attr:`_Program.blocks` (fingers that share no joint),
+    so sigma_max(J_h) is the largest of the blocks' (:func:`_block_singular_values`). Their
+    maximum is taken in epigraph form on its reciprocal: r with :math:`r s_b + e_b = 1`,
+    slacks :math:`e_b \ge 0`, and PM linear in r. One boundary for the whole J_h J_h^T
+    would be singular at every grasp where two fingers share the largest value, which is
+    where maximising PM drives them (the refinement then stopped at its iteration limit);
+    the epigraph has no such point. (On s itself, :math:`s = s_b + e_b`, PM flattens as s
+    grows and a barrier on the slacks can push s away without end.)
+    """
+    values = _block_singular_values(p, "s", largest=True)
+    if len(values) == 1:
+        return 1 / values[0][0]
+    s0 = max(v0 for _, v0 in values)
+    r = p.variable("inverse_s", 1 / s0, lower=0.0)
+    for i, (s_b, v0) in enumerate(values):
+        gap = p.variable(f"s{i}_gap", 1 - v0 / s0, lower=0.0)
+        p.equal(1 - r * s_b - gap)
+    return r
+
+
+def _sigma_min_J(p: _Program) -> ca.SX:
+    r"""sigma_min(J_h) (rows <= columns): the smallest of the blocks'
+    (:func:`_block_singular_values`), in epigraph form: :math:`a = a_b - e_b`, slacks
+    :math:`e_b \ge 0` (as :func:`_inverse_sigma_max_J`)."""
+    values = _block_singular_values(p, "sigma_n", largest=False)
+    if len(values) == 1:
+        return values[0][0]
+    a0 = min(v0 for _, v0 in values)
+    a = p.variable("sigma_n", a0, lower=0.0)
+    for i, (a_b, v0) in enumerate(values):
+        gap = p.variable(f"sigma_n{i}_gap", v0 - a0, lower=0.0)
+        p.equal(a_b - a - gap)
+    return a
 
 
 def _task(p: _Program, task: TaskEllipsoids, gamma: float) -> ca.SX:
@@ -330,8 +384,7 @@ def _task(p: _Program, task: TaskEllipsoids, gamma: float) -> ca.SX:
         S0 = _s_lemma(a2_0, lam0, c, D_A, GG0)
         p.boundary_psd("alpha", _s_lemma(alpha**2, lam, c, D_A, GG), S0)
         inverse_alpha = 1 / alpha
-    s = _sigma_max_J(p)
-    return gamma * t + (1 - gamma) * inverse_alpha / s
+    return gamma * t + (1 - gamma) * inverse_alpha * _inverse_sigma_max_J(p)
 
 
 def _s_lemma(a2, lam, c: np.ndarray, D: np.ndarray, GG):
@@ -378,20 +431,17 @@ def _trust_region_maximiser(P: np.ndarray, D: np.ndarray, c: np.ndarray):
 
 
 def _minmax(p: _Program, gamma: float) -> ca.SX:
-    JJ, JJ0 = ca.mtimes(p.J, p.J.T), p.J0 @ p.J0.T
     GG, GG0 = ca.mtimes(p.G, p.G.T), p.G0 @ p.G0.T
-    eJ, eG = np.linalg.eigvalsh(JJ0), np.linalg.eigvalsh(GG0)
+    eJ, eG = np.linalg.eigvalsh(p.J0 @ p.J0.T), np.linalg.eigvalsh(GG0)
     if min(eJ[0], eG[0]) <= 0:
         raise _Degenerate("G or J_h is rank deficient")
-    n, d = len(eJ), len(eG)
-    a = p.variable("sigma_n", np.sqrt(eJ[0]), lower=0.0)
+    d = len(eG)
+    a = _sigma_min_J(p)
     b = p.variable("delta_1", np.sqrt(eG[-1]), lower=DENOMINATOR_FLOOR * np.sqrt(eG[-1]))
     e = p.variable("delta_d", np.sqrt(eG[0]), lower=0.0)
-    p.boundary_psd("sigma_n", JJ - a**2 * ca.SX.eye(n), JJ0 - eJ[0] * np.eye(n))
     p.boundary_psd("delta_1", b**2 * ca.SX.eye(d) - GG, eG[-1] * np.eye(d) - GG0)
     p.boundary_psd("delta_d", GG - e**2 * ca.SX.eye(d), GG0 - eG[0] * np.eye(d))
-    s = _sigma_max_J(p)
-    return gamma * a / b + (1 - gamma) * e / s
+    return gamma * a / b + (1 - gamma) * e * _inverse_sigma_max_J(p)
 
 
 def _volume(p: _Program, gamma: float) -> ca.SX:
@@ -408,10 +458,19 @@ def _product(factors: list) -> ca.SX:
 
 
 def lifted_pm(
-    measure: str, task: TaskEllipsoids, gamma: float, G0: np.ndarray, J0: np.ndarray
+    measure: str,
+    task: TaskEllipsoids,
+    gamma: float,
+    G0: np.ndarray,
+    J0: np.ndarray,
+    blocks: Sequence[Sequence[int]] | None = None,
 ) -> tuple[LiftedMeasure | None, str | None]:
     """The lifted program of PM (3.1-6) for a measure family (module docstring), started at
     the numeric G0 (d, n) and J0 (n, m).
+
+    ``blocks`` partitions J_h's rows into groups that share no joint column (the fingers that
+    share no joint, :func:`row_blocks`), so that J_h J_h^T is block diagonal; None is one
+    block.
 
     Returns
     -------
@@ -426,7 +485,8 @@ def lifted_pm(
         return None, f"the {measure!r} measure has no smooth form"
     if n > m or d != 6:
         return None, "J_h is not onto (more contact coordinates than joints) or planar"
-    p = _Program(np.asarray(G0, dtype=float), np.asarray(J0, dtype=float))
+    J0 = np.asarray(J0, dtype=float)
+    p = _Program(np.asarray(G0, dtype=float), J0, _checked_blocks(J0, blocks))
     try:
         if measure == "task":
             value = _task(p, task, gamma)
@@ -437,3 +497,48 @@ def lifted_pm(
     except _Degenerate as why:
         return None, str(why)
     return p.build(value), None
+
+
+def _checked_blocks(J0: np.ndarray, blocks) -> tuple[np.ndarray, ...]:
+    """``blocks`` as index arrays, checked to partition the rows of J0 with J0 J0^T exactly
+    zero between blocks (as it is when they share no column)."""
+    n = len(J0)
+    if blocks is None:
+        return (np.arange(n),)
+    blocks = tuple(np.asarray(b, dtype=int) for b in blocks)
+    if sorted(np.concatenate(blocks).tolist()) != list(range(n)):
+        raise ValueError(f"lifted_pm: blocks must partition J_h's {n} rows")
+    JJ0 = J0 @ J0.T
+    for i, a in enumerate(blocks):
+        for b in blocks[i + 1 :]:
+            if np.any(JJ0[np.ix_(a, b)]):
+                raise ValueError("lifted_pm: J_h J_h^T is not block diagonal over the blocks")
+    return blocks
+
+
+def row_blocks(columns: Sequence[slice | np.ndarray], rows_per_contact: int, m: int):
+    """J_h's row blocks (:func:`lifted_pm`): contacts whose fingers share a joint column,
+    directly or through others, in one block.
+
+    Parameters
+    ----------
+    columns : k slices or int arrays, each finger's columns of q
+        (:func:`planner.hands.kinematics.finger_columns`).
+    rows_per_contact : int, n_i
+    m : int, the number of columns
+
+    Returns
+    -------
+    tuple of int arrays, the row indices of each block (contacts in order).
+    """
+    sets = [set(np.arange(m)[c].tolist()) for c in columns]
+    groups: list[list[int]] = []
+    for i, cols in enumerate(sets):
+        joined = [g for g in groups if any(sets[j] & cols for j in g)]
+        merged = sorted(sum(joined, [i]))
+        groups = [g for g in groups if g not in joined] + [merged]
+    groups.sort()
+    return tuple(
+        np.concatenate([np.arange(i * rows_per_contact, (i + 1) * rows_per_contact) for i in g])
+        for g in groups
+    )

@@ -46,12 +46,19 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from planner.contacts import wrench_basis
 from planner.geometry.curvature import outward_face_normals
 from planner.geometry.distance import closest_surface_points
 from planner.hands.collision import _excluded, _sample_points, _samples
 from planner.hands.ik import joint_limits, solve_ik, solve_ik_palm_free
 from planner.hands.kinematics import finger_columns
-from planner.lifted import contact_frame_sx, grasp_map_sx, hand_jacobian_sx, lifted_pm
+from planner.lifted import (
+    contact_frame_sx,
+    grasp_map_sx,
+    hand_jacobian_sx,
+    lifted_pm,
+    row_blocks,
+)
 from planner.problem import Grasp, Problem, check_motion
 from planner.scoring import is_valid, make_grasp
 from planner.search import grasp_matrices, grasp_measures
@@ -374,6 +381,9 @@ def _ipopt_options(exact: bool) -> dict:
         # the start is the stage-1 grasp, feasible and with its measures exact: a small
         # barrier parameter keeps IPOPT from first trading PM for distance to the bounds
         "ipopt.mu_init": 1e-4 if exact else 0.1,
+        # bounds as stated: relaxed (IPOPT's default, by 1e-8), the lifted epigraph slacks
+        # go negative and the lifted PM overstates the measure by that much
+        "ipopt.bound_relax_factor": 0.0,
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
         "print_time": False,
@@ -501,7 +511,8 @@ def refine_grasp(
     if derivatives == "exact" and not hand.planar:
         G_sx, J_sx = _matrices_sx(problem, grasp, X_PO, frames, points, normals)
         G0, J0 = (np.asarray(a) for a in ca.Function("GJ", [z], [G_sx, J_sx])(x0))
-        lifted, why_not = lifted_pm(opts.measure, problem.ellipsoids, problem.gamma, G0, J0)
+        blocks = row_blocks(finger_columns(hand), wrench_basis(problem.contact_model).shape[1], m)
+        lifted, why_not = lifted_pm(opts.measure, problem.ellipsoids, problem.gamma, G0, J0, blocks)
     elif hand.planar:
         why_not = "planar hands have no lifted form here"
     if lifted is not None:

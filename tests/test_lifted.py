@@ -14,7 +14,7 @@ from planner.contacts import contact_frames
 from planner.grasp import grasp_map
 from planner.hands.description import load_hand
 from planner.hands.kinematics import finger_slices, hand_jacobian_from_object
-from planner.lifted import grasp_map_sx, hand_jacobian_sx, lifted_pm
+from planner.lifted import grasp_map_sx, hand_jacobian_sx, lifted_pm, row_blocks
 from planner.optimize import _finger_frames, _matrices_sx
 from planner.search import TaskEllipsoids, grasp_measures
 
@@ -106,44 +106,57 @@ def _numpy_pm(G, J, task, measure, gamma):
     return float(out["pm"][0])
 
 
-def _case(rng, hand, measure: str, centred: bool):
+def _blocks(hand, blocked: bool):
+    """J_h's row blocks by finger (the refinement's), or one block."""
+    return row_blocks(finger_slices(hand), 3, hand.dof) if blocked else None
+
+
+def _case(rng, hand, measure: str, centred: bool, blocked: bool = True):
     """G, J_h of a random grasp, a random task and the lifted program started there."""
     q, X_PO, p, n = _grasp(rng, hand)
     G = grasp_map(p, contact_frames(n, inward=False), "pcwf")
     J = _numpy_J(hand, q, X_PO, p, n)
     task = _task(rng, centred)
-    lifted, why = lifted_pm(measure, task, 0.4, G, J)
+    lifted, why = lifted_pm(measure, task, 0.4, G, J, _blocks(hand, blocked))
     assert why is None
     return G, J, task, lifted
 
 
+EXACT_BOUNDS = {"ipopt.bound_relax_factor": 0.0}
+"""As in the refinement: IPOPT's default relaxes every bound by 1e-8, which lets an epigraph
+slack go that far negative (PM then overstated by that much)."""
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
-CASES = [(m, centred) for m in ("task", "minmax", "volume") for centred in (False, True)]
+CASES = [
+    (m, centred, blocked)
+    for m in ("task", "minmax", "volume")
+    for centred in (False, True)
+    for blocked in (False, True)
+]
 
 
-@pytest.mark.parametrize(("measure", "centred"), CASES)
-def test_the_lifted_forms_equal_the_measures_on_random_grasps(hand, measure, centred):
+@pytest.mark.parametrize(("measure", "centred", "blocked"), CASES)
+def test_the_lifted_forms_equal_the_measures_on_random_grasps(hand, measure, centred, blocked):
     rng = np.random.default_rng(3)
     for _ in range(10):
-        G, J, task, lifted = _case(rng, hand, measure, centred)
+        G, J, task, lifted = _case(rng, hand, measure, centred, blocked)
         residual = np.asarray(lifted.constraints(G, J, lifted.w0)).ravel()
         assert np.abs(residual).max() <= 1e-9 * max(1.0, np.abs(G).max() ** 2)
         expected = _numpy_pm(G, J, task, measure, 0.4)
         assert float(lifted.value(lifted.w0)) == pytest.approx(expected, rel=1e-9)
 
 
-@pytest.mark.parametrize(("measure", "centred"), CASES)
-def test_ipopt_finds_the_measure_from_a_start_away_from_it(hand, measure, centred):
+@pytest.mark.parametrize(("measure", "centred", "blocked"), CASES)
+def test_ipopt_finds_the_measure_from_a_start_away_from_it(hand, measure, centred, blocked):
     """The geometry fixed, the lifted variables perturbed by 5%: maximising the lifted PM
     subject to its equations gives back the numpy PM to 1e-9 (the forms are exact, and the
     solver cannot slide to another eigenvalue)."""
     rng = np.random.default_rng(4)
     for _ in range(3):
-        G, J, task, lifted = _case(rng, hand, measure, centred)
+        G, J, task, lifted = _case(rng, hand, measure, centred, blocked)
         nlp = {"x": lifted.w, "f": -lifted.value(lifted.w),
                "g": lifted.constraints(ca.DM(G), ca.DM(J), lifted.w)}  # fmt: skip
         solver = ca.nlpsol("s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
-                                               "ipopt.sb": "yes", "ipopt.tol": 1e-12})  # fmt: skip
+                                               "ipopt.sb": "yes", "ipopt.tol": 1e-12, **EXACT_BOUNDS})  # fmt: skip
         w = lifted.w0 * (1 + 0.05 * rng.uniform(-1, 1, len(lifted.w0)))
         w = np.clip(w, lifted.lower + 1e-12, lifted.upper)
         sol = solver(x0=w, lbx=lifted.lower, ubx=lifted.upper, lbg=0, ubg=0)
@@ -152,8 +165,9 @@ def test_ipopt_finds_the_measure_from_a_start_away_from_it(hand, measure, centre
         assert -float(sol["f"]) == pytest.approx(_numpy_pm(G, J, task, measure, 0.4), rel=1e-9)
 
 
+@pytest.mark.parametrize("blocked", [False, True])
 @pytest.mark.parametrize("measure", ["task", "minmax", "volume"])
-def test_the_lifted_pm_has_the_gradient_of_the_numpy_pm(hand, measure):
+def test_the_lifted_pm_has_the_gradient_of_the_numpy_pm(hand, measure, blocked):
     """The joint angles as parameters of the lifted program: the optimal value's sensitivity
     (IPOPT's multipliers, lam_p) equals central differences of the numpy PM of G(q), J_h(q)."""
     rng = np.random.default_rng(5)
@@ -162,11 +176,11 @@ def test_the_lifted_pm_has_the_gradient_of_the_numpy_pm(hand, measure):
     q_sym, G_sx, J_sx = _symbolic(hand, q, X_PO, p, n)
     G0 = grasp_map(p, contact_frames(n, inward=False), "pcwf")
     J0 = _numpy_J(hand, q, X_PO, p, n)
-    lifted, _ = lifted_pm(measure, task, 0.4, G0, J0)
+    lifted, _ = lifted_pm(measure, task, 0.4, G0, J0, _blocks(hand, blocked))
     nlp = {"x": lifted.w, "p": q_sym, "f": -lifted.value(lifted.w),
            "g": lifted.constraints(G_sx, J_sx, lifted.w)}  # fmt: skip
     solver = ca.nlpsol("s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
-                                           "ipopt.sb": "yes", "ipopt.tol": 1e-12})  # fmt: skip
+                                           "ipopt.sb": "yes", "ipopt.tol": 1e-12, **EXACT_BOUNDS})  # fmt: skip
     sol = solver(x0=lifted.w0, p=q, lbx=lifted.lower, ubx=lifted.upper, lbg=0, ubg=0)
     gradient = np.asarray(sol["lam_p"]).ravel()  # -d(-PM)/dq: d PM / d q
     h = 1e-6
@@ -180,15 +194,16 @@ def test_the_lifted_pm_has_the_gradient_of_the_numpy_pm(hand, measure):
     np.testing.assert_allclose(gradient, fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
 
 
+@pytest.mark.parametrize("blocked", [False, True])
 @pytest.mark.parametrize("measure", ["task", "minmax", "volume"])
-def test_the_exact_hessian_is_the_derivative_of_the_exact_gradient(hand, measure):
+def test_the_exact_hessian_is_the_derivative_of_the_exact_gradient(hand, measure, blocked):
     """CasADi's Hessian of the Lagrangian of the lifted program (what IPOPT uses) against
     central differences of its gradient, at a random point near the start."""
     rng = np.random.default_rng(6)
     q, X_PO, p, n = _grasp(rng, hand)
     G = grasp_map(p, contact_frames(n, inward=False), "pcwf")
     J = _numpy_J(hand, q, X_PO, p, n)
-    lifted, _ = lifted_pm(measure, _task(rng, centred=False), 0.4, G, J)
+    lifted, _ = lifted_pm(measure, _task(rng, centred=False), 0.4, G, J, _blocks(hand, blocked))
     c = lifted.constraints(ca.DM(G), ca.DM(J), lifted.w)
     y = rng.normal(size=c.numel())
     lagrangian = lifted.value(lifted.w) + ca.dot(ca.DM(y), c)
@@ -202,6 +217,57 @@ def test_the_exact_hessian_is_the_derivative_of_the_exact_gradient(hand, measure
         e[i] = step[i]
         fd = (np.asarray(grad(w + e)) - np.asarray(grad(w - e))).ravel() / (2 * step[i])
         np.testing.assert_allclose(H[:, i], fd, rtol=1e-4, atol=1e-6 * max(1.0, np.abs(H).max()))
+
+
+def test_row_blocks_join_the_fingers_that_share_a_joint():
+    """Fingers 0 and 2 share column 1 (a coupling), finger 1 is on its own: two blocks, the
+    rows of contacts 0 and 2 in one, contact 1 in the other (2 rows per contact)."""
+    blocks = row_blocks([np.array([0, 1]), slice(2, 4), np.array([4, 1])], 2, 5)
+    assert [b.tolist() for b in blocks] == [[0, 1, 4, 5], [2, 3]]
+    chain = row_blocks([np.array([0]), np.array([0, 1]), np.array([1])], 1, 2)
+    assert [b.tolist() for b in chain] == [[0, 1, 2]]  # joined through the middle finger
+
+
+def test_blocks_that_do_not_partition_or_are_coupled_are_refused(hand):
+    rng = np.random.default_rng(9)
+    q, X_PO, p, n = _grasp(rng, hand)
+    G = grasp_map(p, contact_frames(n, inward=False), "pcwf")
+    J = _numpy_J(hand, q, X_PO, p, n)
+    task = _task(rng, centred=False)
+    with pytest.raises(ValueError, match="partition"):
+        lifted_pm("task", task, 0.4, G, J, [np.arange(3), np.arange(3, 6)])
+    with pytest.raises(ValueError, match="block diagonal"):
+        lifted_pm("task", task, 0.4, G, J, [np.arange(4), np.arange(4, 9)])
+
+
+@pytest.mark.parametrize("measure", ["task", "minmax"])
+def test_fingers_sharing_the_extreme_singular_value_keep_an_exact_lifted_form(hand, measure):
+    """Two fingers' blocks with the same singular values (finger 1's block is finger 0's,
+    rotated): sigma_max(J_h) and sigma_min(J_h) are double, where one boundary for all of
+    J_h J_h^T has no smooth form. The blocked form is started there exactly and, started
+    away from it, IPOPT returns the numpy PM."""
+    rng = np.random.default_rng(10)
+    q, X_PO, p, n = _grasp(rng, hand)
+    G = grasp_map(p, contact_frames(n, inward=False), "pcwf")
+    J = _numpy_J(hand, q, X_PO, p, n)
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    J[3:6, 3:6] = Q @ J[0:3, 0:3]
+    s = [np.linalg.svd(J[3 * i : 3 * i + 3, 3 * i : 3 * i + 3], compute_uv=False) for i in (0, 1)]
+    np.testing.assert_allclose(s[0], s[1], rtol=1e-12)
+    task = _task(rng, centred=False)
+    lifted, why = lifted_pm(measure, task, 0.4, G, J, _blocks(hand, True))
+    assert why is None
+    expected = _numpy_pm(G, J, task, measure, 0.4)
+    assert float(lifted.value(lifted.w0)) == pytest.approx(expected, rel=1e-9)
+    nlp = {"x": lifted.w, "f": -lifted.value(lifted.w),
+           "g": lifted.constraints(ca.DM(G), ca.DM(J), lifted.w)}  # fmt: skip
+    solver = ca.nlpsol("s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
+                                           "ipopt.sb": "yes", "ipopt.tol": 1e-12, **EXACT_BOUNDS})  # fmt: skip
+    w = lifted.w0 * (1 + 0.05 * rng.uniform(-1, 1, len(lifted.w0)))
+    w = np.clip(w, lifted.lower + 1e-12, lifted.upper)
+    sol = solver(x0=w, lbx=lifted.lower, ubx=lifted.upper, lbg=0, ubg=0)
+    assert solver.stats()["return_status"] in CONVERGED
+    assert -float(sol["f"]) == pytest.approx(expected, rel=1e-9)
 
 
 def test_degenerate_starts_have_no_lifted_form_and_say_why(hand):

@@ -45,13 +45,14 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+from scipy.spatial import cKDTree
 
 from planner.contacts import wrench_basis
 from planner.geometry.curvature import outward_face_normals
 from planner.geometry.distance import closest_surface_points
 from planner.hands.collision import _excluded, _sample_points, _samples
 from planner.hands.ik import joint_limits, solve_ik, solve_ik_palm_free
-from planner.hands.kinematics import finger_columns
+from planner.hands.kinematics import finger_columns, forward_kinematics
 from planner.lifted import (
     contact_frame_sx,
     grasp_map_sx,
@@ -69,6 +70,8 @@ PATCH_FACTOR = 2.5
 """The quadric patch (and trust region) radius, in fingertip patch radii."""
 MIN_PATCH = 2e-3
 """Smallest patch radius (m)."""
+SELF_ACTIVE = 0.01
+"""Parts of two fingers nearer than this (m) get a clearance constraint between them."""
 ACTIVE_DISTANCE = 0.02
 """Link samples nearer than this (m) to the object get a no-penetration constraint."""
 SAFETY = 1e-3
@@ -82,6 +85,11 @@ CONE_MARGIN = 0.8
 """The NLP keeps the internal force inside cones narrowed to this fraction of mu_e (times
 cos(pi/m), the inscribed cone's inner circle): room for mu_e and the normals to change when
 the refined contacts are put back on the mesh."""
+CONE_APEX = 1e-3
+r"""The NLP's cones are :math:`\mu p \ge \sqrt{|f_t|^2 + a^2}` with this a, in units of the
+total normal force (1): inside the cone :math:`\mu p \ge |f_t|` by a hyperbola's margin, and
+smooth at the apex, where :math:`\mu^2 p^2 - |f_t|^2 \ge 0` has no gradient (a finger's
+force going to 0 made IPOPT's multipliers grow without bound)."""
 BACKTRACK = (1.0, 0.5, 0.25)
 """Fractions of the NLP's step tried, in turn, until one is valid and better."""
 POSE_STEP = (0.02, 0.2)
@@ -312,13 +320,65 @@ def _no_penetration(problem: Problem, grasp: Grasp, X_OP_sym, frames_sym):
     return out
 
 
+def _self_clearance(problem: Problem, grasp: Grasp, frames_sym, tips_sym):
+    r"""Linearised finger-against-finger clearances (expressions, each >= its bound).
+
+    The hand's swept-sphere samples and fingertip spheres at the stage-1 posture; for every
+    pair of parts (link pieces or tips) on two different fingers whose closest spheres are
+    within :data:`SELF_ACTIVE` of touching, that closest pair a, b keeps
+    :math:`n \cdot (x_a - x_b) \ge r_a + r_b` along its start direction n (the distance of
+    two points is at least this, so the spheres do not overlap). Returns the expressions and
+    their lower bounds (the start's own value where it is below; the re-check decides)."""
+    hand = problem.hand
+    samples = _samples(hand, None)
+    q = grasp.q[None]
+    x = [_sample_points(hand, q, samples)[0]] if samples.starts.size else []
+    radius = [samples.radius] if samples.starts.size else []
+    finger = [samples.finger] if samples.starts.size else []
+    part = [samples.owner] if samples.starts.size else []
+    k, n_pieces = len(hand.fingers), len(samples.pieces)  # tips are parts n_pieces + i
+    x.append(forward_kinematics(hand, grasp.q)[:, :3, 3])
+    radius.append(np.array([f.fingertip.radius for f in hand.fingers]))
+    finger.append(np.arange(k))
+    part.append(n_pieces + np.arange(k))
+    x, radius, finger, part = (np.concatenate(a) for a in (x, radius, finger, part))
+    pairs = cKDTree(x).query_pairs(SELF_ACTIVE + 2 * float(radius.max()), output_type="ndarray")
+    a, b = pairs.T if len(pairs) else (np.zeros(0, dtype=int),) * 2
+    keep = (finger[a] != finger[b]) & (finger[a] >= 0) & (finger[b] >= 0)
+    a, b = a[keep], b[keep]
+    gap = np.linalg.norm(x[a] - x[b], axis=1) - radius[a] - radius[b]
+    a, b, gap = a[gap < SELF_ACTIVE], b[gap < SELF_ACTIVE], gap[gap < SELF_ACTIVE]
+    # one constraint per pair of parts: its closest spheres
+    order = np.lexsort((gap, np.maximum(part[a], part[b]), np.minimum(part[a], part[b])))
+    key = np.stack([np.minimum(part[a], part[b]), np.maximum(part[a], part[b])], axis=1)[order]
+    first = order[np.r_[True, np.any(key[1:] != key[:-1], axis=1)]] if len(order) else order
+    out, lower = [], []
+    for i, j in zip(a[first], b[first], strict=True):
+        n = (x[i] - x[j]) / max(float(np.linalg.norm(x[i] - x[j])), 1e-12)
+        x_i, x_j = (_sphere_sx(samples, s, frames_sym, tips_sym) for s in (i, j))
+        out.append(ca.dot(ca.DM(n), x_i - x_j))
+        lower.append(min(radius[i] + radius[j], float(n @ (x[i] - x[j]))))
+    return out, np.array(lower)
+
+
+def _sphere_sx(samples, index: int, frames_sym, tips_sym) -> ca.SX:
+    """The palm-frame centre (SX (3,)) of sphere ``index`` of :func:`_self_clearance`: a
+    sample of the hand's pieces, then the fingertips."""
+    if index >= len(samples.local):
+        return tips_sym[index - len(samples.local)]
+    finger, joint = samples.pieces[samples.owner[index]]
+    X = frames_sym[finger][joint]
+    return ca.mtimes(X[:3, :3], ca.DM(samples.local[index])) + X[:3, 3]
+
+
 def _internal_force(problem: Problem, grasp: Grasp, points, normals, f):
     r"""Force closure as constraints (Cor. 2-5): G has full rank (checked afterwards) and an
     internal force lies inside the friction cones. With contact forces :math:`f_i` (object
     frame) :math:`\sum f_i = 0`, :math:`\sum p_i \times f_i = 0`, normal components summing to
     1, and each :math:`f_i` inside the cone of half-angle
     :math:`\arctan(0.8\,\mu_e\cos(\pi/m))` (:data:`CONE_MARGIN`): inside the inscribed
-    linearised cone of m edges, with a margin."""
+    linearised cone of m edges, with a margin, in the smooth form of :data:`CONE_APEX`
+    (which also keeps every normal force at least :math:`a/\mu` > 0)."""
     if f.numel() == 0:
         return [], []
     k = len(problem.hand.fingers)
@@ -333,8 +393,8 @@ def _internal_force(problem: Problem, grasp: Grasp, points, normals, f):
     cone = []
     for i in range(k):
         tangential = forces[i] + pressing[i] * normals[i]
-        cone.append(pressing[i])
-        cone.append(float(mu[i]) ** 2 * pressing[i] ** 2 - ca.dot(tangential, tangential))
+        slip = ca.sqrt(ca.dot(tangential, tangential) + CONE_APEX**2)
+        cone.append(float(mu[i]) * pressing[i] - slip)
     return eq, cone
 
 
@@ -485,14 +545,18 @@ def refine_grasp(
         tip_O = ca.mtimes(X_OP[:3, :3], tips[i]) + X_OP[:3, 3]
         g_tips.append((tip_O - centre_O)[:dim])
     g_clear = _no_penetration(problem, grasp, X_OP, frames) if problem.model is not None else []
+    g_self, lb_self = _self_clearance(problem, grasp, frames, tips)
     f = ca.SX.sym("f", 0 if fixed or problem.contact_model == "frictionless" else 3 * k)
     g_eq, g_cone = _internal_force(problem, grasp, points, normals, f)
-    g = ca.vertcat(*g_tips, *g_eq, *g_clear, *g_cone)
+    g = ca.vertcat(*g_tips, *g_eq, *g_clear, *g_cone, *g_self)
     n_eq = dim * k + sum(int(e.numel()) for e in g_eq)
     lbg = np.r_[
-        np.zeros(n_eq), np.full(len(g_clear), opts.clearance + SAFETY), np.zeros(len(g_cone))
+        np.zeros(n_eq),
+        np.full(len(g_clear), opts.clearance + SAFETY),
+        np.zeros(len(g_cone)),
+        lb_self,
     ]
-    ubg = np.r_[np.zeros(n_eq), np.full(len(g_clear) + len(g_cone), np.inf)]
+    ubg = np.r_[np.zeros(n_eq), np.full(len(g_clear) + len(g_cone) + len(g_self), np.inf)]
 
     # ---- start -----------------------------------------------------------------------------
     uv_b = np.repeat(bounds_uv, 2) if not fixed else np.zeros(0)

@@ -41,6 +41,7 @@ __all__ = [
     "task_wrench_cone_scale",
     "task_wrench_measure",
     "wrench_hull",
+    "wrench_space_measures",
 ]
 
 
@@ -282,13 +283,7 @@ def _hull(points: np.ndarray, first: str | None = None) -> ConvexHull | None:
     and any hull that passes the check is right); the defaults; wide merges ("Q12") and,
     failing that, joggled input ("QJ") for nearly degenerate points that defeat the exact
     merging."""
-    if (
-        len(points) <= points.shape[1]
-        or np.linalg.matrix_rank(
-            points[1:] - points[0], tol=RANK_RTOL * max(np.abs(points).max(), ABS_ZERO)
-        )
-        < points.shape[1]
-    ):
+    if not _spans(points):
         return None
     for options in ((first,) if first else ()) + ("Q0 Tv", None, "Qx Q12", "QJ"):
         try:
@@ -296,6 +291,17 @@ def _hull(points: np.ndarray, first: str | None = None) -> ConvexHull | None:
         except QhullError:
             continue
     return None
+
+
+def _spans(points: np.ndarray) -> bool:
+    """Whether (P, d) points span d dimensions (their differences have rank d)."""
+    return (
+        len(points) > points.shape[1]
+        and np.linalg.matrix_rank(
+            points[1:] - points[0], tol=RANK_RTOL * max(np.abs(points).max(), ABS_ZERO)
+        )
+        == points.shape[1]
+    )
 
 
 def _per_grasp(func, W: np.ndarray) -> np.ndarray:
@@ -341,7 +347,11 @@ def _separated(W: np.ndarray, iterations: int = 64, rtol: float = 1e-9) -> np.nd
 
 
 def _epsilon(W: np.ndarray) -> float:
-    hull = _hull(np.asarray(W, dtype=float).T)
+    return _hull_epsilon(_hull(np.asarray(W, dtype=float).T))
+
+
+def _hull_epsilon(hull: ConvexHull | None) -> float:
+    """Ferrari-Canny epsilon of a hull (None: not full-dimensional, 0)."""
     if hull is None:
         return 0.0
     b = float(-hull.equations[:, -1].max())
@@ -395,6 +405,12 @@ def epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> float:
     P, :math:`b \le \epsilon \le h(a)`; stop when the bracket is below ``rtol`` times the
     wrench scale, else add the support point of :math:`a` (a vertex of P) and repeat.
 
+    The expansion runs first on one hull in qhull's incremental mode, unverified and
+    cheap (:func:`_expand_incremental`); its points then go to the verified expansion
+    (:func:`_expand_verified`), which rebuilds a verified hull of them and returns at once
+    when that hull confirms the bracket, and expands on, verified, when it does not (an
+    incremental hull can drift). The answer always comes from a verified hull.
+
     Parameters
     ----------
     W_contacts : list of k arrays, shapes (d, P_i): each contact's primitive wrenches.
@@ -406,10 +422,30 @@ def epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> float:
     W_contacts = [np.asarray(W, dtype=float) for W in W_contacts]
     d = W_contacts[0].shape[0]
     tol = rtol * max(sum(float(np.abs(W).max(initial=0.0)) for W in W_contacts), ABS_ZERO)
+    support = _support_function(W_contacts)
+    directions = np.vstack([np.eye(d), -np.eye(d), _spread_directions(d)])
+    for count in (2 * d, len(directions)):
+        points = np.unique(support(directions[:count])[1], axis=0)
+        if _spans(points):
+            break
+    else:  # P is not full-dimensional: the origin is on its boundary
+        return 0.0
+    return _expand_verified(_expand_incremental(points, support, tol), support, tol)
+
+
+def _support_function(W_contacts: list[np.ndarray]):
+    """The support function of :func:`epsilon_linf`'s Minkowski sum P.
+
+    Returns
+    -------
+    callable
+        ``support(U)`` for directions U (m, d): h(u) (m,) and a maximiser (m, d) (a vertex
+        of P) for each row: every finger pushes its best primitive wrench when that helps,
+        nothing otherwise.
+    """
+    d = W_contacts[0].shape[0]
 
     def support(U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """h(u) and a maximiser (a vertex of P) for each row u of U (m, d): every finger
-        pushes its best primitive wrench when that helps, nothing otherwise."""
         h, points = np.zeros(len(U)), np.zeros((len(U), d))
         for W in W_contacts:
             values = U @ W  # (m, P_i)
@@ -420,20 +456,76 @@ def epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> float:
             points += np.where(helps[:, None], W[:, best].T, 0.0)
         return h, points
 
-    directions = np.vstack([np.eye(d), -np.eye(d), _spread_directions(d)])
-    for count in (2 * d, len(directions)):
-        points = np.unique(support(directions[:count])[1], axis=0)
-        hull = _hull(points)
-        if hull is not None:
-            break
-    else:  # P is not full-dimensional: the origin is on its boundary
-        return 0.0
-    previous, verified = None, True
+    return support
+
+
+def _nearest_facets(hull: ConvexHull, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit normals, offsets and the indices of the ``count`` facets nearest the origin
+    (nearest first) of a hull."""
+    a, b = hull.equations[:, :-1], -hull.equations[:, -1]
+    return a, b, np.argsort(b)[:count]
+
+
+def _expand_incremental(points: np.ndarray, support, tol: float) -> np.ndarray:
+    """The expansion of :func:`epsilon_linf` on one unverified qhull in incremental mode.
+
+    Stops when the nearest facet's bracket closes, when qhull keeps the facet whose
+    support point was just added (the point lies within qhull's precision of it), after
+    :data:`MAX_INCREMENTAL` steps, or on a qhull error. Nothing it finds is trusted: only
+    its points (vertices of P) are returned, for the verified expansion.
+
+    Parameters
+    ----------
+    points : ndarray, shape (p, d), full-dimensional points of P.
+    support : callable, from :func:`_support_function`.
+    tol : float
+        Absolute width of the bracket.
+
+    Returns
+    -------
+    points : ndarray, shape (q, d), q >= p; vertices of P.
+    """
+    try:
+        hull = ConvexHull(points, incremental=True, qhull_options="Q0")
+    except QhullError:
+        return points
+    previous = None
+    try:
+        for _ in range(MAX_INCREMENTAL):
+            a, b, nearest = _nearest_facets(hull, INCREMENTAL_FACETS)
+            h, new = support(a[nearest])
+            facet = hull.equations[nearest[0]].copy()
+            if h[0] - b[nearest[0]] <= tol or np.array_equal(facet, previous):
+                break
+            previous = facet
+            new = np.unique(new[h - b[nearest] > tol], axis=0)
+            points = np.vstack([points, new])
+            hull.add_points(new)
+    except QhullError:
+        pass
+    finally:
+        hull.close()
+    return points
+
+
+def _expand_verified(points: np.ndarray, support, tol: float) -> float:
+    """:func:`epsilon_linf` from its points, answered on a verified hull.
+
+    The expansion goes on from a verified hull of ``points``; each expansion rebuilds the
+    hull, unverified ("Q0", cheaper) until the bracket closes, and the answer of an
+    unverified hull is confirmed on a verified rebuild of the same points (the expansion
+    goes on if its nearest facet moved).
+
+    Parameters
+    ----------
+    points : ndarray, shape (p, d), full-dimensional points of P.
+    support : callable, from :func:`_support_function`.
+    tol : float
+        Absolute width of the bracket.
+    """
+    hull, previous, verified = _hull(points), None, True
     for _ in range(MAX_EXPANSIONS):
-        a, b = hull.equations[:, :-1], -hull.equations[:, -1]
-        # the nearest facet decides; the support points of a few more of the nearest are
-        # vertices of P all the same, and expand the inner hull faster
-        nearest = np.argsort(b)[:EXPAND_FACETS]
+        a, b, nearest = _nearest_facets(hull, EXPAND_FACETS)
         h, new = support(a[nearest])
         if h[0] <= tol and verified:  # P lies in a . w <= 0: the origin is not inside
             return 0.0
@@ -441,21 +533,14 @@ def epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> float:
         # done when the bracket closes, or when qhull kept the facet whose support point was
         # just added outside it: the point lies within qhull's own precision of the facet,
         # which bounds the bracket instead of tol
-        if (
-            h[0] <= tol
-            or h[0] - b[nearest[0]] <= tol
-            or (previous is not None and np.array_equal(facet, previous))
-        ):
+        if h[0] <= tol or h[0] - b[nearest[0]] <= tol or np.array_equal(facet, previous):
             if verified:
                 return max(0.0, float(b[nearest[0]]))
-            # the answer of an unverified hull is confirmed on a verified rebuild of the same
-            # points (and the expansion goes on, verified, if its nearest facet moved)
             hull, previous, verified = _hull(points), None, True
             continue
         previous = facet.copy()
         # rebuilt, not qhull's incremental mode (its hulls drifted on some YCB grasps: the
-        # nearest facet moved inwards); unverified ("Q0", about 2.4x cheaper in 6-D) until
-        # the answer is confirmed on a verified hull
+        # nearest facet moved inwards)
         points = np.vstack([points, new])
         hull, verified = _hull(points, first="Q0"), False
     raise RuntimeError(  # pragma: no cover - each step removes the nearest facet
@@ -467,6 +552,10 @@ EXPAND_FACETS = 4
 """Support points added per expansion of :func:`epsilon_linf`'s inner polytope."""
 MAX_EXPANSIONS = 10_000
 """A bound on :func:`epsilon_linf`'s expansions (each adds a vertex of P; never reached)."""
+INCREMENTAL_FACETS = 4
+"""Support points added per step of :func:`_expand_incremental`."""
+MAX_INCREMENTAL = 200
+"""A bound on the unverified incremental expansions of :func:`epsilon_linf`."""
 
 
 def _spread_directions(d: int, count: int = 64) -> np.ndarray:
@@ -504,18 +593,80 @@ def task_wrench_cone_scale(
     -------
     alpha : float; ``inf`` when no scaling of the hull contains the ellipsoid.
     """
-    W, D_A = np.asarray(W, dtype=float), np.asarray(D_A, dtype=float)
-    c = np.zeros(W.shape[0]) if center is None else np.asarray(center, dtype=float)
-    facets = wrench_hull(np.hstack([np.zeros((W.shape[0], 1)), W]))
+    W = np.asarray(W, dtype=float)
+    return _cone_scale(_origin_hull_facets(W), D_A, center)
+
+
+def _origin_hull_facets(W: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`wrench_hull` of the columns of W (d, P) and the origin."""
+    return wrench_hull(np.hstack([np.zeros((W.shape[0], 1)), W]))
+
+
+def _cone_scale(
+    facets: tuple[np.ndarray, np.ndarray] | None, D_A: np.ndarray, center: np.ndarray | None
+) -> float:
+    """:func:`task_wrench_cone_scale` from the facets (a, b) of conv({0} U {w_j}) (None:
+    not full-dimensional)."""
     if facets is None:
         return np.inf
+    D_A = np.asarray(D_A, dtype=float)
     a, b = facets
+    c = np.zeros(a.shape[1]) if center is None else np.asarray(center, dtype=float)
     need = a @ c + np.linalg.norm(a @ D_A, axis=-1)
     through_origin = b <= HULL_PLANE_TOL
     if np.any(through_origin & (need > HULL_PLANE_TOL)):
         return np.inf
     ratios = need[~through_origin] / b[~through_origin]
     return float(max(0.0, ratios.max())) if ratios.size else 0.0
+
+
+def wrench_space_measures(
+    W: np.ndarray,
+    scale: np.ndarray,
+    D_A: np.ndarray | None = None,
+    center: np.ndarray | None = None,
+) -> dict[str, float]:
+    r""":func:`epsilon_l1` and :func:`hull_volume` of one grasp's scaled primitive wrenches
+    and, with a task, :func:`task_wrench_cone_scale` of the unscaled ones, from one hull.
+
+    The hull of the scaled wrenches :math:`S w_j` (S = diag(scale)) gives epsilon and the
+    volume. When epsilon > 0 the origin lies inside it, so :math:`\mathrm{conv}(\{0\} \cup
+    \{w_j\}) = S^{-1} \mathrm{conv}\{S w_j\}`, whose facets are those of the scaled hull
+    mapped back: :math:`a \cdot S w \le b` is :math:`(S a) \cdot w \le b`, normalised by
+    :math:`|S a|`. Otherwise the hull with the origin is built on its own.
+
+    Parameters
+    ----------
+    W : array_like, shape (d, P)
+        Primitive wrenches in the task's frame and units.
+    scale : array_like, shape (d,)
+        Positive factors of the classic metrics' units (1 for forces, one over the torque
+        scale for torques).
+    D_A : array_like, shape (d, d), optional
+        The task's wrench ellipsoid; without it no cone scale is computed.
+    center : array_like, shape (d,), optional
+
+    Returns
+    -------
+    dict
+        ``epsilon_l1``, ``hull_volume`` and, with ``D_A``, ``task_cone_scale`` (alpha):
+        equal to those functions' values (the cone scale to rounding).
+    """
+    W, scale = np.asarray(W, dtype=float), np.asarray(scale, dtype=float)
+    hull = _hull((scale[:, None] * W).T)
+    epsilon = _hull_epsilon(hull)
+    out = {"epsilon_l1": epsilon, "hull_volume": 0.0 if hull is None else float(hull.volume)}
+    if D_A is not None:
+        facets = _unscaled_facets(hull, scale) if epsilon > 0 else _origin_hull_facets(W)
+        out["task_cone_scale"] = _cone_scale(facets, D_A, center)
+    return out
+
+
+def _unscaled_facets(hull: ConvexHull, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The facets (unit a, b) of diag(scale)^-1 conv(hull's points)."""
+    a = hull.equations[:, :-1] * scale
+    norm = np.linalg.norm(a, axis=1)
+    return a / norm[:, None], -hull.equations[:, -1] / norm
 
 
 def performance_measure(

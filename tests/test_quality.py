@@ -22,6 +22,7 @@ from planner.quality import (
     task_wrench_cone_scale,
     task_wrench_measure,
     wrench_hull,
+    wrench_space_measures,
 )
 from tests.conftest import random_rotation
 
@@ -255,24 +256,83 @@ def test_epsilon_linf_on_a_ycb_grasp_where_incremental_qhull_drifted():
     the enumerated Minkowski sum's, within the L1 bounds."""
     W = list(np.load(Path(__file__).parent / "data" / "epsilon_linf_ycb_grasp.npy"))
     einf, e1 = epsilon_linf(W), float(epsilon_l1(np.hstack(W)))
-    assert np.isclose(einf, minkowski_epsilon(W), rtol=1e-9)
+    assert einf == pytest.approx(minkowski_epsilon(W), rel=1e-12)
     assert e1 <= einf <= 3 * e1
 
 
+def linf_wrenches(G, k, model="pcwf", edges=3, mu=1.0, mu_torsion=0.0, planar=False):
+    """Each contact's primitive wrenches (d, P_i) of grasp map G."""
+    F = primitive_contact_forces(k, model, mu, mu_torsion, edges, planar=planar)
+    per = F.shape[1] // k
+    return [(G @ F)[:, i * per : (i + 1) * per] for i in range(k)]
+
+
 def test_epsilon_linf_against_the_enumerated_minkowski_sum(rng):
-    """The support-function method against the brute-force hull, and the bounds
-    eps_1 <= eps_inf <= k eps_1 (every L1 wrench is an L-infinity wrench; L-infinity
-    wrenches have normal forces summing to at most k)."""
+    """The support-function method against the brute-force hull (equal to 1e-12, relative),
+    and the bounds eps_1 <= eps_inf <= k eps_1 (every L1 wrench is an L-infinity wrench;
+    L-infinity wrenches have normal forces summing to at most k)."""
     closures = 0
     for trial in range(12):
         k = 3 if trial % 2 else 4
         G = random_grasp(rng, k=k)
         W = [G[:, 3 * i : 3 * i + 3] @ cone_edges("pcwf", 1.0, edges=3) for i in range(k)]
         e1, einf = float(epsilon_l1(np.hstack(W))), epsilon_linf(W)
-        assert np.isclose(einf, minkowski_epsilon(W), rtol=1e-8, atol=1e-10)
+        assert einf == pytest.approx(minkowski_epsilon(W), rel=1e-12, abs=1e-14)
         assert e1 - 1e-12 <= einf <= k * e1 + 1e-12
         closures += e1 > 0
     assert closures >= 3
+
+
+def test_epsilon_linf_of_planar_and_soft_grasps_against_the_enumerated_sum(rng):
+    """Planar grasps (d = 3, two edges a cone) and soft fingers (with torsional friction)
+    against the enumerated Minkowski sum, to 1e-12 (relative)."""
+    closures = 0
+    for _ in range(6):
+        p = rng.normal(size=(3, 2))
+        G = grasp_map(p, contact_frames(-p + 0.3 * rng.normal(size=(3, 2))), "pcwf")
+        W = linf_wrenches(G, 3, mu=0.6, planar=True)
+        einf = epsilon_linf(W)
+        assert einf == pytest.approx(minkowski_epsilon(W), rel=1e-12, abs=1e-14)
+        closures += einf > 0
+    for _ in range(3):
+        p = rng.normal(size=(2, 3))
+        G = grasp_map(p, contact_frames(-p + 0.3 * rng.normal(size=(2, 3))), "soft")
+        W = linf_wrenches(G, 2, "soft", edges=4, mu=0.8, mu_torsion=0.05)
+        einf = epsilon_linf(W)
+        assert einf == pytest.approx(minkowski_epsilon(W), rel=1e-12, abs=1e-14)
+        closures += einf > 0
+    assert closures >= 3
+
+
+def test_epsilon_linf_verifies_what_the_incremental_expansion_found(rng, monkeypatch):
+    """The incremental expansion is only a source of points: when it gives nothing (a qhull
+    error at once) or only some of its points (a drifted hull that stopped early), the
+    verified expansion still reaches the enumerated Minkowski sum's epsilon."""
+    import planner.quality as quality
+
+    W = list(np.load(Path(__file__).parent / "data" / "epsilon_linf_ycb_grasp.npy"))
+    expected = minkowski_epsilon(W)
+    full = quality._expand_incremental
+
+    def failing(points, support, tol):
+        return points
+
+    def partial(points, support, tol):
+        found = full(points, support, tol)
+        return found[: len(points) + (len(found) - len(points)) // 2]
+
+    for fake in (failing, partial):
+        monkeypatch.setattr(quality, "_expand_incremental", fake)
+        assert epsilon_linf(W) == pytest.approx(expected, rel=1e-12)
+    monkeypatch.undo()
+
+    def no_incremental(points, incremental=False, qhull_options=None):
+        if incremental:
+            raise quality.QhullError("refused")
+        return ConvexHull(points, qhull_options=qhull_options)
+
+    monkeypatch.setattr(quality, "ConvexHull", no_incremental)
+    assert epsilon_linf(W) == pytest.approx(expected, rel=1e-12)
     with pytest.raises(ValueError, match="at least one contact"):
         epsilon_linf([])
     assert epsilon_linf([np.eye(6)[:, :3]]) == 0.0  # not full-dimensional
@@ -321,6 +381,37 @@ def test_cone_task_form_off_centre_against_sampling(rng):
     assert worst <= alpha * (1 + 1e-9) and worst > 0.99 * alpha
 
 
+def test_wrench_space_measures_share_one_hull_and_equal_the_separate_functions(rng):
+    """epsilon_l1 and the volume of the scaled wrenches are those of epsilon_l1 and
+    hull_volume to the bit; the cone task form of the unscaled wrenches, read from the same
+    hull mapped back when the origin is inside, equals task_wrench_cone_scale to 1e-12;
+    grasps without closure (their own hull with the origin) included."""
+    F = primitive_contact_forces(3, "pcwf", 0.6)
+    kinds = set()
+    for _ in range(16):
+        W = random_grasp(rng) @ F
+        scale = np.r_[np.ones(3), np.full(3, 1 / rng.uniform(0.02, 3.0))]
+        D, c = np.diag(rng.uniform(0.1, 1, 6)), 0.2 * rng.normal(size=6)
+        out = wrench_space_measures(W, scale, D, c)
+        W_scaled = scale[:, None] * W
+        assert out["epsilon_l1"] == float(epsilon_l1(W_scaled))
+        assert out["hull_volume"] == float(hull_volume(W_scaled))
+        alpha = task_wrench_cone_scale(W, D, c)
+        if np.isfinite(alpha):
+            assert out["task_cone_scale"] == pytest.approx(alpha, rel=1e-12)
+        else:
+            assert out["task_cone_scale"] == np.inf
+        kinds.add((out["epsilon_l1"] > 0, bool(np.isfinite(alpha))))
+    assert {(True, True), (False, False)} <= kinds
+    assert "task_cone_scale" not in wrench_space_measures(W, scale)
+    flat = np.eye(6)[:, :4]  # not full-dimensional
+    assert wrench_space_measures(flat, np.ones(6), np.eye(6)) == {
+        "epsilon_l1": 0.0,
+        "hull_volume": 0.0,
+        "task_cone_scale": np.inf,
+    }
+
+
 def test_cone_task_form_lifting_without_force_closure():
     """Two frictionless fingers from below hold a planar object's weight: no closure, yet
     a task that only asks for upward force (gravity offset) is served."""
@@ -338,6 +429,7 @@ def test_cone_task_form_lifting_without_force_closure():
     W3 = G3 @ primitive_contact_forces(3, "pcwf", 0.5, planar=True)
     alpha = task_wrench_cone_scale(W3, D, c)
     assert epsilon_l1(W3) == 0 and np.isfinite(alpha)
+    assert wrench_space_measures(W3, np.ones(3), D, c)["task_cone_scale"] == alpha
     assert np.isclose(alpha, 2.1, rtol=0.01)  # the normal forces must sum to about 2.1 N
 
 

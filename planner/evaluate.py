@@ -82,14 +82,12 @@ from planner.limits import (
 )
 from planner.quality import (
     MEASURES,
-    epsilon_l1,
     epsilon_linf,
-    hull_volume,
     performance_measure,
     singular_value_measures,
     task_twist_measure,
-    task_wrench_cone_scale,
     task_wrench_measure,
+    wrench_space_measures,
 )
 from planner.schema import check_fields
 from planner.serialize import jsonable
@@ -449,6 +447,11 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
     if posture is not None:
         J_h = posture["J_h"]
     spectral = singular_value_measures(G, J_h)
+    D_A, c, D_B = np.eye(d), np.zeros(d), np.eye(d)
+    if task is not None:
+        D_A, c, D_B = _task_ellipsoids(data, task)
+    # one hull for epsilon_l1, the hull volume and the cone task form
+    hull = wrench_space_measures(W, scale, D_A if task is not None else None, c)
     out: dict[str, Any] = {
         "dimension": d,
         DIMENSION_ALIAS: d,
@@ -457,22 +460,20 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
         "stable": bool(spectral["stable"]),
         "force_closure": closure.closure,
         "force_closure_margin": _finite_or_none(closure.margin),
-        "epsilon_l1": float(epsilon_l1(W_scaled)),
+        "epsilon_l1": hull["epsilon_l1"],
         "epsilon_linf": float(
             epsilon_linf([W_scaled[:, i * per_contact : (i + 1) * per_contact] for i in range(k)])
         ),
-        "hull_volume": float(hull_volume(W_scaled)),
+        "hull_volume": hull["hull_volume"],
         "sigma_min_G": float(spectral["sigma_min_G"]),
         "isotropy": float(spectral["isotropy"]),
         "wrench_volume": float(spectral["wrench_volume"]),
         "torque_scale": torque_scale,
         "G": G.tolist(),
     }
-    D_A, c, D_B = np.eye(d), np.zeros(d), np.eye(d)
     alpha = np.inf
     if task is not None:
-        D_A, c, D_B = _task_ellipsoids(data, task)
-        alpha = task_wrench_cone_scale(W, D_A, c)
+        alpha = hull["task_cone_scale"]
         out["task"] = task.id
         out["task_epsilon"] = 0.0 if alpha == 0 else 1.0 / alpha
     if posture is not None:

@@ -8,14 +8,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial import ConvexHull
 
 from planner.cli import main
 from planner.contacts import contact_frames, wrench_basis
 from planner.evaluate import evaluate_grasp
+from planner.grasp import primitive_contact_forces
 from planner.hands.description import hand_to_dict, load_hand
 from planner.hands.ik import joint_limits
 from planner.hands.kinematics import forward_kinematics
 from planner.plan import PlanOptions, plan
+from planner.quality import epsilon_l1, hull_volume, task_wrench_cone_scale
 from planner.reproduce.figure11 import example_3_8_hand_jacobian, finger_angles
 from planner.tasks import get_task
 from tests.conftest import random_rotation
@@ -73,6 +76,49 @@ def test_planar_unit_task_reduces_to_the_min_max_measures():
     # torque scale (the largest contact distance) is 1, so the two coincide
     assert out["torque_scale"] == 1.0
     assert np.isclose(out["task_epsilon"], out["epsilon_l1"])
+
+
+SPHERE = json.loads((ROOT / "docs/examples/sphere_three_fingers.json").read_text())
+"""The spatial grasp of ``benchmarks/bench_evaluate.py``: 3 contacts x 8 edges, lift_and_place."""
+
+
+def minkowski_epsilon(W_contacts):
+    """The L-infinity epsilon from one qhull of every sum of one primitive wrench (or none)
+    per contact."""
+    d = W_contacts[0].shape[0]
+    points = np.zeros((1, d))
+    for W in W_contacts:
+        options = np.vstack([np.zeros((1, d)), W.T])
+        points = (points[:, None, :] + options[None, :, :]).reshape(-1, d)
+    hull = ConvexHull(points, qhull_options="Qx Q12")
+    return max(0.0, float((-hull.equations[:, -1]).min()))
+
+
+@pytest.mark.parametrize("mu", [0.5, 0.15])
+def test_hull_measures_equal_their_separate_computations(mu):
+    """One shared hull for epsilon_l1, the hull volume and the cone task form gives what
+    epsilon_l1, hull_volume and task_wrench_cone_scale give on their own (the cone form to
+    1e-12), and epsilon_linf is the enumerated Minkowski sum's; with mu = 0.15 the grasp is
+    not in force closure (the cone form's hull with the origin is built on its own)."""
+    data = {**SPHERE, "mu": mu}
+    out = evaluate_grasp(data)
+    G = np.array(out["G"])
+    F = primitive_contact_forces(3, "pcwf", mu, 0.0, 8)
+    W = G @ F
+    W_scaled = np.r_[np.ones(3), np.full(3, 1 / out["torque_scale"])][:, None] * W
+    assert out["force_closure"] == (mu == 0.5)
+    assert out["epsilon_l1"] == float(epsilon_l1(W_scaled))
+    assert out["hull_volume"] == float(hull_volume(W_scaled))
+    task = get_task(SPHERE["task"])
+    alpha = task_wrench_cone_scale(W, task.wrench_shape(), task.wrench_centre(SPHERE["mass"]))
+    if np.isfinite(alpha):
+        assert out["task_epsilon"] == pytest.approx(1 / alpha, rel=1e-12)
+        cost = np.linalg.norm(np.array(SPHERE["J_h"]).T @ F, axis=0).max()
+        assert out["mu_w_task_cone"] == pytest.approx(1 / (alpha * cost), rel=1e-12)
+    else:
+        assert out["task_epsilon"] == 0 and out["mu_w_task_cone"] == 0
+    per_contact = [W_scaled[:, 8 * i : 8 * i + 8] for i in range(3)]
+    assert out["epsilon_linf"] == pytest.approx(minkowski_epsilon(per_contact), rel=1e-12)
 
 
 def test_outputs_are_invariant_under_a_rigid_motion_of_the_object():

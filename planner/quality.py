@@ -283,8 +283,11 @@ def _hull(points: np.ndarray, first: str | None = None) -> ConvexHull | None:
     and any hull that passes the check is right); the defaults; wide merges ("Q12") and,
     failing that, joggled input ("QJ") for nearly degenerate points that defeat the exact
     merging."""
-    if not _spans(points):
-        return None
+    return _spanning_hull(points, first) if _spans(points) else None
+
+
+def _spanning_hull(points: np.ndarray, first: str | None = None) -> ConvexHull | None:
+    """:func:`_hull` of points known to span their space (no rank check)."""
     for options in ((first,) if first else ()) + ("Q0 Tv", None, "Qx Q12", "QJ"):
         try:
             return ConvexHull(points, qhull_options=options)
@@ -441,19 +444,22 @@ def _support_function(W_contacts: list[np.ndarray]):
     callable
         ``support(U)`` for directions U (m, d): h(u) (m,) and a maximiser (m, d) (a vertex
         of P) for each row: every finger pushes its best primitive wrench when that helps,
-        nothing otherwise.
+        nothing otherwise. All contacts at once: each contact's wrenches padded to the same
+        count with copies of its last (a copy never changes a maximum).
     """
-    d = W_contacts[0].shape[0]
+    width = max(W.shape[1] for W in W_contacts)
+    stack = np.stack(
+        [np.hstack([W] + [W[:, -1:]] * (width - W.shape[1])).T for W in W_contacts]
+    )  # (k, width, d)
+    contacts = np.arange(len(stack))[:, None]
 
     def support(U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        h, points = np.zeros(len(U)), np.zeros((len(U), d))
-        for W in W_contacts:
-            values = U @ W  # (m, P_i)
-            best = values.argmax(axis=1)
-            top = values[np.arange(len(U)), best]
-            helps = top > 0
-            h += np.where(helps, top, 0.0)
-            points += np.where(helps[:, None], W[:, best].T, 0.0)
+        values = stack @ U.T  # (k, width, m)
+        best = values.argmax(axis=1)  # (k, m)
+        top = np.take_along_axis(values, best[:, None, :], axis=1)[:, 0, :]
+        helps = top > 0
+        h = np.where(helps, top, 0.0).sum(axis=0)
+        points = np.where(helps[:, :, None], stack[contacts, best], 0.0).sum(axis=0)
         return h, points
 
     return support
@@ -498,7 +504,7 @@ def _expand_incremental(points: np.ndarray, support, tol: float) -> np.ndarray:
             if h[0] - b[nearest[0]] <= tol or np.array_equal(facet, previous):
                 break
             previous = facet
-            new = np.unique(new[h - b[nearest] > tol], axis=0)
+            new = _distinct_rows(new[h - b[nearest] > tol])
             points = np.vstack([points, new])
             hull.add_points(new)
     except QhullError:
@@ -506,6 +512,14 @@ def _expand_incremental(points: np.ndarray, support, tol: float) -> np.ndarray:
     finally:
         hull.close()
     return points
+
+
+def _distinct_rows(points: np.ndarray) -> np.ndarray:
+    """The distinct rows of a few points, in their order (``np.unique(axis=0)`` costs 0.2 ms
+    on four rows)."""
+    return np.array(list(dict.fromkeys(map(tuple, points.tolist()))), dtype=float).reshape(
+        -1, points.shape[1]
+    )
 
 
 def _expand_verified(points: np.ndarray, support, tol: float) -> float:
@@ -523,7 +537,7 @@ def _expand_verified(points: np.ndarray, support, tol: float) -> float:
     tol : float
         Absolute width of the bracket.
     """
-    hull, previous, verified = _hull(points), None, True
+    hull, previous, verified = _spanning_hull(points), None, True
     for _ in range(MAX_EXPANSIONS):
         a, b, nearest = _nearest_facets(hull, EXPAND_FACETS)
         h, new = support(a[nearest])
@@ -536,13 +550,13 @@ def _expand_verified(points: np.ndarray, support, tol: float) -> float:
         if h[0] <= tol or h[0] - b[nearest[0]] <= tol or np.array_equal(facet, previous):
             if verified:
                 return max(0.0, float(b[nearest[0]]))
-            hull, previous, verified = _hull(points), None, True
+            hull, previous, verified = _spanning_hull(points), None, True
             continue
         previous = facet.copy()
         # rebuilt, not qhull's incremental mode (its hulls drifted on some YCB grasps: the
         # nearest facet moved inwards)
         points = np.vstack([points, new])
-        hull, verified = _hull(points, first="Q0"), False
+        hull, verified = _spanning_hull(points, first="Q0"), False
     raise RuntimeError(  # pragma: no cover - each step removes the nearest facet
         f"epsilon_linf: no convergence in {MAX_EXPANSIONS} expansions"
     )

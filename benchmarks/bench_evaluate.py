@@ -3,7 +3,8 @@
 Two grasps: ``sphere`` (``docs/examples/sphere_three_fingers.json``: 3 contacts x 8 edges,
 a 9 x 9 J_h, lift_and_place; the ``--grasp sphere`` request of ``bench_service.py``) and
 ``example_3_8`` (``docs/examples/example_3_8.json``, planar). For each, in one process pinned
-to one core (``os.sched_setaffinity``), evaluations per second of
+to one core (``os.sched_setaffinity``) with one BLAS thread (``OPENBLAS_NUM_THREADS`` and the
+like default to 1, as in ``bench_ik.py``), evaluations per second of
 
 * the current code, and
 * the baseline: the same ``evaluate_grasp`` with the hull measures computed as before this
@@ -25,18 +26,22 @@ Run from the repository root::
 
 from __future__ import annotations
 
-import argparse
-import contextlib
-import json
 import os
-import platform
-import sys
-import time
-from collections.abc import Callable, Iterator
-from pathlib import Path
 
-import numpy as np
-import scipy
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import argparse  # noqa: E402
+import contextlib  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable, Iterator  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import scipy  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -232,6 +237,7 @@ def machine_info(core: int) -> dict:
         "core": core,
         "numpy": np.__version__,
         "scipy": scipy.__version__,
+        "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS"),
         "load_average": os.getloadavg(),
     }
 
@@ -241,7 +247,8 @@ def report(machine: dict, results: list[dict], load_after: tuple) -> str:
     lines = [
         f"Machine: {machine['cpu']}, {machine['cpu_count']} logical cores, pinned to core "
         f"{machine['core']}; {machine['platform']}; Python {machine['python']}, numpy "
-        f"{machine['numpy']}, scipy {machine['scipy']}",
+        f"{machine['numpy']}, scipy {machine['scipy']}, OPENBLAS_NUM_THREADS "
+        f"{machine['blas_threads']}",
         "Load average (1, 5, 15 min): before "
         + ", ".join(f"{x:.2f}" for x in machine["load_average"])
         + "; after "

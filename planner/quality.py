@@ -476,8 +476,9 @@ def _expand_incremental(points: np.ndarray, support, tol: float) -> np.ndarray:
     """The expansion of :func:`epsilon_linf` on one unverified qhull in incremental mode.
 
     Stops when the nearest facet's bracket closes, when qhull keeps the facet whose
-    support point was just added (the point lies within qhull's precision of it), after
-    :data:`MAX_INCREMENTAL` steps, or on a qhull error. Nothing it finds is trusted: only
+    support point was just added (the point lies within qhull's precision of it), when the
+    nearest facet moves inwards (the hull drifted), after :data:`MAX_INCREMENTAL` steps, or
+    on a qhull error. Nothing it finds is trusted: only
     its points (vertices of P) are returned, for the verified expansion.
 
     Parameters
@@ -495,15 +496,17 @@ def _expand_incremental(points: np.ndarray, support, tol: float) -> np.ndarray:
         hull = ConvexHull(points, incremental=True, qhull_options="Q0")
     except QhullError:
         return points
-    previous = None
+    previous, lowest = None, -np.inf
     try:
         for _ in range(MAX_INCREMENTAL):
             a, b, nearest = _nearest_facets(hull, INCREMENTAL_FACETS)
             h, new = support(a[nearest])
             facet = hull.equations[nearest[0]].copy()
-            if h[0] - b[nearest[0]] <= tol or np.array_equal(facet, previous):
+            # the nearest offset of a growing hull never falls: if it does, the hull drifted
+            drifted = b[nearest[0]] < lowest - tol
+            if h[0] - b[nearest[0]] <= tol or np.array_equal(facet, previous) or drifted:
                 break
-            previous = facet
+            previous, lowest = facet, b[nearest[0]]
             new = _distinct_rows(new[h - b[nearest] > tol])
             points = np.vstack([points, new])
             hull.add_points(new)
@@ -568,8 +571,9 @@ MAX_EXPANSIONS = 10_000
 """A bound on :func:`epsilon_linf`'s expansions (each adds a vertex of P; never reached)."""
 INCREMENTAL_FACETS = 4
 """Support points added per step of :func:`_expand_incremental`."""
-MAX_INCREMENTAL = 200
-"""A bound on the unverified incremental expansions of :func:`epsilon_linf`."""
+MAX_INCREMENTAL = 32
+"""A bound on the unverified incremental expansions of :func:`epsilon_linf` (the sphere and
+YCB grasps of the tests take 7 to 10); the verified expansion goes on from there."""
 
 
 def _spread_directions(d: int, count: int = 64) -> np.ndarray:

@@ -333,6 +333,39 @@ def test_epsilon_linf_verifies_what_the_incremental_expansion_found(rng, monkeyp
 
     monkeypatch.setattr(quality, "ConvexHull", no_incremental)
     assert epsilon_linf(W) == pytest.approx(expected, rel=1e-12)
+
+
+def test_epsilon_linf_stops_an_incremental_hull_that_drifts(monkeypatch):
+    """An incremental hull whose facets move inwards once points are added (what qhull's
+    incremental mode did on this grasp) is left at once; the verified expansion answers."""
+    import planner.quality as quality
+
+    W = list(np.load(Path(__file__).parent / "data" / "epsilon_linf_ycb_grasp.npy"))
+    expected = minkowski_epsilon(W)
+    steps = []
+
+    class Drifting:
+        def __init__(self, points, incremental=False, qhull_options=None):
+            self.hull = ConvexHull(points, incremental=incremental, qhull_options=qhull_options)
+            self.added = 0
+
+        @property
+        def equations(self):
+            inwards = np.r_[np.zeros(self.hull.equations.shape[1] - 1), 10.0 * self.added]
+            return self.hull.equations + inwards  # every facet 10 nearer at each addition
+
+        def add_points(self, points):
+            steps.append(len(points))
+            self.added += 1
+            self.hull.add_points(points)
+
+        def close(self):
+            self.hull.close()
+
+    monkeypatch.setattr(quality, "ConvexHull", Drifting)
+    monkeypatch.setattr(quality, "_spanning_hull", lambda points, first=None: ConvexHull(points))
+    assert epsilon_linf(W) == pytest.approx(expected, rel=1e-12)
+    assert len(steps) == 1  # the first inward move ended the incremental expansion
     with pytest.raises(ValueError, match="at least one contact"):
         epsilon_linf([])
     assert epsilon_linf([np.eye(6)[:, :3]]) == 0.0  # not full-dimensional

@@ -478,8 +478,8 @@ def _expand_incremental(points: np.ndarray, support, tol: float) -> np.ndarray:
     Stops when the nearest facet's bracket closes, when qhull keeps the facet whose
     support point was just added (the point lies within qhull's precision of it), when the
     nearest facet moves inwards (the hull drifted), after :data:`MAX_INCREMENTAL` steps, or
-    on a qhull error. Nothing it finds is trusted: only
-    its points (vertices of P) are returned, for the verified expansion.
+    on a qhull error. Nothing it finds is trusted: only its points (vertices of P) are
+    returned, for the verified expansion.
 
     Parameters
     ----------

@@ -43,7 +43,14 @@ Task wrench measure (Definition 3-6), :math:`P_G = G G^T \succ 0`:
     :math:`\lambda`, the trust-region multiplier of the maximiser (Moré & Sorensen), which
     the solver finds as it minimises :math:`a_2`. For c = 0 it is simply
     :math:`1/\alpha^2 = \max\{r : P_G - r D_A D_A^T \succeq 0\}`, as for the twist.
-    :math:`\sigma_{\max}(J_h)^2 = \min\{s_2 : s_2 I - J_h J_h^T \succeq 0\}`.
+    :math:`\sigma_{\max}(J_h)^2 = \min\{s_2 : s_2 I - J_h J_h^T \succeq 0\}`, block by
+    block (below).
+J_h by fingers:
+    When the fingers share no joint J_h J_h^T is block diagonal (:func:`row_blocks`), and
+    its extreme eigenvalues are the blocks' extremes: each block's on its own boundary, the
+    maximum or minimum over blocks in epigraph form (:func:`_inverse_sigma_max_J`,
+    :func:`_sigma_min_J`). Maximising PM makes the fingers' largest singular values equal,
+    where a single boundary would have a kernel of several dimensions.
 Min-max (3.1-4), (3.1-5):
     :math:`\lambda_{\min}(J_h J_h^T) = \max\{a : J_h J_h^T - a I \succeq 0\}`, and the same
     for :math:`\lambda_{\max}(G G^T)`, :math:`\lambda_{\min}(G G^T)`,

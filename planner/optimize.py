@@ -18,7 +18,10 @@ Constraints
     bounds; no penetration: every link and palm axis sample that was within
     :data:`ACTIVE_DISTANCE` of the object at the stage-1 posture keeps its capsule radius plus
     the clearance on the outer side of the tangent plane at its closest surface point (the
-    surface is re-anchored at the start of each refinement).
+    surface is re-anchored at the start of each refinement); no finger against another: the
+    closest spheres of two fingers' parts within :data:`SELF_ACTIVE` keep their distance
+    along its start direction (:func:`_self_clearance`); an internal force inside smooth,
+    narrowed friction cones (:func:`_internal_force`).
 Objective
     The reported PM itself. With ``derivatives="exact"`` (the default) G (2.2-4) and J_h
     (2.2-10) are CasADi expressions of the decision variables (:func:`_matrices_sx`) and PM
@@ -90,7 +93,7 @@ r"""The NLP's cones are :math:`\mu p \ge \sqrt{|f_t|^2 + a^2}` with this a, in u
 total normal force (1): inside the cone :math:`\mu p \ge |f_t|` by a hyperbola's margin, and
 smooth at the apex, where :math:`\mu^2 p^2 - |f_t|^2 \ge 0` has no gradient (a finger's
 force going to 0 made IPOPT's multipliers grow without bound)."""
-BACKTRACK = (1.0, 0.5, 0.25)
+BACKTRACK = (1.0, 0.5, 0.25, 0.125, 0.0625)
 """Fractions of the NLP's step tried, in turn, until one is valid and better."""
 POSE_STEP = (0.02, 0.2)
 """Largest translation (m) and rotation (rad) of the object pose from the stage-1 pose."""

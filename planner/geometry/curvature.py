@@ -610,16 +610,20 @@ def _new_surface_cloud(
 
 def _neighbourhoods(
     cloud: _SurfaceCloud, centres: np.ndarray, normals: np.ndarray, radius: float, k: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Indices (n, k) into the padded cloud and weights (n, k) of the samples of each fit.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Indices (n, k) into the padded cloud, weights (n, k) and normals (n, k, 3) of the
+    samples of each fit.
 
     The samples within ``radius`` on the same side (``n_j . n > FAR_SIDE_COS``); rows with
     fewer than ``MIN_SAMPLES`` of them take the ``MIN_SAMPLES`` nearest same-side samples.
-    Missing entries point at the padding row ``len(cloud.points)`` with weight 0.
+    Missing entries point at the padding row ``len(cloud.points)`` with weight 0. The
+    normals are those of the padded cloud at the indices (gathered once, for the side test
+    and for the fit axis).
     """
     m = len(cloud.points)
     _, idx = cloud.tree.query(centres, k=k, distance_upper_bound=radius)
-    same = (idx < m) & (_rowdot(cloud.normals_padded[idx], normals) > FAR_SIDE_COS)
+    nbr_normals = cloud.normals_padded[idx]
+    same = (idx < m) & (_rowdot(nbr_normals, normals) > FAR_SIDE_COS)
     short = np.flatnonzero(same.sum(axis=1) < MIN_SAMPLES)
     if len(short):
         dist_s, idx_s = cloud.tree.query(centres[short], k=min(k, m))
@@ -631,7 +635,8 @@ def _neighbourhoods(
         same[short] = False
         idx[short, : idx_s.shape[1]] = np.where(keep, idx_s, m)
         same[short, : idx_s.shape[1]] = keep
-    return idx, same.astype(float)
+        nbr_normals[short] = cloud.normals_padded[idx[short]]
+    return idx, same.astype(float), nbr_normals
 
 
 def _rowdot(vectors: np.ndarray, rows: np.ndarray) -> np.ndarray:
@@ -649,22 +654,34 @@ def _fit_chunk(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Quadric fits at one chunk of centres: dN (n, 2, 2) in the face basis, degenerate (n,).
 
-    The rows are fitted in blocks of similar neighbourhood size, each block trimmed to the
-    columns that hold a sample (:func:`_blocks_by_width`): the dropped columns have weight 0
-    and add exact zeros to every sum. ``reference`` fits the whole chunk at once and solves
-    the normal equations by eigendecomposition only (:func:`_least_norm`), as before
-    :func:`_solve_fit`; the two agree to rounding (tests/test_curvature.py).
+    The normal equations of (a-1) are summed in blocks of similar neighbourhood size, each
+    block trimmed to the columns that hold a sample (:func:`_blocks_by_width`): the dropped
+    columns have weight 0 and add exact zeros to every sum. The 6 x 6 systems, which no
+    longer depend on the width, are then solved and turned into dN (a-2)-(a-4) for the
+    whole chunk at once (every step is row by row, so a row's bits do not depend on the
+    rows beside it). ``reference`` sums the whole chunk untrimmed and solves by
+    eigendecomposition only (:func:`_least_norm`), as before :func:`_solve_fit`; the two
+    agree to rounding (tests/test_curvature.py).
     """
-    idx, w = _neighbourhoods(cloud, centres, normals, radius, k)
+    idx, w, nbr_normals = _neighbourhoods(cloud, centres, normals, radius, k)
     if reference:
-        return _fit_rows(cloud, centres, normals, radius, idx, w, True)
-    S = np.empty((len(centres), 2, 2))
-    degenerate = np.empty(len(centres), dtype=bool)
+        A, b, L = _normal_equations(cloud, centres, normals, radius, idx, w, nbr_normals)
+        coeffs, degenerate = _least_norm(A, b)
+        return _fitted_shape_operator(coeffs, L, normals, radius, degenerate)
+    n = len(centres)
+    A, b, L = np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 3, 3))
     for rows, width in _blocks_by_width(w):
-        S[rows], degenerate[rows] = _fit_rows(
-            cloud, centres[rows], normals[rows], radius, idx[rows, :width], w[rows, :width]
+        A[rows], b[rows], L[rows] = _normal_equations(
+            cloud,
+            centres[rows],
+            normals[rows],
+            radius,
+            idx[rows, :width],
+            w[rows, :width],
+            nbr_normals[rows, :width],
         )
-    return S, degenerate
+    coeffs, degenerate = _solve_fit(A, b)
+    return _fitted_shape_operator(coeffs, L, normals, radius, degenerate)
 
 
 FIT_BLOCK = 1024
@@ -694,19 +711,31 @@ def _blocks_by_width(w: np.ndarray) -> list[tuple[np.ndarray, int]]:
     return blocks
 
 
-def _fit_rows(
+def _normal_equations(
     cloud: _SurfaceCloud,
     centres: np.ndarray,
     normals: np.ndarray,
     radius: float,
     idx: np.ndarray,
     w: np.ndarray,
-    reference: bool = False,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The quadric fits (a-1)-(a-4) at centres (n, 3) with samples ``idx``, weights ``w``
-    (n, k): dN (n, 2, 2) in the face basis of ``normals`` (n, 3), degenerate (n,)."""
-    nbr_normals = cloud.normals_padded[idx]
+    nbr_normals: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The least-squares system of the graph (a-1) at centres (n, 3), from the samples
+    ``idx`` with weights ``w`` (n, k) and their normals (n, k, 3).
 
+    In a local frame with z along the fit axis (the mean normal of the samples, the face
+    normal ``normals`` where that is ill defined) and lengths in units of ``radius``,
+    :math:`z = c_0 + c_1 u + c_2 v + (c_3 u^2 + 2 c_4 u v + c_5 v^2) / 2`.
+
+    Returns
+    -------
+    A : ndarray, shape (n, 6, 6)
+        The normal equations' matrix.
+    b : ndarray, shape (n, 6)
+        Their right-hand side.
+    L : ndarray, shape (n, 3, 3)
+        The local frames (columns e1, e2, axis), local -> world.
+    """
     # fit axis: mean normal of the samples (re-oriented frame), falling back to the face normal
     axis = np.matmul(w[:, None, :], nbr_normals)[:, 0]
     norm = np.linalg.norm(axis, axis=1)
@@ -716,21 +745,28 @@ def _fit_rows(
     e1, e2 = tangent_basis(axis)
     L = np.stack([e1, e2, axis], axis=-1)  # local -> world, columns
 
-    # local coordinates (u, v, z) / radius of the samples, and the normal equations of
-    # z = c0 + c1 u + c2 v + (c3 u^2 + 2 c4 u v + c5 v^2) / 2
     local = np.matmul(cloud.points_padded[idx] - centres[:, None, :], L) / radius
     u, v, z = local[..., 0], local[..., 1], local[..., 2]
     phi = np.stack([np.ones_like(u), u, v, 0.5 * u * u, u * v, 0.5 * v * v], axis=-1)
     phi_w = np.swapaxes(phi * w[..., None], -1, -2)  # (n, 6, k)
     A = np.matmul(phi_w, phi)
     b = np.matmul(phi_w, z[..., None])[..., 0]
-    coeffs, degenerate = _least_norm(A, b) if reference else _solve_fit(A, b)
+    return A, b, L
 
+
+def _fitted_shape_operator(
+    coeffs: np.ndarray, L: np.ndarray, normals: np.ndarray, radius: float, degenerate: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """dN (n, 2, 2) of fitted graphs (a-2)-(a-4) in the face basis of ``normals`` (n, 3), and
+    the degenerate flags (n,), from the coefficients (n, 6) in the local frames ``L``.
+
+    The fitted dN is carried from the fitted tangent plane to the face's by the minimal
+    rotation between the two normals; a fit whose normal is opposite the face's is
+    degenerate."""
     S_local, n_local = _graph_shape_operator_3d(coeffs, radius)
     S_world = L @ S_local @ np.swapaxes(L, -1, -2)
     n_fit = np.matmul(L, n_local[..., None])[..., 0]
-    degenerate |= (1.0 + np.sum(n_fit * normals, axis=1)) <= 1e-9
-    # carry dN from the fitted tangent plane to the face's by the minimal rotation n -> n_fit
+    degenerate = degenerate | ((1.0 + np.sum(n_fit * normals, axis=1)) <= 1e-9)
     t1, t2 = tangent_basis(normals)
     T = np.stack([t1, t2], axis=-2)  # (n, 2, 3) rows
     T_fit = _rotate_between(T, normals, n_fit)  # the rows rotated into the fitted plane

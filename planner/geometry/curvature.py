@@ -427,11 +427,12 @@ def _phong_points(mesh: trimesh.Trimesh, face: np.ndarray, bary: np.ndarray) -> 
     (flat regions, faces bounded by sharp edges) this is the flat point.
     """
     cn = _CORNER_NORMALS.get_or_make(mesh_key(mesh), lambda: corner_normals(mesh))
-    tri = np.asarray(mesh.triangles)[face]  # (n, 3, 3)
+    tri = np.take(np.asarray(mesh.triangles), face, axis=0)  # (n, 3, 3)
     p = np.einsum("nc,ncj->nj", bary, tri)
-    n = cn[face]
+    n = np.take(cn, face, axis=0)
     offset = np.einsum("ncj,ncj->nc", p[:, None, :] - tri, n)  # (p - v_i) . n_i
-    p_star = p - np.einsum("nc,nc,ncj->nj", bary, offset, n)
+    term = (bary * offset)[:, :, None] * n  # b_i ((p - v_i) . n_i) n_i, summed in order
+    p_star = p - (term[:, 0] + term[:, 1] + term[:, 2])
     return (1.0 - PHONG_ALPHA) * p + PHONG_ALPHA * p_star
 
 
@@ -622,7 +623,7 @@ def _neighbourhoods(
     """
     m = len(cloud.points)
     _, idx = cloud.tree.query(centres, k=k, distance_upper_bound=radius)
-    nbr_normals = cloud.normals_padded[idx]
+    nbr_normals = np.take(cloud.normals_padded, idx, axis=0)  # 4x faster than [idx]
     same = (idx < m) & (_rowdot(nbr_normals, normals) > FAR_SIDE_COS)
     short = np.flatnonzero(same.sum(axis=1) < MIN_SAMPLES)
     if len(short):
@@ -665,21 +666,16 @@ def _fit_chunk(
     """
     idx, w, nbr_normals = _neighbourhoods(cloud, centres, normals, radius, k)
     if reference:
-        A, b, L = _normal_equations(cloud, centres, normals, radius, idx, w, nbr_normals)
+        A, b, L = _normal_equations(cloud, idx, w, nbr_normals, centres, normals, radius)
         coeffs, degenerate = _least_norm(A, b)
         return _fitted_shape_operator(coeffs, L, normals, radius, degenerate)
     n = len(centres)
     A, b, L = np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 3, 3))
     for rows, width in _blocks_by_width(w):
         A[rows], b[rows], L[rows] = _normal_equations(
-            cloud,
-            centres[rows],
-            normals[rows],
-            radius,
-            idx[rows, :width],
-            w[rows, :width],
-            nbr_normals[rows, :width],
-        )
+            cloud, *(np.take(x[:, :width], rows, axis=0) for x in (idx, w, nbr_normals)),
+            centres[rows], normals[rows], radius,
+        )  # fmt: skip
     coeffs, degenerate = _solve_fit(A, b)
     return _fitted_shape_operator(coeffs, L, normals, radius, degenerate)
 
@@ -713,12 +709,12 @@ def _blocks_by_width(w: np.ndarray) -> list[tuple[np.ndarray, int]]:
 
 def _normal_equations(
     cloud: _SurfaceCloud,
-    centres: np.ndarray,
-    normals: np.ndarray,
-    radius: float,
     idx: np.ndarray,
     w: np.ndarray,
     nbr_normals: np.ndarray,
+    centres: np.ndarray,
+    normals: np.ndarray,
+    radius: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The least-squares system of the graph (a-1) at centres (n, 3), from the samples
     ``idx`` with weights ``w`` (n, k) and their normals (n, k, 3).
@@ -745,7 +741,8 @@ def _normal_equations(
     e1, e2 = tangent_basis(axis)
     L = np.stack([e1, e2, axis], axis=-1)  # local -> world, columns
 
-    local = np.matmul(cloud.points_padded[idx] - centres[:, None, :], L) / radius
+    local = np.matmul(np.take(cloud.points_padded, idx, axis=0) - centres[:, None, :], L)
+    local /= radius
     u, v, z = local[..., 0], local[..., 1], local[..., 2]
     phi = np.stack([np.ones_like(u), u, v, 0.5 * u * u, u * v, 0.5 * v * v], axis=-1)
     phi_w = np.swapaxes(phi * w[..., None], -1, -2)  # (n, 6, k)
@@ -958,7 +955,7 @@ class ShapeOperatorField:
                 T = np.stack([t1, t2], axis=-1)
                 self._site_tensors[need] = T @ S @ np.swapaxes(T, -1, -2)
                 self._site_done[need] = True
-            return self._site_tensors[site_index]
+            return np.take(self._site_tensors, site_index, axis=0)
 
     def evaluate_all(self) -> None:
         """Compute dN at every site (the full field; queries never need it)."""
@@ -978,7 +975,7 @@ class ShapeOperatorField:
         w = 1.0 / (dist**2 + (1e-3 * self._spacing) ** 2)
         w /= w.sum(axis=1, keepdims=True)
         tensors = np.einsum("mk,mkij->mij", w, self.site_tensors(idx))
-        normals = _unit(np.einsum("mk,mkj->mj", w, self.sites.normals[idx]))
+        normals = _unit(np.einsum("mk,mkj->mj", w, np.take(self.sites.normals, idx, axis=0)))
         t1, t2 = tangent_basis(normals)
         T = np.stack([t1, t2], axis=-2)
         lam = np.linalg.eigvalsh(T @ tensors @ np.swapaxes(T, -1, -2))
@@ -1005,12 +1002,12 @@ class ShapeOperatorField:
     def at(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """dN tensors (M, 3, 3) and unit normals (M, 3) of the surface near points (M, 3)."""
         tensors, normals, _, pos = self._lookup(np.asarray(points, dtype=float))
-        return tensors[pos], normals[pos]
+        return np.take(tensors, pos, axis=0), np.take(normals, pos, axis=0)
 
     def principal_at(self, points: np.ndarray) -> np.ndarray:
         """Principal curvatures (M, 2), ``k1 >= k2``, of the surface near points (M, 3)."""
         _, _, principal, pos = self._lookup(np.asarray(points, dtype=float))
-        return principal[pos]
+        return np.take(principal, pos, axis=0)
 
 
 _FIELD_CACHE: LRU[ShapeOperatorField] = LRU(_CLOUD_CACHE_SIZE)

@@ -387,3 +387,78 @@ def test_a_fit_does_not_depend_on_the_batch_it_is_computed_in(name):
     for i in (0, 17, 299):
         alone, _ = quadric_shape_operator(mesh, points[i : i + 1], normals[i : i + 1], 0.004)
         np.testing.assert_array_equal(alone[0], together[i])
+
+
+def test_a_fit_does_not_depend_on_the_chunk_it_is_solved_in():
+    """Bit for bit: the 6 x 6 systems are solved and turned into dN for a whole chunk at once
+    (only the normal equations are summed per width block): fits spread over several chunks
+    and width blocks equal the same sites fitted alone or in another order."""
+    from planner.geometry import curvature
+    from planner.geometry.samples import sample_mesh
+
+    mesh = sample_mesh("mug")
+    points, faces = trimesh.sample.sample_surface(mesh, curvature.CHUNK + 500, seed=11)
+    normals = outward_face_normals(mesh)[faces]
+    together, deg = curvature.quadric_shape_operator(mesh, points, normals, 0.004)
+    order = np.random.default_rng(0).permutation(len(points))
+    shuffled, deg_s = curvature.quadric_shape_operator(mesh, points[order], normals[order], 0.004)
+    np.testing.assert_array_equal(shuffled, together[order])
+    np.testing.assert_array_equal(deg_s, deg[order])
+    for i in (0, curvature.CHUNK - 1, curvature.CHUNK + 499):
+        alone, _ = curvature.quadric_shape_operator(
+            mesh, points[i : i + 1], normals[i : i + 1], 0.004
+        )
+        np.testing.assert_array_equal(alone[0], together[i])
+
+
+def _einsum_phong_points(mesh, face, bary):
+    """The Phong blend as it was written before (three-operand einsum, fancy indexing)."""
+    from planner.geometry.curvature import PHONG_ALPHA, corner_normals
+
+    cn = corner_normals(mesh)
+    tri = np.asarray(mesh.triangles)[face]
+    p = np.einsum("nc,ncj->nj", bary, tri)
+    n = cn[face]
+    offset = np.einsum("ncj,ncj->nc", p[:, None, :] - tri, n)
+    p_star = p - np.einsum("nc,nc,ncj->nj", bary, offset, n)
+    return (1.0 - PHONG_ALPHA) * p + PHONG_ALPHA * p_star
+
+
+@pytest.mark.parametrize("name", ["mug", "torus", "box"])
+def test_phong_points_equal_the_einsum_blend(name):
+    """The sample clouds' Phong points (:func:`_phong_points`) equal the einsum form of
+    before bit for bit, on a smooth tessellation and on a box (where the blend is the flat
+    point), so every cloud, fit and c is unchanged by the faster sum."""
+    from planner.geometry.curvature import _phong_points
+    from planner.geometry.samples import sample_mesh
+
+    mesh = sample_mesh(name)
+    rng = np.random.default_rng(4)
+    face = rng.integers(0, len(mesh.faces), 5000)
+    uv = rng.random((5000, 2))
+    uv = np.where(uv.sum(axis=1, keepdims=True) > 1, 1 - uv, uv)
+    bary = np.column_stack([1 - uv.sum(axis=1), uv])
+    np.testing.assert_array_equal(
+        _phong_points(mesh, face, bary), _einsum_phong_points(mesh, face, bary)
+    )
+
+
+def test_c_on_the_sample_mug_equals_the_values_of_before():
+    """c (a-7) at eight contacts of the sample mug, a = 4 mm, for a sphere of 9 mm and a pad,
+    equals to 1e-12 (relative) the values the code of commit bcba342 gave, before the fits
+    were restructured for speed (they were equal to the bit when this test was written)."""
+    from planner.geometry.friction import conforming_coefficient
+    from planner.geometry.mesh import load_mesh
+    from planner.geometry.sampling import sample_surface_contacts
+
+    sphere = [0.006840505735722696, 0.006910411438143232, 0.006825263260866608,
+              0.005585043751533725, 0.006856305315157485, 0.00558502226908131,
+              0.0068410720430038124, 0.0288180488729268]  # fmt: skip
+    pad = [0.0012554521293408412, 0.0013518903489273453, 0.001240209654484754,
+           0.0013953124526507698, 0.001271251708775632, 0.0013957863539419794,
+           0.0012560184366219587, 0.02323299526654495]  # fmt: skip
+    mesh = load_mesh("sample:mug").mesh
+    points, _, faces = sample_surface_contacts(mesh, 8, seed=2)
+    for tip, want in (("sphere:0.009", sphere), ("pad", pad)):
+        c = conforming_coefficient(mesh, points, tip, 0.004, face_index=faces)
+        np.testing.assert_allclose(c, want, rtol=1e-12, atol=0)

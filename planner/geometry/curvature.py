@@ -673,7 +673,7 @@ def _fit_chunk(
     A, b, L = np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 3, 3))
     for rows, width in _blocks_by_width(w):
         A[rows], b[rows], L[rows] = _normal_equations(
-            cloud, *(np.take(x[:, :width], rows, axis=0) for x in (idx, w, nbr_normals)),
+            cloud, *(x[rows, :width] for x in (idx, w, nbr_normals)),
             centres[rows], normals[rows], radius,
         )  # fmt: skip
     coeffs, degenerate = _solve_fit(A, b)

@@ -26,14 +26,20 @@ For each object (the first ``--objects`` of the 78, in id order) and each task o
    field included), then of a second plan (warm: everything in memory), and, in the same
    process, the preparation of the pool's friction along the old path (the full field,
    every site fitted by eigendecomposition: ``ShapeOperatorField(reference=True)``) against
-   the new one (the sites the pool's nodes reach, Cholesky fits). Reported: median and p95
-   of cold and warm plans, and of the two preparations with their ratio.
+   the new one (the sites the pool's nodes reach, Cholesky fits; of it, the two sample
+   clouds). Reported: median and p95 of cold and warm plans, and of the two preparations
+   with their ratio; per object the sites and voxels of the field the cold plan evaluated.
+   With ``--before REV`` also, in the same process and alternating (best of 2, CPU seconds,
+   which a busy machine inflates less than wall time), the pool's node curvatures from a
+   fresh field with ``planner/geometry/curvature.py`` as it was at git REV (loaded from
+   ``git show``) against the code now, and whether the two give the same bits.
 
 Run from the repository root (the YCB meshes must be fetched: ``grasp-planner meshes fetch
 ycb``)::
 
     PYTHONPATH=. python benchmarks/bench_plan.py [--objects 78] [--tasks lift_and_place pour]
     PYTHONPATH=. python benchmarks/bench_plan.py --cold --objects 20
+    PYTHONPATH=. python benchmarks/bench_plan.py --cold --objects 8 --before bcba342
 """
 
 from __future__ import annotations
@@ -58,6 +64,7 @@ from planner.cache import mesh_key  # noqa: E402
 from planner.contacts import contact_frames  # noqa: E402
 from planner.geometry import ycb  # noqa: E402
 from planner.geometry.curvature import outward_face_normals  # noqa: E402
+from planner.geometry.friction import disc_quadrature  # noqa: E402
 from planner.geometry.mesh import load_mesh  # noqa: E402
 from planner.grasp import force_closure, grasp_map, primitive_contact_forces  # noqa: E402
 from planner.hands.collision import in_collision  # noqa: E402
@@ -153,10 +160,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-baseline", action="store_true")
     parser.add_argument("--json", metavar="FILE", help="also write every row to FILE")
     parser.add_argument("--cold", action="store_true", help="cold and warm plans (section 3)")
+    parser.add_argument(
+        "--before",
+        metavar="REV",
+        help="with --cold: also time the field of planner/geometry/curvature.py at git REV",
+    )
     parser.add_argument("--cold-one", help=argparse.SUPPRESS)  # one object, in a subprocess
     args = parser.parse_args(argv)
     if args.cold_one:
-        print(json.dumps(cold_one(args.cold_one, args.tasks[0])))
+        print(json.dumps(cold_one(args.cold_one, args.tasks[0], args.before)))
         return 0
 
     ids = ycb.ycb_ids()
@@ -167,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     print("Command:", "PYTHONPATH=. python benchmarks/bench_plan.py", *(argv or sys.argv[1:]))
     print("Machine:", machine())
     if args.cold:
-        return cold_main(ids, args.tasks[0])
+        return cold_main(ids, args.tasks[0], args.before)
     hand = load_hand(HAND)
     options = PlanOptions(seed=0)
     first = load_mesh(f"ycb:{ids[0]}")
@@ -271,7 +283,7 @@ def report(rows: list[dict], with_baseline: bool) -> None:
         print(f"plans where only the baseline found a grasp: {len(lost)}")
 
 
-def cold_one(ycb_id: str, task: str) -> dict:
+def cold_one(ycb_id: str, task: str, before: str | None = None) -> dict:
     """Cold plan, warm plan and the two preparations of one object (in a fresh process)."""
     from planner.geometry import curvature
     from planner.geometry.friction import isotropic_conforming_coefficient
@@ -290,9 +302,14 @@ def cold_one(ycb_id: str, task: str) -> dict:
     model = prepare_object(obj, pool_size=options.pool_size, seed=options.seed)
     tip = hand.fingers[0].fingertip
     a = tip.patch_radius
+    field = curvature._FIELD_CACHE.get((mesh_key(model.mesh_O), a / 3))
+    sites, voxels = field.evaluated_sites, field.evaluated_voxels
     curvature._FIELD_CACHE.clear()
     curvature._CLOUD_CACHE.clear()
     start = time.perf_counter()
+    curvature._surface_cloud(model.mesh_O, a / 3, curvature.SITES_PER_DISC, curvature.FIELD_SEED)
+    curvature._surface_cloud(model.mesh_O, a / 3)
+    clouds_s = time.perf_counter() - start
     k_new = _Fresh(model).node_curvatures_from_field(a)
     new_s = time.perf_counter() - start
     curvature._CLOUD_CACHE.clear()
@@ -303,17 +320,70 @@ def cold_one(ycb_id: str, task: str) -> dict:
     k_old = _Fresh(model).node_curvatures_from_field(a)
     old_s = time.perf_counter() - start
     curvature._FIELD_CACHE.clear()
+    if before:
+        row_before = before_and_now(model, a, before)
     c_new = isotropic_conforming_coefficient(k_new, 1 / tip.radius, a)
     c_old = isotropic_conforming_coefficient(k_old, 1 / tip.radius, a)
-    return {
+    return (row_before if before else {}) | {
         "object": ycb_id,
         "cold": cold_s,
         "cold_prepare": cold.timings.get("prepare", 0.0),
         "warm": warm_s,
         "found": cold.found,
         "prepare_new": new_s,
+        "prepare_clouds": clouds_s,
+        "sites": sites,
+        "voxels": voxels,
         "prepare_old": old_s,
         "max_rel_c": float(np.max(np.abs(c_new - c_old) / np.maximum(np.abs(c_old), 1e-300))),
+    }
+
+
+def _module_at(rev: str, path: str, name: str):
+    """The module of ``path`` (repository root relative) as it was at git ``rev``."""
+    import importlib.util
+    import subprocess
+    import tempfile
+
+    root = Path(__file__).resolve().parent.parent
+    text = subprocess.run(
+        ["git", "show", f"{rev}:{path}"], cwd=root, capture_output=True, text=True, check=True
+    ).stdout
+    target = Path(tempfile.mkdtemp(prefix="bench-before-")) / f"{name}.py"
+    target.write_text(text)
+    spec = importlib.util.spec_from_file_location(name, target)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def before_and_now(model, a: float, rev: str, repeats: int = 2) -> dict:
+    """CPU seconds (best of ``repeats``, alternating) of the pool's node curvatures from a
+    fresh field (its clouds included) with planner/geometry/curvature.py at git ``rev`` and
+    with the code now, on the same nodes, and whether the two give the same bits."""
+    from planner.geometry import curvature
+
+    old = _module_at(rev, "planner/geometry/curvature.py", "curvature_before")
+    t1, t2 = curvature.tangent_basis(model.normals)
+    nodes, _ = disc_quadrature()
+    X = (
+        model.points[:, None, :]
+        + a * nodes[None, :, 0, None] * t1[:, None, :]
+        + a * nodes[None, :, 1, None] * t2[:, None, :]
+    ).reshape(-1, 3)
+    seconds = {"before": [], "now": []}
+    values = {}
+    for _ in range(repeats):
+        for name, module in (("before", old), ("now", curvature)):
+            for cache in (module._FIELD_CACHE, module._CLOUD_CACHE, module._CORNER_NORMALS):
+                cache.clear()
+            start = time.process_time()
+            values[name] = module.ShapeOperatorField(model.mesh_O, a / 3).principal_at(X)
+            seconds[name].append(time.process_time() - start)
+    return {
+        "field_before_cpu": min(seconds["before"]),
+        "field_now_cpu": min(seconds["now"]),
+        "field_same_bits": bool(np.array_equal(values["before"], values["now"])),
     }
 
 
@@ -329,7 +399,24 @@ class _Fresh:
         return node_principal_curvatures(self.mesh_O, self.points, a, face_index=self.faces)
 
 
-def cold_main(ids: list[str], task: str) -> int:
+def report_before(rows: list[dict], rev: str) -> None:
+    """The field at git ``rev`` against the field now, CPU seconds, per object and overall."""
+    for r in rows:
+        print(
+            f"{r['object']:28s} field CPU: {rev} {r['field_before_cpu']:4.2f} s, now "
+            f"{r['field_now_cpu']:4.2f} s, same bits {r['field_same_bits']}"
+        )
+    b = np.array([r["field_before_cpu"] for r in rows])
+    n = np.array([r["field_now_cpu"] for r in rows])
+    print(
+        f"field CPU seconds {rev}: median {np.median(b):.2f}, p95 {np.percentile(b, 95):.2f}; "
+        f"now: median {np.median(n):.2f}, p95 {np.percentile(n, 95):.2f}; {rev} / now median "
+        f"{np.median(b / n):.2f}, min {np.min(b / n):.2f}; same bits on "
+        f"{sum(r['field_same_bits'] for r in rows)}/{len(rows)}"
+    )
+
+
+def cold_main(ids: list[str], task: str, before: str | None = None) -> int:
     """Section 3: one subprocess per object, each with a new cache directory."""
     import shutil
     import subprocess
@@ -344,7 +431,8 @@ def cold_main(ids: list[str], task: str) -> int:
                 (Path(cache) / "ycb" / f.name).symlink_to(f)
             env = dict(os.environ, GRASP_PLANNER_CACHE=cache)
             out = subprocess.run(
-                [sys.executable, __file__, "--cold-one", ycb_id, "--tasks", task],
+                [sys.executable, __file__, "--cold-one", ycb_id, "--tasks", task]
+                + (["--before", before] if before else []),
                 env=env,
                 capture_output=True,
                 text=True,
@@ -356,14 +444,19 @@ def cold_main(ids: list[str], task: str) -> int:
         print(
             f"{ycb_id:28s} cold {row['cold']:5.2f} s (prepare {row['cold_prepare']:4.2f} s) "
             f"warm {row['warm']:5.2f} s  friction: new {row['prepare_new']:4.2f} s, old "
-            f"{row['prepare_old']:4.2f} s, max rel diff of c {row['max_rel_c']:.1e}",
+            f"{row['prepare_old']:4.2f} s, max rel diff of c {row['max_rel_c']:.1e}; "
+            f"of new: clouds {row['prepare_clouds']:4.2f} s; {row['sites']} sites, "
+            f"{row['voxels']} voxels",
             flush=True,
         )
-    for name in ("cold", "cold_prepare", "warm", "prepare_new", "prepare_old"):
+    names = ("cold", "cold_prepare", "warm", "prepare_new", "prepare_clouds", "prepare_old")
+    for name in names:
         x = np.array([r[name] for r in rows])
         print(f"{name:13s} median {np.median(x):.2f} s, p95 {np.percentile(x, 95):.2f} s")
     ratio = np.array([r["prepare_old"] / r["prepare_new"] for r in rows])
     print(f"friction preparation old / new: median {np.median(ratio):.2f}, min {ratio.min():.2f}")
+    if before:
+        report_before(rows, before)
     return 0
 
 

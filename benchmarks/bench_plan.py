@@ -353,6 +353,7 @@ def _module_at(rev: str, path: str, name: str):
     target.write_text(text)
     spec = importlib.util.spec_from_file_location(name, target)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses look their module up
     spec.loader.exec_module(module)
     return module
 

@@ -434,8 +434,8 @@ def test_phong_points_equal_the_einsum_blend(name):
 
     mesh = sample_mesh(name)
     rng = np.random.default_rng(4)
-    face = rng.integers(0, len(mesh.faces), 5000)
-    uv = rng.random((5000, 2))
+    face = rng.integers(0, len(mesh.faces), 40000)  # more than two PHONG_CHUNKs
+    uv = rng.random((40000, 2))
     uv = np.where(uv.sum(axis=1, keepdims=True) > 1, 1 - uv, uv)
     bary = np.column_stack([1 - uv.sum(axis=1), uv])
     np.testing.assert_array_equal(
@@ -462,3 +462,22 @@ def test_c_on_the_sample_mug_equals_the_values_of_before():
     for tip, want in (("sphere:0.009", sphere), ("pad", pad)):
         c = conforming_coefficient(mesh, points, tip, 0.004, face_index=faces)
         np.testing.assert_allclose(c, want, rtol=1e-12, atol=0)
+
+
+def test_the_cloud_tree_finds_the_neighbours_of_scipys_default_tree():
+    """The clouds' KD-tree (leaves of 32, nodes not shrunk) returns the same neighbours, in
+    the same order and at the same distances, as scipy's default tree, for the queries of
+    the fits (k = 96 within the patch radius) and of the field's voxels (4 nearest)."""
+    from scipy.spatial import cKDTree
+
+    from planner.geometry.curvature import _cloud_tree, _surface_cloud
+    from planner.geometry.samples import sample_mesh
+
+    mesh = sample_mesh("mug")
+    cloud = _surface_cloud(mesh, 0.002)
+    queries = cloud.points[::97] + np.random.default_rng(2).normal(scale=5e-4, size=(1, 3))
+    ours, scipys = _cloud_tree(cloud.points), cKDTree(cloud.points)
+    for kwargs in ({"k": 96, "distance_upper_bound": 0.002}, {"k": 4}):
+        got, want = ours.query(queries, **kwargs), scipys.query(queries, **kwargs)
+        np.testing.assert_array_equal(got[0], want[0])  # distances
+        np.testing.assert_array_equal(got[1], want[1])  # indices

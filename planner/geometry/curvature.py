@@ -373,11 +373,11 @@ def _stratified_samples(
     cdf = np.cumsum(areas)
     positions = (np.arange(count) + rng.random()) * (cdf[-1] / count)
     face = np.minimum(np.searchsorted(cdf, positions, side="right"), len(areas) - 1)
-    start = np.searchsorted(face, face, side="left")  # face is sorted
-    j = np.arange(count) - start
-    offsets = rng.random((len(areas), 2))
-    u = np.mod(offsets[face, 0] + j * _R2[0], 1.0)
-    v = np.mod(offsets[face, 1] + j * _R2[1], 1.0)
+    per_face = np.bincount(face, minlength=len(areas))  # face is sorted: runs of equal faces
+    j = np.arange(count) - np.repeat(np.cumsum(per_face) - per_face, per_face)
+    offsets = np.take(rng.random((len(areas), 2)), face, axis=0)
+    u = np.mod(offsets[:, 0] + j * _R2[0], 1.0)
+    v = np.mod(offsets[:, 1] + j * _R2[1], 1.0)
     fold = u + v > 1.0
     u, v = np.where(fold, 1.0 - u, u), np.where(fold, 1.0 - v, v)
     bary = np.stack([1.0 - u - v, u, v], axis=1)
@@ -427,9 +427,23 @@ def _phong_points(mesh: trimesh.Trimesh, face: np.ndarray, bary: np.ndarray) -> 
     (flat regions, faces bounded by sharp edges) this is the flat point.
     """
     cn = _CORNER_NORMALS.get_or_make(mesh_key(mesh), lambda: corner_normals(mesh))
-    tri = np.take(np.asarray(mesh.triangles), face, axis=0)  # (n, 3, 3)
+    triangles = np.asarray(mesh.triangles)
+    out = np.empty((len(face), 3))
+    for start in range(0, len(face), PHONG_CHUNK):  # row by row: the chunks change no bit
+        f = face[start : start + PHONG_CHUNK]
+        tri, n = np.take(triangles, f, axis=0), np.take(cn, f, axis=0)  # (m, 3, 3) each
+        out[start : start + PHONG_CHUNK] = _phong_blend(tri, n, bary[start : start + PHONG_CHUNK])
+    return out
+
+
+PHONG_CHUNK = 16384
+"""Points lifted per batch by :func:`_phong_points` (its temporaries stay in cache)."""
+
+
+def _phong_blend(tri: np.ndarray, n: np.ndarray, bary: np.ndarray) -> np.ndarray:
+    """The Phong points (m, 3) of :func:`_phong_points` from the corners ``tri`` (m, 3, 3),
+    their normals ``n`` (m, 3, 3) and the barycentric coordinates (m, 3)."""
     p = np.einsum("nc,ncj->nj", bary, tri)
-    n = np.take(cn, face, axis=0)
     offset = np.einsum("ncj,ncj->nc", p[:, None, :] - tri, n)  # (p - v_i) . n_i
     term = (bary * offset)[:, :, None] * n  # b_i ((p - v_i) . n_i) n_i, summed in order
     p_star = p - (term[:, 0] + term[:, 1] + term[:, 2])
@@ -602,11 +616,23 @@ def _new_surface_cloud(
         points,
         normals,
         face,
-        cKDTree(points, balanced_tree=False),  # faster to build, the same neighbours
+        _cloud_tree(points),
         count / area,
         np.concatenate([points, pad]),
         np.concatenate([normals, pad]),
     )
+
+
+TREE_LEAF_SIZE = 32
+"""Points per leaf of the clouds' KD-trees."""
+
+
+def _cloud_tree(points: np.ndarray) -> cKDTree:
+    """The KD-tree of a sample cloud: sliding-midpoint splits, leaves of ``TREE_LEAF_SIZE``,
+    nodes not shrunk to their points. Any KD-tree returns the same neighbours; this one is
+    about a third cheaper to build than scipy's default and as fast to query for the fits'
+    balls of ~50 samples."""
+    return cKDTree(points, leafsize=TREE_LEAF_SIZE, balanced_tree=False, compact_nodes=False)
 
 
 def _neighbourhoods(

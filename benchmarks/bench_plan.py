@@ -349,12 +349,13 @@ def _module_at(rev: str, path: str, name: str):
     text = subprocess.run(
         ["git", "show", f"{rev}:{path}"], cwd=root, capture_output=True, text=True, check=True
     ).stdout
-    target = Path(tempfile.mkdtemp(prefix="bench-before-")) / f"{name}.py"
-    target.write_text(text)
-    spec = importlib.util.spec_from_file_location(name, target)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses look their module up
-    spec.loader.exec_module(module)
+    with tempfile.TemporaryDirectory(prefix="bench-before-") as folder:
+        target = Path(folder) / f"{name}.py"
+        target.write_text(text)
+        spec = importlib.util.spec_from_file_location(name, target)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module  # dataclasses look their module up
+        spec.loader.exec_module(module)
     return module
 
 

@@ -494,72 +494,19 @@ def refine_grasp(
     hand, opts = problem.hand, problem.options
     k, m = len(hand.fingers), hand.dof
     fixed = opts.contacts is not None
-    motion = opts.motion
-
-    # ---- decision variables -----------------------------------------------------------------
-    q = ca.SX.sym("theta", m)
-    lo_q, hi_q = joint_limits(hand)
-    if motion is not None:
-        xi_dirs, lo_s, hi_s = check_motion(motion)
-        s = ca.SX.sym("s", len(lo_s))
-        X0 = np.eye(4) if motion.X_PO0 is None else np.asarray(motion.X_PO0, dtype=float)
-        X_PO = ca.mtimes(_se3_exp(ca.mtimes(ca.DM(xi_dirs).T, s)), ca.DM(X0))
-        s0 = np.linalg.lstsq(xi_dirs.T, _log_twist(grasp.X_PO @ np.linalg.inv(X0)), rcond=None)[0]
-        pose_lo, pose_hi, pose0 = lo_s, hi_s, s0
-    else:
-        # the translation in units of its largest step: variables of order 1
-        s = ca.SX.sym("xi", 6)
-        X_PO = ca.mtimes(_se3_exp(ca.vertcat(POSE_STEP[0] * s[:3], s[3:])), ca.DM(grasp.X_PO))
-        step = np.r_[np.ones(3), np.full(3, POSE_STEP[1])]
-        pose_lo, pose_hi, pose0 = -step, step, np.zeros(6)
-    if hand.planar and motion is None:
+    if hand.planar and opts.motion is None:
         return None, report(
             grasp, "skipped", reason="planar hands refine only along a constrained motion"
         )
+
+    # ---- decision variables: pose, joints, contact coordinates, internal force --------------
+    s, X_PO, pose_lo, pose_hi, pose0 = _pose_variables(opts.motion, grasp)
+    q = ca.SX.sym("theta", m)
+    lo_q, hi_q = joint_limits(hand)
     uv = ca.SX.sym("uv", 0 if fixed else 2 * k)
-
-    # ---- contacts on the surface ----------------------------------------------------------
-    points, normals, bounds_uv = [], [], []
-    for i, finger in enumerate(hand.fingers):
-        p0, n0 = grasp.points_O[i], grasp.normals_O[i]
-        if fixed:
-            points.append(ca.DM(p0))
-            normals.append(ca.DM(n0))
-            continue
-        radius = max(PATCH_FACTOR * finger.fingertip.patch_radius, MIN_PATCH)
-        t1, t2, coeffs = _quadric_patch(problem.mesh_O, p0, n0, radius)
-        # (u, v) in units of the patch radius
-        p, N = _patch_point(p0, n0, t1, t2, coeffs, radius * uv[2 * i], radius * uv[2 * i + 1])
-        points.append(p)
-        normals.append(N)
-        bounds_uv.append(1 / np.sqrt(2))
-
-    # ---- constraints ------------------------------------------------------------------------
-    frames, tips = [], []
-    for finger, cols in zip(hand.fingers, finger_columns(hand), strict=True):
-        f, tip = _finger_frames(finger, q[cols])
-        frames.append(f)
-        tips.append(tip[:3, 3])
-    X_OP = _inverse(X_PO)
-    dim = 2 if hand.planar else 3
-    g_tips = []
-    for i, finger in enumerate(hand.fingers):
-        centre_O = points[i] + finger.fingertip.radius * normals[i]
-        tip_O = ca.mtimes(X_OP[:3, :3], tips[i]) + X_OP[:3, 3]
-        g_tips.append((tip_O - centre_O)[:dim])
-    g_clear = _no_penetration(problem, grasp, X_OP, frames) if problem.model is not None else []
-    g_self, lb_self = _self_clearance(problem, grasp, frames, tips)
+    points, normals, bounds_uv = _surface_contacts(problem, grasp, uv)
     f = ca.SX.sym("f", 0 if fixed or problem.contact_model == "frictionless" else 3 * k)
-    g_eq, g_cone = _internal_force(problem, grasp, points, normals, f)
-    g = ca.vertcat(*g_tips, *g_eq, *g_clear, *g_cone, *g_self)
-    n_eq = dim * k + sum(int(e.numel()) for e in g_eq)
-    lbg = np.r_[
-        np.zeros(n_eq),
-        np.full(len(g_clear), opts.clearance + SAFETY),
-        np.zeros(len(g_cone)),
-        lb_self,
-    ]
-    ubg = np.r_[np.zeros(n_eq), np.full(len(g_clear) + len(g_cone) + len(g_self), np.inf)]
+    frames, g, lbg, ubg = _constraints(problem, grasp, q, X_PO, points, normals, f)
 
     # ---- start -----------------------------------------------------------------------------
     uv_b = np.repeat(bounds_uv, 2) if not fixed else np.zeros(0)
@@ -593,36 +540,125 @@ def refine_grasp(
     else:
         callback = _Objective("neg_pm", size, values)  # alive as long as the solver
         objective = callback(geometry)
-    nlp = {"x": z, "f": objective, "g": g}
-    solver = ca.nlpsol("refine", "ipopt", nlp, _ipopt_options(lifted is not None))
+    solver = ca.nlpsol(
+        "refine", "ipopt", {"x": z, "f": objective, "g": g}, _ipopt_options(lifted is not None)
+    )
 
     # ---- solve ------------------------------------------------------------------------------
     sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     stats = solver.stats()
     z_opt = np.asarray(sol["x"]).ravel()
     geom_fn = ca.Function("geometry", [z], [geometry])
-    pm_nlp = -float(values(np.asarray(geom_fn(z_opt)).reshape(1, -1))[0])
     solved = {
         "status": stats.get("return_status", "unknown"),
         "iterations": int(stats.get("iter_count", 0)),
-        "pm_nlp": pm_nlp,
+        "pm_nlp": -float(values(np.asarray(geom_fn(z_opt)).reshape(1, -1))[0]),
         "pm_lifted": None if lifted is None else -float(sol["f"]),
         "derivatives": "exact" if lifted is not None else f"finite differences ({why_not})",
     }
 
     # ---- back on the mesh, re-solved, re-checked, re-scored ---------------------------------
     pose_fn = ca.Function("pose", [z], [X_PO, ca.horzcat(*points).T, ca.horzcat(*normals).T])
+    back = _BackOnTheMesh(problem, grasp, pose_fn, slice(len(pose0), len(pose0) + m))
+    # the NLP's cones use stage-1 mu_e and smooth normals, its clearances are linearised; on
+    # the mesh a step may fail a check the NLP could not see, so it is shortened
+    # (backtracking) before giving up
+    for t in BACKTRACK:
+        refined, why = back(x0 + t * (z_opt - x0))
+        pm_after = None if refined is None else refined.pm
+        if why == "valid and better":
+            return refined, report(grasp, **solved, pm_after=pm_after, step=t, reason=why)
+    return None, report(grasp, **solved, pm_after=pm_after, reason=why)
 
-    def on_the_mesh(z_try: np.ndarray) -> tuple[Grasp | None, str]:
-        X_new, p_new, n_new = (np.asarray(a) for a in pose_fn(z_try))
-        q_new = z_try[len(pose0) : len(pose0) + m]
-        faces = grasp.faces
-        if not fixed:
+
+def _pose_variables(motion, grasp: Grasp):
+    """The object pose's decision variables and X_PO (SX 4 x 4) of them, with their bounds
+    and start: a constrained motion's coordinates s, or a palm-frame twist from the stage-1
+    pose (the translation in units of its largest step: variables of order 1)."""
+    if motion is not None:
+        xi_dirs, lo_s, hi_s = check_motion(motion)
+        s = ca.SX.sym("s", len(lo_s))
+        X0 = np.eye(4) if motion.X_PO0 is None else np.asarray(motion.X_PO0, dtype=float)
+        X_PO = ca.mtimes(_se3_exp(ca.mtimes(ca.DM(xi_dirs).T, s)), ca.DM(X0))
+        s0 = np.linalg.lstsq(xi_dirs.T, _log_twist(grasp.X_PO @ np.linalg.inv(X0)), rcond=None)[0]
+        return s, X_PO, lo_s, hi_s, s0
+    s = ca.SX.sym("xi", 6)
+    X_PO = ca.mtimes(_se3_exp(ca.vertcat(POSE_STEP[0] * s[:3], s[3:])), ca.DM(grasp.X_PO))
+    step = np.r_[np.ones(3), np.full(3, POSE_STEP[1])]
+    return s, X_PO, -step, step, np.zeros(6)
+
+
+def _surface_contacts(problem: Problem, grasp: Grasp, uv):
+    """Each contact point and outward normal (SX (3,)) on its quadric patch, as functions of
+    (u, v) in patch radii, with the (u, v) bound (fixed contacts: the stage-1 ones)."""
+    points, normals, bounds_uv = [], [], []
+    for i, finger in enumerate(problem.hand.fingers):
+        p0, n0 = grasp.points_O[i], grasp.normals_O[i]
+        if uv.numel() == 0:
+            points.append(ca.DM(p0))
+            normals.append(ca.DM(n0))
+            continue
+        radius = max(PATCH_FACTOR * finger.fingertip.patch_radius, MIN_PATCH)
+        t1, t2, coeffs = _quadric_patch(problem.mesh_O, p0, n0, radius)
+        p, N = _patch_point(p0, n0, t1, t2, coeffs, radius * uv[2 * i], radius * uv[2 * i + 1])
+        points.append(p)
+        normals.append(N)
+        bounds_uv.append(1 / np.sqrt(2))
+    return points, normals, bounds_uv
+
+
+def _constraints(problem: Problem, grasp: Grasp, q, X_PO, points, normals, f):
+    """The joint frames (per finger, SX) and the NLP's constraints g with their bounds:
+    fingertip centres on the contacts, force closure, no penetration of the object, no finger
+    against another, the cones."""
+    hand, opts = problem.hand, problem.options
+    frames, tips = [], []
+    for finger, cols in zip(hand.fingers, finger_columns(hand), strict=True):
+        frame, tip = _finger_frames(finger, q[cols])
+        frames.append(frame)
+        tips.append(tip[:3, 3])
+    X_OP = _inverse(X_PO)
+    dim = 2 if hand.planar else 3
+    g_tips = []
+    for i, finger in enumerate(hand.fingers):
+        centre_O = points[i] + finger.fingertip.radius * normals[i]
+        tip_O = ca.mtimes(X_OP[:3, :3], tips[i]) + X_OP[:3, 3]
+        g_tips.append((tip_O - centre_O)[:dim])
+    g_clear = _no_penetration(problem, grasp, X_OP, frames) if problem.model is not None else []
+    g_self, lb_self = _self_clearance(problem, grasp, frames, tips)
+    g_eq, g_cone = _internal_force(problem, grasp, points, normals, f)
+    g = ca.vertcat(*g_tips, *g_eq, *g_clear, *g_cone, *g_self)
+    n_eq = dim * len(hand.fingers) + sum(int(e.numel()) for e in g_eq)
+    lbg = np.r_[
+        np.zeros(n_eq),
+        np.full(len(g_clear), opts.clearance + SAFETY),
+        np.zeros(len(g_cone)),
+        lb_self,
+    ]
+    ubg = np.r_[np.zeros(n_eq), np.full(len(g_clear) + len(g_cone) + len(g_self), np.inf)]
+    return frames, g, lbg, ubg
+
+
+class _BackOnTheMesh:
+    """An NLP point put back on the mesh: contacts projected to their closest surface points
+    with the face normals, the inverse kinematics re-solved from the NLP's posture, the grasp
+    re-scored and re-checked (:func:`planner.scoring.make_grasp`, :func:`is_valid`). Called
+    with a decision vector, returns the grasp (or None) and why it is or is not kept."""
+
+    def __init__(self, problem: Problem, grasp: Grasp, pose_fn: ca.Function, joints: slice):
+        self.problem, self.grasp, self.pose_fn, self.joints = problem, grasp, pose_fn, joints
+
+    def __call__(self, z: np.ndarray) -> tuple[Grasp | None, str]:
+        problem, grasp, hand = self.problem, self.grasp, self.problem.hand
+        X_new, p_new, n_new = (np.asarray(a) for a in self.pose_fn(z))
+        q_new, faces = z[self.joints], grasp.faces
+        if problem.options.contacts is None:
             p_new, faces, _ = closest_surface_points(problem.mesh_O, p_new)
             n_new = outward_face_normals(problem.mesh_O)[faces]
         else:
             p_new, n_new = grasp.points_O, grasp.normals_O
-        if motion is not None:
+        if problem.options.motion is not None:
+            dim = 2 if hand.planar else 3
             ik = solve_ik(hand, X_new, p_new[:, :dim], n_new[:, :dim], q0=q_new, restarts=0)
         else:
             ik = solve_ik_palm_free(hand, p_new, n_new, X_PO0=X_new, q0=q_new, restarts=0)
@@ -635,16 +671,6 @@ def refine_grasp(
         if refined.pm <= grasp.pm:
             return refined, "not better than the grasp it started from"
         return refined, "valid and better"
-
-    # the NLP's cones use stage-1 mu_e and smooth normals, its clearances are linearised and
-    # it does not see finger against finger; on the mesh a step may fail a check the NLP
-    # could not see, so it is shortened (backtracking) before giving up
-    for t in BACKTRACK:
-        refined, why = on_the_mesh(x0 + t * (z_opt - x0))
-        pm_after = None if refined is None else refined.pm
-        if why == "valid and better":
-            return refined, report(grasp, **solved, pm_after=pm_after, step=t, reason=why)
-    return None, report(grasp, **solved, pm_after=pm_after, reason=why)
 
 
 REPORT_KEYS = (

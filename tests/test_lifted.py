@@ -122,9 +122,11 @@ def _case(rng, hand, measure: str, centred: bool, blocked: bool = True):
     return G, J, task, lifted
 
 
-EXACT_BOUNDS = {"ipopt.bound_relax_factor": 0.0}
-"""As in the refinement: IPOPT's default relaxes every bound by 1e-8, which lets an epigraph
-slack go that far negative (PM then overstated by that much)."""
+IPOPT = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12,
+         "ipopt.bound_relax_factor": 0.0}  # fmt: skip
+"""IPOPT's options here; bounds not relaxed, as in the refinement: IPOPT's default relaxes
+every bound by 1e-8, which lets an epigraph slack go that far negative (PM then overstated
+by that much)."""
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
 CASES = [
     (m, centred, blocked)
@@ -155,8 +157,7 @@ def test_ipopt_finds_the_measure_from_a_start_away_from_it(hand, measure, centre
         G, J, task, lifted = _case(rng, hand, measure, centred, blocked)
         nlp = {"x": lifted.w, "f": -lifted.value(lifted.w),
                "g": lifted.constraints(ca.DM(G), ca.DM(J), lifted.w)}  # fmt: skip
-        solver = ca.nlpsol("s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
-                                               "ipopt.sb": "yes", "ipopt.tol": 1e-12, **EXACT_BOUNDS})  # fmt: skip
+        solver = ca.nlpsol("s", "ipopt", nlp, IPOPT)
         w = lifted.w0 * (1 + 0.05 * rng.uniform(-1, 1, len(lifted.w0)))
         w = np.clip(w, lifted.lower + 1e-12, lifted.upper)
         sol = solver(x0=w, lbx=lifted.lower, ubx=lifted.upper, lbg=0, ubg=0)
@@ -179,8 +180,7 @@ def test_the_lifted_pm_has_the_gradient_of_the_numpy_pm(hand, measure, blocked):
     lifted, _ = lifted_pm(measure, task, 0.4, G0, J0, _blocks(hand, blocked))
     nlp = {"x": lifted.w, "p": q_sym, "f": -lifted.value(lifted.w),
            "g": lifted.constraints(G_sx, J_sx, lifted.w)}  # fmt: skip
-    solver = ca.nlpsol("s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
-                                           "ipopt.sb": "yes", "ipopt.tol": 1e-12, **EXACT_BOUNDS})  # fmt: skip
+    solver = ca.nlpsol("s", "ipopt", nlp, IPOPT)
     sol = solver(x0=lifted.w0, p=q, lbx=lifted.lower, ubx=lifted.upper, lbg=0, ubg=0)
     gradient = np.asarray(sol["lam_p"]).ravel()  # -d(-PM)/dq: d PM / d q
     h = 1e-6
@@ -261,8 +261,7 @@ def test_fingers_sharing_the_extreme_singular_value_keep_an_exact_lifted_form(ha
     assert float(lifted.value(lifted.w0)) == pytest.approx(expected, rel=1e-9)
     nlp = {"x": lifted.w, "f": -lifted.value(lifted.w),
            "g": lifted.constraints(ca.DM(G), ca.DM(J), lifted.w)}  # fmt: skip
-    solver = ca.nlpsol("s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
-                                           "ipopt.sb": "yes", "ipopt.tol": 1e-12, **EXACT_BOUNDS})  # fmt: skip
+    solver = ca.nlpsol("s", "ipopt", nlp, IPOPT)
     w = lifted.w0 * (1 + 0.05 * rng.uniform(-1, 1, len(lifted.w0)))
     w = np.clip(w, lifted.lower + 1e-12, lifted.upper)
     sol = solver(x0=w, lbx=lifted.lower, ubx=lifted.upper, lbg=0, ubg=0)

@@ -81,6 +81,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from planner.contacts import wrench_basis
+from planner.errors import InputError
 
 if TYPE_CHECKING:
     from planner.search import TaskEllipsoids
@@ -514,12 +515,12 @@ def _checked_blocks(J0: np.ndarray, blocks) -> tuple[np.ndarray, ...]:
         return (np.arange(n),)
     blocks = tuple(np.asarray(b, dtype=int) for b in blocks)
     if sorted(np.concatenate(blocks).tolist()) != list(range(n)):
-        raise ValueError(f"lifted_pm: blocks must partition J_h's {n} rows")
+        raise InputError(f"lifted_pm: blocks must partition J_h's {n} rows")
     JJ0 = J0 @ J0.T
     for i, a in enumerate(blocks):
         for b in blocks[i + 1 :]:
             if np.any(JJ0[np.ix_(a, b)]):
-                raise ValueError("lifted_pm: J_h J_h^T is not block diagonal over the blocks")
+                raise InputError("lifted_pm: J_h J_h^T is not block diagonal over the blocks")
     return blocks
 
 

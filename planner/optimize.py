@@ -44,6 +44,7 @@ on the contacts, no collision) and better than the grasp it started from.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -514,7 +515,7 @@ def refine_grasp(
     lbx = np.r_[pose_lo, lo_q, -uv_b, np.full(f.numel(), -np.inf)]
     ubx = np.r_[pose_hi, hi_q, uv_b, np.full(f.numel(), np.inf)]
     x0 = np.clip(np.r_[pose0, grasp.q, np.zeros(len(uv_b)), f0], lbx, ubx)
-    z = ca.vertcat(s, q, uv, f)
+    nlp = _NLP(ca.vertcat(s, q, uv, f), x0, lbx, ubx, g, lbg, ubg)
 
     # ---- objective: PM lifted (exact derivatives) or through the numpy callback -------------
     values, size = _values_function(problem, grasp)
@@ -523,52 +524,84 @@ def refine_grasp(
     )
     lifted, why_not = None, "finite differences asked for"
     if derivatives == "exact" and not hand.planar:
-        G_sx, J_sx = _matrices_sx(problem, grasp, X_PO, frames, points, normals)
-        G0, J0 = (np.asarray(a) for a in ca.Function("GJ", [z], [G_sx, J_sx])(x0))
-        blocks = row_blocks(finger_columns(hand), wrench_basis(problem.contact_model).shape[1], m)
-        lifted, why_not = lifted_pm(opts.measure, problem.ellipsoids, problem.gamma, G0, J0, blocks)
+        lifted, why_not = _lifted(problem, grasp, nlp, X_PO, frames, points, normals)
     elif hand.planar:
         why_not = "planar hands have no lifted form here"
     if lifted is not None:
         objective = -lifted.value(lifted.w)
-        g_lift = lifted.constraints(G_sx, J_sx, lifted.w)
-        g = ca.vertcat(g, g_lift)
-        lbg, ubg = np.r_[lbg, np.zeros(g_lift.numel())], np.r_[ubg, np.zeros(g_lift.numel())]
-        z = ca.vertcat(z, lifted.w)
-        lbx, ubx = np.r_[lbx, lifted.lower], np.r_[ubx, lifted.upper]
-        x0 = np.r_[x0, lifted.w0]
     else:
-        callback = _Objective("neg_pm", size, values)  # alive as long as the solver
-        objective = callback(geometry)
-    solver = ca.nlpsol(
-        "refine", "ipopt", {"x": z, "f": objective, "g": g}, _ipopt_options(lifted is not None)
-    )
-
-    # ---- solve ------------------------------------------------------------------------------
-    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    stats = solver.stats()
-    z_opt = np.asarray(sol["x"]).ravel()
-    geom_fn = ca.Function("geometry", [z], [geometry])
-    solved = {
-        "status": stats.get("return_status", "unknown"),
-        "iterations": int(stats.get("iter_count", 0)),
-        "pm_nlp": -float(values(np.asarray(geom_fn(z_opt)).reshape(1, -1))[0]),
-        "pm_lifted": None if lifted is None else -float(sol["f"]),
-        "derivatives": "exact" if lifted is not None else f"finite differences ({why_not})",
-    }
+        nlp.callback = _Objective("neg_pm", size, values)  # alive as long as the solver
+        objective = nlp.callback(geometry)
+    z_opt, solved = _solve(nlp, objective, lifted, why_not, values, geometry)
 
     # ---- back on the mesh, re-solved, re-checked, re-scored ---------------------------------
-    pose_fn = ca.Function("pose", [z], [X_PO, ca.horzcat(*points).T, ca.horzcat(*normals).T])
+    pose_fn = ca.Function("pose", [nlp.z], [X_PO, ca.horzcat(*points).T, ca.horzcat(*normals).T])
     back = _BackOnTheMesh(problem, grasp, pose_fn, slice(len(pose0), len(pose0) + m))
     # the NLP's cones use stage-1 mu_e and smooth normals, its clearances are linearised; on
     # the mesh a step may fail a check the NLP could not see, so it is shortened
     # (backtracking) before giving up
     for t in BACKTRACK:
-        refined, why = back(x0 + t * (z_opt - x0))
+        refined, why = back(nlp.x0 + t * (z_opt - nlp.x0))
         pm_after = None if refined is None else refined.pm
         if why == "valid and better":
             return refined, report(grasp, **solved, pm_after=pm_after, step=t, reason=why)
     return None, report(grasp, **solved, pm_after=pm_after, reason=why)
+
+
+@dataclass
+class _NLP:
+    """The refinement's decision vector z with its start and bounds, and its constraints g
+    with their bounds (numpy arrays beside the SX)."""
+
+    z: ca.SX
+    x0: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    g: ca.SX
+    lbg: np.ndarray
+    ubg: np.ndarray
+    callback: Any = None  # the objective's casadi.Callback, kept alive with the NLP
+
+    def add(self, w: ca.SX, w0, lower, upper, equations: ca.SX) -> None:
+        """Append variables w (start w0, bounds) and equations (= 0)."""
+        self.z, self.x0 = ca.vertcat(self.z, w), np.r_[self.x0, w0]
+        self.lbx, self.ubx = np.r_[self.lbx, lower], np.r_[self.ubx, upper]
+        n = equations.numel()
+        self.g = ca.vertcat(self.g, equations)
+        self.lbg, self.ubg = np.r_[self.lbg, np.zeros(n)], np.r_[self.ubg, np.zeros(n)]
+
+
+def _lifted(problem: Problem, grasp: Grasp, nlp: _NLP, X_PO, frames, points, normals):
+    """PM's lifted program (:func:`planner.lifted.lifted_pm`) at the start, its variables and
+    equations added to ``nlp``; or None and why there is none."""
+    hand = problem.hand
+    G_sx, J_sx = _matrices_sx(problem, grasp, X_PO, frames, points, normals)
+    G0, J0 = (np.asarray(a) for a in ca.Function("GJ", [nlp.z], [G_sx, J_sx])(nlp.x0))
+    n_i = wrench_basis(problem.contact_model).shape[1]
+    blocks = row_blocks(finger_columns(hand), n_i, hand.dof)
+    opts = problem.options
+    lifted, why_not = lifted_pm(opts.measure, problem.ellipsoids, problem.gamma, G0, J0, blocks)
+    if lifted is not None:
+        equations = lifted.constraints(G_sx, J_sx, lifted.w)
+        nlp.add(lifted.w, lifted.w0, lifted.lower, lifted.upper, equations)
+    return lifted, why_not
+
+
+def _solve(nlp: _NLP, objective, lifted, why_not, values, geometry):
+    """IPOPT on the NLP from its start: the solution (p,) and what the report says of it."""
+    options = _ipopt_options(lifted is not None)
+    solver = ca.nlpsol("refine", "ipopt", {"x": nlp.z, "f": objective, "g": nlp.g}, options)
+    sol = solver(x0=nlp.x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    stats = solver.stats()
+    z_opt = np.asarray(sol["x"]).ravel()
+    geometry_at = ca.Function("geometry", [nlp.z], [geometry])
+    return z_opt, {
+        "status": stats.get("return_status", "unknown"),
+        "iterations": int(stats.get("iter_count", 0)),
+        "pm_nlp": -float(values(np.asarray(geometry_at(z_opt)).reshape(1, -1))[0]),
+        "pm_lifted": None if lifted is None else -float(sol["f"]),
+        "derivatives": "exact" if lifted is not None else f"finite differences ({why_not})",
+    }
 
 
 def _pose_variables(motion, grasp: Grasp):

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from planner.contacts import contact_frames
+from planner.errors import InputError
 from planner.grasp import grasp_map
 from planner.hands.description import load_hand
 from planner.hands.kinematics import finger_slices, hand_jacobian_from_object
@@ -234,9 +235,9 @@ def test_blocks_that_do_not_partition_or_are_coupled_are_refused(hand):
     G = grasp_map(p, contact_frames(n, inward=False), "pcwf")
     J = _numpy_J(hand, q, X_PO, p, n)
     task = _task(rng, centred=False)
-    with pytest.raises(ValueError, match="partition"):
+    with pytest.raises(InputError, match="partition"):
         lifted_pm("task", task, 0.4, G, J, [np.arange(3), np.arange(3, 6)])
-    with pytest.raises(ValueError, match="block diagonal"):
+    with pytest.raises(InputError, match="block diagonal"):
         lifted_pm("task", task, 0.4, G, J, [np.arange(4), np.arange(4, 9)])
 
 

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.spatial import ConvexHull
 
 from planner.cli import main
 from planner.contacts import contact_frames, wrench_basis
@@ -22,6 +21,7 @@ from planner.quality import epsilon_l1, hull_volume, task_wrench_cone_scale
 from planner.reproduce.figure11 import example_3_8_hand_jacobian, finger_angles
 from planner.tasks import get_task
 from tests.conftest import random_rotation
+from tests.test_quality import minkowski_epsilon
 
 ROOT = Path(__file__).resolve().parents[1]
 BOX_POSTURE = json.loads((ROOT / "docs/examples/posture_three_finger.json").read_text())
@@ -80,18 +80,6 @@ def test_planar_unit_task_reduces_to_the_min_max_measures():
 
 SPHERE = json.loads((ROOT / "docs/examples/sphere_three_fingers.json").read_text())
 """The spatial grasp of ``benchmarks/bench_evaluate.py``: 3 contacts x 8 edges, lift_and_place."""
-
-
-def minkowski_epsilon(W_contacts):
-    """The L-infinity epsilon from one qhull of every sum of one primitive wrench (or none)
-    per contact."""
-    d = W_contacts[0].shape[0]
-    points = np.zeros((1, d))
-    for W in W_contacts:
-        options = np.vstack([np.zeros((1, d)), W.T])
-        points = (points[:, None, :] + options[None, :, :]).reshape(-1, d)
-    hull = ConvexHull(points, qhull_options="Qx Q12")
-    return max(0.0, float((-hull.equations[:, -1]).min()))
 
 
 @pytest.mark.parametrize("mu", [0.5, 0.15])

@@ -156,15 +156,22 @@ def test_ipopt_finds_the_measure_from_a_start_away_from_it(hand, measure, centre
     rng = np.random.default_rng(4)
     for _ in range(3):
         G, J, task, lifted = _case(rng, hand, measure, centred, blocked)
-        nlp = {"x": lifted.w, "f": -lifted.value(lifted.w),
-               "g": lifted.constraints(ca.DM(G), ca.DM(J), lifted.w)}  # fmt: skip
-        solver = ca.nlpsol("s", "ipopt", nlp, IPOPT)
-        w = lifted.w0 * (1 + 0.05 * rng.uniform(-1, 1, len(lifted.w0)))
-        w = np.clip(w, lifted.lower + 1e-12, lifted.upper)
-        sol = solver(x0=w, lbx=lifted.lower, ubx=lifted.upper, lbg=0, ubg=0)
+        status, pm = _solved_from_away(lifted, G, J, rng)
         # converged, or stopped at rounding level short of the strict tolerance
-        assert solver.stats()["return_status"] in CONVERGED
-        assert -float(sol["f"]) == pytest.approx(_numpy_pm(G, J, task, measure, 0.4), rel=1e-9)
+        assert status in CONVERGED
+        assert pm == pytest.approx(_numpy_pm(G, J, task, measure, 0.4), rel=1e-9)
+
+
+def _solved_from_away(lifted, G, J, rng) -> tuple[str, float]:
+    """IPOPT's status and the lifted PM maximised over the lifted variables alone (G and J
+    fixed), from their start perturbed by up to 5%."""
+    nlp = {"x": lifted.w, "f": -lifted.value(lifted.w),
+           "g": lifted.constraints(ca.DM(G), ca.DM(J), lifted.w)}  # fmt: skip
+    solver = ca.nlpsol("s", "ipopt", nlp, IPOPT)
+    w = lifted.w0 * (1 + 0.05 * rng.uniform(-1, 1, len(lifted.w0)))
+    w = np.clip(w, lifted.lower + 1e-12, lifted.upper)
+    sol = solver(x0=w, lbx=lifted.lower, ubx=lifted.upper, lbg=0, ubg=0)
+    return solver.stats()["return_status"], -float(sol["f"])
 
 
 @pytest.mark.parametrize("blocked", [False, True])
@@ -260,14 +267,9 @@ def test_fingers_sharing_the_extreme_singular_value_keep_an_exact_lifted_form(ha
     assert why is None
     expected = _numpy_pm(G, J, task, measure, 0.4)
     assert float(lifted.value(lifted.w0)) == pytest.approx(expected, rel=1e-9)
-    nlp = {"x": lifted.w, "f": -lifted.value(lifted.w),
-           "g": lifted.constraints(ca.DM(G), ca.DM(J), lifted.w)}  # fmt: skip
-    solver = ca.nlpsol("s", "ipopt", nlp, IPOPT)
-    w = lifted.w0 * (1 + 0.05 * rng.uniform(-1, 1, len(lifted.w0)))
-    w = np.clip(w, lifted.lower + 1e-12, lifted.upper)
-    sol = solver(x0=w, lbx=lifted.lower, ubx=lifted.upper, lbg=0, ubg=0)
-    assert solver.stats()["return_status"] in CONVERGED
-    assert -float(sol["f"]) == pytest.approx(expected, rel=1e-9)
+    status, pm = _solved_from_away(lifted, G, J, rng)
+    assert status in CONVERGED
+    assert pm == pytest.approx(expected, rel=1e-9)
 
 
 def test_degenerate_starts_have_no_lifted_form_and_say_why(hand):

@@ -84,7 +84,13 @@ under-estimate how fast a curved surface comes closer)."""
 MAX_ITER = 20
 """IPOPT iterations per refinement with finite differences (the only bound on its work)."""
 MAX_ITER_EXACT = 300
-"""IPOPT iterations per refinement with exact derivatives."""
+"""IPOPT iterations per round of a refinement with exact derivatives."""
+ROUNDS = 2
+"""NLP rounds of a refinement with exact derivatives, at most: a round that stops at its
+iteration limit with a step kept is followed by one from the kept grasp (the NLP linearises
+the clearances and anchors the surface patches at its start; maximising PM also tends to
+points where the start's lifted forms are nearly degenerate, and the next round's are
+rebuilt there)."""
 CONE_MARGIN = 0.8
 """The NLP keeps the internal force inside cones narrowed to this fraction of mu_e (times
 cos(pi/m), the inscribed cone's inner circle): room for mu_e and the normals to change when
@@ -489,17 +495,42 @@ def refine_grasp(
         status), ``iterations``, ``pm_before``, ``pm_nlp`` (the NLP's PM at its solution,
         before projecting back onto the mesh; None when no NLP ran), ``pm_after`` (the
         re-scored PM, or None), ``step`` (the fraction of the NLP's step taken, None when
-        none was kept), ``accepted`` and ``reason``. No wall-clock figure: a report is the
-        same on every run.
+        none was kept), ``accepted``, ``reason`` and ``rounds`` (the NLP rounds that ran:
+        :data:`ROUNDS`). No wall-clock figure: a report is the same on every run.
     """
-    hand, opts = problem.hand, problem.options
-    k, m = len(hand.fingers), hand.dof
-    fixed = opts.contacts is not None
-    if hand.planar and opts.motion is None:
+    if problem.hand.planar and problem.options.motion is None:
         return None, report(
             grasp, "skipped", reason="planar hands refine only along a constrained motion"
         )
+    kept, out = _refine_round(problem, grasp, derivatives)
+    rounds = 1
+    # a round stopped at its iteration limit with a step kept: again from the kept grasp,
+    # its surface patches, linearised clearances and lifted program re-anchored there
+    while (
+        kept is not None
+        and rounds < ROUNDS
+        and out["derivatives"] == "exact"
+        and out["status"] == "Maximum_Iterations_Exceeded"
+    ):
+        again, second = _refine_round(problem, kept, derivatives)
+        rounds += 1
+        iterations = out["iterations"] + second["iterations"]
+        if again is None:  # nothing better: the earlier round's grasp and report stand
+            out = out | {"iterations": iterations}
+            break
+        kept, out = again, second | {"iterations": iterations, "pm_before": grasp.pm}
+    return kept, out | {"rounds": rounds}
 
+
+def _refine_round(
+    problem: Problem, grasp: Grasp, derivatives: str
+) -> tuple[Grasp | None, dict[str, Any]]:
+    """One NLP round of :func:`refine_grasp` from ``grasp``: the refined grasp (or None) and
+    its report (without ``rounds``)."""
+
+    hand, opts = problem.hand, problem.options
+    k, m = len(hand.fingers), hand.dof
+    fixed = opts.contacts is not None
     # ---- decision variables: pose, joints, contact coordinates, internal force --------------
     s, X_PO, pose_lo, pose_hi, pose0 = _pose_variables(opts.motion, grasp)
     q = ca.SX.sym("theta", m)
@@ -708,7 +739,7 @@ class _BackOnTheMesh:
 
 REPORT_KEYS = (
     "status", "iterations", "derivatives", "pm_before", "pm_nlp", "pm_lifted", "pm_after",
-    "step", "accepted", "reason", "rank", "holdable", "collision_free",
+    "step", "accepted", "reason", "rounds", "rank", "holdable", "collision_free",
 )  # fmt: skip
 """The keys of every refinement report (:func:`refine_grasp`, and the planner's own for a
 refinement the time budget skipped). ``rank``, ``holdable`` and ``collision_free`` are None
@@ -740,6 +771,7 @@ def report(
         "step": step,
         "accepted": step is not None,
         "reason": reason,
+        "rounds": 0,
         "rank": None,
         "holdable": None,
         "collision_free": None,

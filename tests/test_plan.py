@@ -272,7 +272,7 @@ def test_same_request_same_result_to_the_bit_idle_and_under_load(tmp_path):
 def test_every_refinement_report_has_the_same_keys():
     """Refined, rejected or skipped by the budget, a report has the same keys; a skipped one
     is flagged in budget_cut."""
-    from planner.optimize import MAX_ITER, MAX_ITER_EXACT, REPORT_KEYS
+    from planner.optimize import MAX_ITER, MAX_ITER_EXACT, REPORT_KEYS, ROUNDS
 
     result = plan("sample:box", "three-finger", "lift_and_place", PlanOptions(
         candidates=64, refine=2, seed=1, time_budget=600.0))  # fmt: skip
@@ -282,7 +282,8 @@ def test_every_refinement_report_has_the_same_keys():
         assert r["accepted"] == (r["step"] is not None) == (r["reason"] == "valid and better")
         assert r["status"] != "Maximum_WallTime_Exceeded"
         exact = r["derivatives"] == "exact"
-        assert r["iterations"] <= (MAX_ITER_EXACT if exact else MAX_ITER)
+        assert r["iterations"] <= r["rounds"] * (MAX_ITER_EXACT if exact else MAX_ITER)
+        assert 1 <= r["rounds"] <= (ROUNDS if exact else 1)
         assert exact  # the task measure of a 9-joint hand with 9 contact coordinates lifts
         if r["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
             # at a solution, the lifted PM is the numpy PM of the solution's geometry, to the
@@ -310,6 +311,7 @@ def test_a_refinement_the_budget_skips_is_reported_and_flagged(monkeypatch):
     for r in result.refinements:
         assert set(r) == {"index", *REPORT_KEYS}
         assert r["status"] == "skipped" and not r["accepted"] and r["iterations"] == 0
+        assert r["rounds"] == 0
     assert result.found and result.grasp.stage == "sampled"
 
 

@@ -123,7 +123,12 @@ def _check_item(item: Any, source: str, where: str, base: Path | None) -> dict[s
     if not isinstance(options, dict):
         raise _fail(source, where, f"options: expected a mapping, got {type(options).__name__}")
     _only(options, OPTION_FIELDS, source, where, "options: ")
-    out = {"mesh": mesh, "hand": hand, "task": task, "options": dict(sorted(options.items()))}
+    out: dict[str, Any] = {
+        "mesh": mesh,
+        "hand": hand,
+        "task": task,
+        "options": dict(sorted(options.items())),
+    }
     out["seed"] = seed if seed is not None else derived_seed(out)
     return out
 
@@ -194,7 +199,8 @@ def load_manifest(source: str | os.PathLike | dict | list) -> list[dict[str, Any
         raw += _product(data["product"], label)
     if not raw:
         raise _fail(label, "the top level", "no items: give 'items' or 'product'")
-    items, seen = [], {}
+    items: list[dict[str, Any]] = []
+    seen: dict[str, int] = {}
     for i, item in enumerate(raw):
         where = f"item {i}"
         resolved = _check_item(
@@ -315,6 +321,7 @@ class ProcessExecutor:
         saved = {k: os.environ.get(k) for k in NUMERICS}
         for k in NUMERICS:
             os.environ.setdefault(k, "1")
+        assert self._pool is not None, "submit inside the executor's with block"
         try:
             return self._pool.submit(run_item, item)
         finally:
@@ -465,9 +472,11 @@ def run_batch(
         Keys already recorded elsewhere (with ``record``), skipped as if in ``out``.
     """
     start = time.perf_counter()
+    path = None
     if record is None:
-        out = Path(out)
-        done_keys = finished_keys(out)
+        assert out is not None, "out is needed without record"
+        path = Path(out)
+        done_keys = finished_keys(path)
     else:
         done_keys = set(skip or ())
     todo: Iterator[dict] = iter([i for i in items if i["key"] not in done_keys])
@@ -476,7 +485,7 @@ def run_batch(
     executor = ProcessExecutor() if executor is None else executor
     with executor as ex:
         limit = in_flight or 2 * max(getattr(ex, "workers", None) or os.cpu_count() or 1, 1)
-        handle = None if record is not None else out.open("a", encoding="utf-8")
+        handle = None if path is None else path.open("a", encoding="utf-8")
         try:
             pending: set = set()
             _fill(ex, todo, pending, limit, should_stop)

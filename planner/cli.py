@@ -368,7 +368,7 @@ def _relative_to(path: Path, folder: Path) -> str:
         return str(path)
 
 
-def _vector_or_list(text: str, flag: str) -> list:
+def _vector_or_list(text: str, flag: str) -> list[float] | list[list[float] | None] | None:
     """``x,y,z`` (for every tip) or ``x,y,z;x,y,z;...`` (one per tip, ``-`` keeps the file's)."""
     try:
         parts = [None if p.strip() == "-" else [float(v) for v in p.split(",")]
@@ -557,6 +557,7 @@ def _batch(args: argparse.Namespace) -> int:
     from planner.batch import ProcessExecutor, RayExecutor, load_manifest, run_batch
 
     items = load_manifest(args.manifest)
+    executor: ProcessExecutor | RayExecutor
     if args.ray is not None:
         executor = RayExecutor(address=args.ray or None, workers=args.workers)
     else:

@@ -477,7 +477,7 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
         out["task"] = task.id
         out["task_epsilon"] = 0.0 if alpha == 0 else 1.0 / alpha
     if posture is not None:
-        out |= {**posture, "J_h": J_h.tolist()}
+        out |= {**posture, "J_h": posture["J_h"].tolist()}
     if J_h is None:
         return out
 

@@ -98,7 +98,7 @@ FRAME_NAMES = {
 # --------------------------------------------------------------------------------------------
 
 
-def planned_grasp(plan: Any, top: int, purpose: str = "export") -> dict[str, Any]:
+def planned_grasp(plan: Any, top: int, purpose: str = "export") -> Mapping[str, Any]:
     """``plan["top"][top]``, after checking that ``plan`` is a plan document that found one
     (``purpose``, what the grasp is for, ends the message when there is none)."""
     if (
@@ -183,7 +183,8 @@ def _posture(grasp: Mapping, top: int, posture: str, what: str) -> tuple[np.ndar
     if posture not in POSTURES:
         raise InputError(f"posture: unknown {posture!r}; allowed: {', '.join(POSTURES)}")
     names, q = _joints(grasp, top)
-    taking = grasp.get("taking") if isinstance(grasp.get("taking"), Mapping) else {}
+    given = grasp.get("taking")
+    taking: Mapping[str, Any] = given if isinstance(given, Mapping) else {}
     if posture == "grasp":
         positions = q
     else:
@@ -192,7 +193,8 @@ def _posture(grasp: Mapping, top: int, posture: str, what: str) -> tuple[np.ndar
         positions = np.asarray(taking[key], dtype=float)
         if positions.shape != q.shape or not np.all(np.isfinite(positions)):
             raise InputError(f"top[{top}]: taking.{key} does not give every joint a value")
-    forces = taking.get("forces") if isinstance(taking.get("forces"), Mapping) else {}
+    given = taking.get("forces")
+    forces: Mapping[str, Any] = given if isinstance(given, Mapping) else {}
     squeeze = forces.get("squeeze_torques") if forces.get("feasible") else None
     if posture == "squeeze" and (squeeze is None or not taking.get("squeeze_within_limits")):
         why = taking.get("not_holdable_because") or "no squeeze within the joint limits"

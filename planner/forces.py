@@ -200,7 +200,7 @@ def cone_facets(
     friction = np.column_stack([np.full(edges, -mu * np.cos(np.pi / edges)), np.cos(b), np.sin(b)])
     rows = [-np.eye(n_i)[:1], np.pad(friction, ((0, 0), (0, n_i - 3)))]
     if model is ContactModel.SOFT:
-        rows.append([[-mu_torsion, 0, 0, 1.0], [-mu_torsion, 0, 0, -1.0]])
+        rows.append(np.array([[-mu_torsion, 0, 0, 1.0], [-mu_torsion, 0, 0, -1.0]]))
     return np.vstack(rows)
 
 
@@ -296,7 +296,8 @@ def _squeeze(A, normal_rows, S, N, x_p, min_normal) -> np.ndarray | None:
     c = np.r_[np.zeros(r), 1.0]
     tight = {"primal_feasibility_tolerance": LP_TOL, "dual_feasibility_tolerance": LP_TOL}
     for options in (tight, {}):  # HiGHS's defaults when the tight tolerances stall it
-        result = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs",
+        # scipy-stubs types options as its private TypedDict of HiGHS options, not a dict
+        result = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs",  # type: ignore[call-overload]
                          options=options)  # fmt: skip
         if result.status in (0, 2):
             break

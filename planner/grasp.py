@@ -152,6 +152,7 @@ def hand_jacobian(
         stops = np.cumsum([b.shape[-1] for b in blocks])
         columns = [slice(stop - b.shape[-1], stop) for b, stop in zip(blocks, stops, strict=True)]
         m = stops[-1]
+    assert m is not None  # given with columns, or their count (checked above)
     batch = np.broadcast_shapes(*(b.shape[:-2] for b in blocks))
     n_i = B_T.shape[0]
     J_h = np.zeros((*batch, n_i * len(blocks), int(m)))
@@ -190,7 +191,7 @@ def joint_velocities(J_h: np.ndarray, G: np.ndarray, twist: np.ndarray) -> np.nd
     lam = contact_velocities(G, twist)
     theta_dot = np.linalg.lstsq(J_h, lam, rcond=None)[0]
     residual = np.linalg.norm(J_h @ theta_dot - lam)
-    if residual > 1e-8 * max(1.0, np.linalg.norm(lam)):
+    if residual > 1e-8 * max(1.0, float(np.linalg.norm(lam))):
         raise InputError(
             "joint_velocities: this twist needs contact velocities outside the range of J_h "
             f"(residual {residual:.3g}); the grasp cannot impart it"

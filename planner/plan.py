@@ -284,21 +284,31 @@ class PlanResult:
     hand_model: Hand | None = field(default=None, repr=False)
     object_model: ObjectModel | None = field(default=None, repr=False)
 
+    def _drawn(self) -> tuple[Grasp, ObjectModel, Hand, np.ndarray]:
+        """The best grasp, the object, the hand and X_MO of a plan with something to draw."""
+        if (
+            self.grasp is None
+            or self.object_model is None
+            or self.hand_model is None
+            or self.X_MO is None  # None exactly without a mesh
+        ):
+            raise InputError("nothing to draw: no grasp was found, or the plan had no mesh")
+        return self.grasp, self.object_model, self.hand_model, self.X_MO
+
     def _drawing_args(self, frame: str = "O", rank: int = 0) -> tuple:
         """What :mod:`planner.render` draws of grasp ``top[rank]`` (0: the best), in frame
         ``frame`` ("O", or "M": the mesh file's frame, the object upright as the user's file
         has it)."""
-        if self.grasp is None or self.object_model is None or self.hand_model is None:
-            raise InputError("nothing to draw: no grasp was found, or the plan had no mesh")
+        grasp, object_model, hand_model, X_MO = self._drawn()
         if frame not in ("O", "M"):
             raise InputError(f"frame: expected 'O' (body frame) or 'M' (mesh file), got {frame!r}")
-        g = self.top[rank] if self.top else self.grasp
+        g = self.top[rank] if self.top else grasp
         if frame == "M":
-            X_PM = g.X_PO @ np.linalg.inv(self.X_MO)
-            mesh = self.object_model.obj.mesh
-            return (mesh, self.hand_model, g.q, X_PM, g.points_M, g.normals_M, g.mu_e)
-        mesh = self.object_model.mesh_O
-        return (mesh, self.hand_model, g.q, g.X_PO, g.points_O, g.normals_O, g.mu_e)
+            X_PM = g.X_PO @ np.linalg.inv(X_MO)
+            mesh = object_model.obj.mesh
+            return (mesh, hand_model, g.q, X_PM, g.points_M, g.normals_M, g.mu_e)
+        mesh = object_model.mesh_O
+        return (mesh, hand_model, g.q, g.X_PO, g.points_O, g.normals_O, g.mu_e)
 
     def render_png(self, path: str, title: str | None = None, frame: str = "M") -> None:
         """Draw the best grasp (mesh, fingers, contacts, friction cones) to a PNG, in the
@@ -306,7 +316,7 @@ class PlanResult:
         from planner.render import render_png
 
         if title is None:
-            title = plan_title(self.hand, self.mesh, self.task, self.grasp.pm)
+            title = plan_title(self.hand, self.mesh, self.task, self._drawn()[0].pm)
         render_png(path, *self._drawing_args(frame), title=f"{title} (frame {frame})")
 
     def render_grid_png(self, path: str, count: int | None = None, frame: str = "M") -> None:
@@ -334,9 +344,9 @@ class PlanResult:
         (:func:`planner.render.grasp_scene`)."""
         from planner.render import grasp_scene, taking_overlays, write_scene
 
-        g = self.grasp
+        g, _, _, X_MO = self._drawn()
         args = self._drawing_args(frame)
-        R = self.X_MO[:3, :3] if frame == "M" else None  # the overlays' vectors are in O
+        R = X_MO[:3, :3] if frame == "M" else None  # the overlays' vectors are in O
         overlays = taking_overlays(g.taking, g.G, len(g.fingers), R)
         write_scene(path, grasp_scene(*args, **overlays))
 
@@ -533,6 +543,7 @@ def _problem(mesh, hand, task, options: PlanOptions) -> Problem:
     mu0 = hand.mu if options.mu is None else float(options.mu)
     mu_t0 = hand.mu_torsion if options.mu_torsion is None else float(options.mu_torsion)
     d = 3 if hand.planar else 6
+    mass: float | None
     if model is not None:
         R_OM = model.body.R_MO.T
         R_OT = R_OM if (task is None or task.frame == "mesh_at_com") else np.eye(3)
@@ -540,6 +551,7 @@ def _problem(mesh, hand, task, options: PlanOptions) -> Problem:
         torque_scale = model.torque_scale
     else:
         R_OT, mass = np.eye(3), options.mass
+        assert options.contacts is not None  # no mesh: the contacts are fixed (check_inputs)
         pts = np.asarray(options.contacts.points, dtype=float)
         torque_scale = float(np.linalg.norm(pts, axis=-1).max()) or 1.0
     if task is not None and task.gravity is not None and mass is None:
@@ -556,7 +568,7 @@ def _problem(mesh, hand, task, options: PlanOptions) -> Problem:
         gamma=float(gamma),
         options=options,
         torque_scale=torque_scale,
-        source=None if model is None else obj.report.source,
+        source=None if obj is None else obj.report.source,  # a model exactly with a mesh
     )
 
 
@@ -702,6 +714,7 @@ def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng, report
     """Stage 1 with sampled contacts and the palm free; ``report`` is told the contact sets
     sampled of those planned after each batch."""
     hand, model, opts = problem.hand, problem.model, problem.options
+    assert model is not None  # stage 1 on a mesh
     geometry = hand_geometry(hand)
     k = len(hand.fingers)
     _, g_pool = effective_mu(model, hand, np.arange(len(model))[:, None].repeat(k, 1), 1.0, True)
@@ -773,7 +786,9 @@ def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng, report
             if open_sets.size == 0 or (a >= 4 and len(found.pm) >= ENOUGH_SURVIVORS):
                 break
             q0, rest = start_postures[curl]
-            X0 = approach_poses(replace(geometry, rest_tips=rest), centres[open_sets], [angle])
+            X0 = approach_poses(
+                replace(geometry, rest_tips=rest), centres[open_sets], np.array([angle])
+            )
             t = time.perf_counter()
             ik = solve_ik_palm_free(
                 hand,
@@ -828,6 +843,7 @@ def _motion_poses(motion: ObjectMotion, s: np.ndarray) -> np.ndarray:
 
 def _fixed_contacts(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     c = problem.options.contacts
+    assert c is not None  # planned with fixed contacts
     k = len(problem.hand.fingers)
     dim = 2 if problem.planar else 3
     points = np.asarray(c.points, dtype=float)
@@ -947,7 +963,9 @@ def _refinements(
     at ``end``, a ``perf_counter`` time) only skips whole refinements: each one is started
     only when the time left exceeds the mean time of those before it. Skipped refinements are
     said in ``budget_cut``; ``report`` is told each refinement done."""
-    out, spent, skipped = [], [], []
+    out: list[dict[str, Any]] = []
+    spent: list[float] = []
+    skipped: list[int] = []
     chosen = top[: problem.options.refine]
     for i, grasp in enumerate(chosen):
         report("refinement", i, len(chosen))
@@ -1072,7 +1090,7 @@ def plan(
         # the grasps the hand can take first (planner.taking): holdable, then those whose
         # approach and closing clear the object, each part by PM
         top = [_with_taking(problem, g) for g in top]
-        top.sort(key=lambda g: (not g.taking["holdable"], not g.taking["collision_free"]))
+        top.sort(key=_taken_first)
         t = _timed(timings, "taking", t)
         if options.verify is not None and top:
             top, verification = _verified(
@@ -1093,6 +1111,7 @@ def plan(
             reason += " (the time budget ended the search early)"
     held = top if verification is None else top[: verification["held"]]
     if top and not held:
+        assert verification is not None  # without it, held is top
         reason = (
             f"none of the {verification['tried']} best ranked grasps held in MuJoCo under the "
             f"{options.verify!r} protocol (each grasp's taking.verification says why)"
@@ -1105,7 +1124,7 @@ def plan(
         hand=problem.hand.name,
         task=None if problem.task is None else problem.task.id,
         mesh=problem.source,
-        measure=problem.options.measure,
+        measure=problem.measure,
         gamma=problem.gamma,
         contact_model=problem.contact_model,
         mu0=problem.mu0,
@@ -1165,17 +1184,21 @@ def _verified(
     from planner.physics.decompose import convex_pieces
     from planner.taking import verification
 
-    pieces = convex_pieces(problem.mesh_O)
+    model = problem.model
+    assert model is not None  # only plans on a mesh are verified
+    pieces = convex_pieces(model.mesh_O)
     tried: list[Grasp] = []
     chosen = None
     for rank, grasp in enumerate(ranked):
         report("verification", rank, len(ranked))
+        taken = grasp.taking
+        assert taken is not None  # _with_taking gave every ranked grasp one
         verdict = verification(
-            problem.hand, grasp.taking, grasp.X_PO, problem.mesh_O, problem.model.body.mass,
+            problem.hand, taken, grasp.X_PO, model.mesh_O, model.body.mass,
             problem.mu0, problem.mu_torsion0, protocol=name, pieces=pieces,
         )  # fmt: skip
         verdict.pop("wall_seconds")  # the plan's timings["verify"] has it; a result has no clock
-        tried.append(replace(grasp, taking=grasp.taking | {"verification": verdict}))
+        tried.append(replace(grasp, taking=taken | {"verification": verdict}))
         if verdict["success"]:
             chosen = rank
             break
@@ -1199,13 +1222,21 @@ def _with_taking(problem: Problem, grasp: Grasp) -> Grasp:
     """The grasp with its forces, squeeze, pre-grasp and approach (:mod:`planner.taking`)."""
     from planner.taking import taking
 
+    model = problem.model
+    assert model is not None  # only plans on a mesh take their grasps
     return replace(
         grasp,
         taking=taking(
-            problem.hand, grasp, problem.mesh_O, problem.model.body.mass, problem.contact_model,
+            problem.hand, grasp, model.mesh_O, model.body.mass, problem.contact_model,
             problem.mu_torsion0, problem.mu0,
         ),
     )  # fmt: skip
+
+
+def _taken_first(grasp: Grasp) -> tuple[bool, bool]:
+    """The sort key of grasps with a taking: holdable ones first, then collision-free ones."""
+    assert grasp.taking is not None  # _with_taking gave it one
+    return not grasp.taking["holdable"], not grasp.taking["collision_free"]
 
 
 def with_options(options: PlanOptions, **changes: Any) -> PlanOptions:
@@ -1239,6 +1270,7 @@ def plan_fingers(
     check_inputs(hand, None, options, mesh=mesh is not None)
     contact_model = contact_model_name(hand, options.contact_model)
     choice = parse_fingers(hand, options.fingers, contact_model)
+    units: list[tuple[str, ...] | None]
     if isinstance(choice, tuple):
         units = [choice]
     else:  # "auto" (or "all" spelt with spaces: the full hand only)
@@ -1251,7 +1283,9 @@ def plan_fingers(
             progress(event)
 
     unit_options = replace(options, fingers="all")
-    tried, results, timings = [], [], {}
+    tried: list[dict[str, Any]] = []
+    results: list[PlanResult] = []
+    timings: dict[str, float] = {}
     for i, fingers in enumerate(units):
         unit_hand = hand if fingers is None else subset_hand(hand, fingers)
         result = plan(mesh, unit_hand, task, unit_options, progress=observe)

@@ -46,6 +46,13 @@ class Problem:
         return None if self.model is None else self.model.mesh_O
 
     @property
+    def measure(self) -> str:
+        """The measures PM is made of: ``options.measure`` as :func:`planner.plan.plan`
+        resolved it (given, or the hand's default)."""
+        assert self.options.measure is not None, "make the problem with planner.plan"
+        return self.options.measure
+
+    @property
     def planar(self) -> bool:
         return self.hand.planar
 
@@ -124,7 +131,7 @@ class Grasp:
                 "c": self.c[i],
                 "c_hat": self.c_hat[i],
             }
-            if self.points_M is not None:
+            if self.points_M is not None and self.normals_M is not None:  # both or neither
                 entry |= {"point_M": self.points_M[i], "normal_M": self.normals_M[i]}
             if self.faces is not None:
                 entry["face"] = int(self.faces[i])

@@ -504,7 +504,8 @@ def _expand_incremental(points: np.ndarray, support, tol: float) -> np.ndarray:
             facet = hull.equations[nearest[0]].copy()
             # the nearest offset of a growing hull never falls: if it does, the hull drifted
             drifted = b[nearest[0]] < lowest - tol
-            if h[0] - b[nearest[0]] <= tol or np.array_equal(facet, previous) or drifted:
+            same = previous is not None and np.array_equal(facet, previous)
+            if h[0] - b[nearest[0]] <= tol or same or drifted:
                 break
             previous, lowest = facet, b[nearest[0]]
             new = _distinct_rows(new[h - b[nearest] > tol])
@@ -542,6 +543,7 @@ def _expand_verified(points: np.ndarray, support, tol: float) -> float:
     """
     hull, previous, verified = _spanning_hull(points), None, True
     for _ in range(MAX_EXPANSIONS):
+        assert hull is not None, "points of P span d dimensions, and so do more points"
         a, b, nearest = _nearest_facets(hull, EXPAND_FACETS)
         h, new = support(a[nearest])
         if h[0] <= tol and verified:  # P lies in a . w <= 0: the origin is not inside
@@ -550,7 +552,8 @@ def _expand_verified(points: np.ndarray, support, tol: float) -> float:
         # done when the bracket closes, or when qhull kept the facet whose support point was
         # just added outside it: the point lies within qhull's own precision of the facet,
         # which bounds the bracket instead of tol
-        if h[0] <= tol or h[0] - b[nearest[0]] <= tol or np.array_equal(facet, previous):
+        same = previous is not None and np.array_equal(facet, previous)
+        if h[0] <= tol or h[0] - b[nearest[0]] <= tol or same:
             if verified:
                 return max(0.0, float(b[nearest[0]]))
             hull, previous, verified = _spanning_hull(points), None, True
@@ -675,7 +678,12 @@ def wrench_space_measures(
     epsilon = _hull_epsilon(hull)
     out = {"epsilon_l1": epsilon, "hull_volume": 0.0 if hull is None else float(hull.volume)}
     if D_A is not None:
-        facets = _unscaled_facets(hull, scale) if epsilon > 0 else _origin_hull_facets(W)
+        # epsilon > 0 only on a hull
+        facets = (
+            _unscaled_facets(hull, scale)
+            if hull is not None and epsilon > 0
+            else _origin_hull_facets(W)
+        )
         out["task_cone_scale"] = _cone_scale(facets, D_A, center)
     return out
 

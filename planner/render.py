@@ -64,7 +64,7 @@ import math
 import os
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict, cast
 
 import numpy as np
 import trimesh
@@ -281,7 +281,8 @@ def _visual_meshes(hand: Hand, q: np.ndarray, X_OP: np.ndarray) -> tuple:
     """(node name, mesh in O) of every visual shape (``Hand.visuals``): ``palm[k]`` or
     ``<finger>.<joint>[k]``, the k-th visual of that link."""
     frames = joint_frames(hand, q) if hand.visuals else []
-    out, count = [], {}
+    out: list[tuple[str, trimesh.Trimesh]] = []
+    count: dict[str, int] = {}
     for visual in hand.visuals:
         if visual.finger < 0:
             link, X = "palm", np.eye(4)
@@ -423,7 +424,11 @@ def _link_meshes(g: _Grasp) -> dict[str, trimesh.Trimesh]:
         parts.setdefault(name, []).append(_capsule_mesh(a, b, r))
     for name, mesh in g.shapes:
         parts.setdefault(name, []).append(mesh.copy())
-    return {k: v[0] if len(v) == 1 else trimesh.util.concatenate(v) for k, v in parts.items()}
+    # trimesh types concatenate() as giving any Geometry; of Trimesh meshes it gives a Trimesh
+    return {
+        k: v[0] if len(v) == 1 else cast(trimesh.Trimesh, trimesh.util.concatenate(v))
+        for k, v in parts.items()
+    }
 
 
 def grasp_scene(
@@ -562,9 +567,17 @@ def _overlays(g: _Grasp, hand: Hand, X_PO, q_pregrasp, approach_O, forces_O) -> 
     return nodes
 
 
+class TakingOverlays(TypedDict, total=False):
+    """The keyword arguments of :func:`grasp_scene` that :func:`taking_overlays` gives."""
+
+    q_pregrasp: np.ndarray
+    approach_O: np.ndarray
+    forces_O: np.ndarray
+
+
 def taking_overlays(
     taking: dict | None, G: ArrayLike, k: int, R: ArrayLike | None = None
-) -> dict[str, np.ndarray]:
+) -> TakingOverlays:
     """The keyword arguments of :func:`grasp_scene` that draw how a grasp is taken.
 
     Parameters
@@ -682,7 +695,7 @@ def _limits(g: _Grasp, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo - 0.05 * span, 1.1 * span
 
 
-def _rgb(kind: str, alpha: float | None = None) -> tuple[float, ...]:
+def _rgb(kind: str, alpha: float | None = None) -> tuple[float, float, float, float]:
     r, g, b, a = (c / 255 for c in COLOURS[kind])
     return (r, g, b, a if alpha is None else alpha)
 
@@ -852,7 +865,7 @@ def render_grid_png(
     drawn = []
     for k, args in enumerate(grasps):
         try:
-            drawn.append(_grasp(*args, cone_height, cone_edges))
+            drawn.append(_grasp(*(*args, cone_height, cone_edges)))  # args: any length, to mypy
         except (TypeError, ValueError) as exc:
             raise type(exc)(f"grasps[{k}]: {exc}") from None
     rows = math.ceil(count / columns)

@@ -40,7 +40,9 @@ __all__ = [
 ]
 
 
-def friction_at(problem: Problem, points_O: np.ndarray, faces: np.ndarray | None):
+def friction_at(
+    problem: Problem, points_O: np.ndarray, faces: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """mu_e, c, c_hat (k,) at arbitrary contact points (not pool points)."""
     k = len(points_O)
     c = np.zeros(k)
@@ -85,9 +87,7 @@ def score_grasps(
         problem.options.cone_edges,
         problem.torque_scale,
     )
-    out = grasp_measures(
-        G, J_h, W, problem.ellipsoids, problem.options.measure, problem.gamma, epsilon
-    )
+    out = grasp_measures(G, J_h, W, problem.ellipsoids, problem.measure, problem.gamma, epsilon)
     return out | {"G": G, "J_h": J_h, "frames": R}
 
 

@@ -462,6 +462,7 @@ def sample_contact_sets(
         first, anchor = first[has], anchor[has]
         m = min(NEIGHBOURS, len(model))
         dist, nbr = model.tree.query(model.points[anchor], k=m)
+        nbr = np.asarray(nbr)  # (s, m) indices: scipy's stub also allows a scalar
         valid = dist <= geometry.spread
         valid &= np.einsum("snj,sj->sn", model.normals[nbr], model.normals[first]) < 0.0
         keys = np.where(valid, rng.random(nbr.shape) ** (1.0 / weights[nbr]), -1.0)

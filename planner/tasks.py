@@ -371,11 +371,11 @@ def task_from_dict(data: Mapping[str, Any], source: str = "<inline>") -> Task:
     if not _ID.fullmatch(task_id):
         raise _fail(source, "id", f"expected [a-z0-9_]+, got {task_id!r}")
     d = _choice(data.get("dimension", 6), source, "dimension", DIMENSIONS)
-    positive = {
+    positive: dict[str, Any] = {
         "check": lambda x: MIN_TASK_RADIUS <= x <= MAX_TASK_RADIUS,
         "allowed": f"numbers in [{MIN_TASK_RADIUS:g}, {MAX_TASK_RADIUS:g}]",
     }
-    bounded = {
+    bounded: dict[str, Any] = {
         "check": lambda x: abs(x) <= MAX_TASK_RADIUS,
         "allowed": f"numbers at most {MAX_TASK_RADIUS:g} in magnitude",
     }

@@ -10,6 +10,7 @@ leading axes: ``R`` may be ``(..., 3, 3)`` and ``p`` ``(..., 3)``.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from planner.errors import InputError
 
@@ -58,7 +59,7 @@ def unskew(S: np.ndarray) -> np.ndarray:
     )
 
 
-def rotation_about(axis: np.ndarray, angle: np.ndarray | float) -> np.ndarray:
+def rotation_about(axis: ArrayLike, angle: np.ndarray | float) -> np.ndarray:
     """The rotation by ``angle`` (rad) about ``axis`` (Rodrigues' formula).
 
     Parameters

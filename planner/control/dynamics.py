@@ -30,7 +30,7 @@ import numpy as np
 from planner.errors import InputError
 from planner.hands.description import load_hand
 from planner.hands.kinematics import finger_columns, forward_kinematics, joint_frames
-from planner.hands.model import Hand
+from planner.hands.model import Hand, Inertial
 
 __all__ = [
     "HandDynamics",
@@ -179,7 +179,7 @@ class NumpyHandModel:
         self.hand, self.g, self.h = load_hand(hand), _gravity_vector(gravity), h
         self.m = self.hand.dof
 
-    def _links(self, q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    def _links(self, q: np.ndarray) -> list[tuple[np.ndarray, Inertial]]:
         frames = joint_frames(self.hand, q)
         return [
             (F[inertial.joint], inertial)

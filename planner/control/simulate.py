@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -61,6 +62,10 @@ __all__ = [
     "simulate",
     "solve_constrained",  # re-exported from planner.control.law
 ]
+
+
+IVPMethod = Literal["RK23", "RK45", "DOP853", "Radau", "BDF", "LSODA"]
+"""The integrators of ``scipy.integrate.solve_ivp`` that :func:`simulate` can use."""
 
 
 @dataclass(frozen=True)
@@ -135,7 +140,7 @@ def scaled_hand(hand: Hand, factor: float) -> Hand:
     return dataclasses.replace(hand, fingers=fingers)
 
 
-def _constraint_bias(ex: PlanarExample, dyn: HandDynamics):
+def _constraint_bias(ex: PlanarExample, dyn: _Cached):
     def bias(theta, theta_dot, pose, twist):
         Jd = dyn.terms(theta, theta_dot)[4]
         return Jd + twist[2] ** 2 * ex.contact_points(pose).ravel()
@@ -143,7 +148,7 @@ def _constraint_bias(ex: PlanarExample, dyn: HandDynamics):
     return bias
 
 
-def control_model(ex: PlanarExample, dyn: HandDynamics, mass_factor: float = 1.0) -> ControlModel:
+def control_model(ex: PlanarExample, dyn: _Cached, mass_factor: float = 1.0) -> ControlModel:
     """The controller's :class:`ControlModel` of the example (object mass scaled by
     ``mass_factor``; pass a ``dyn`` from :func:`scaled_hand` to scale the fingers too)."""
     m, inertia = ex.mass * mass_factor, ex.inertia * mass_factor
@@ -178,7 +183,7 @@ class _Cached:
     value: tuple = ()
     theta_key: bytes = b""
 
-    def terms(self, theta, theta_dot):
+    def terms(self, theta: np.ndarray, theta_dot: np.ndarray | None) -> tuple[np.ndarray, ...]:
         if theta_dot is None:  # M, p, J depend on theta only
             if theta.tobytes() == self.theta_key:
                 return self.value
@@ -278,7 +283,7 @@ def _initial_posture(dyn: HandDynamics, targets: np.ndarray, y0: float, m: int) 
 class _System:
     """The closed loop: plant (exact model) + controller (possibly mis-modelled)."""
 
-    def __init__(self, ex, gains, F, plant: HandDynamics, ctrl: ControlModel, m: int):
+    def __init__(self, ex, gains, F, plant: _Cached, ctrl: ControlModel, m: int):
         self.ex, self.gains, self.F, self.ctrl, self.m = ex, gains, F, ctrl, m
         self.plant = plant
         self.M_o = object_mass_matrix(ex.mass, ex.inertia)
@@ -306,7 +311,7 @@ class _System:
         sigma = E @ x - np.sqrt(2.0) * self.F
         return np.concatenate([thd, thdd, twist, a, [sigma]]), tau, x, phi
 
-    def __call__(self, t, s):
+    def __call__(self, t: float, s: np.ndarray) -> np.ndarray:
         return self.evaluate(t, s)[0]
 
 
@@ -321,7 +326,7 @@ def simulate(
     samples: int = 401,
     rtol: float = 1e-6,
     atol: float = 1e-8,
-    method: str = "RK45",
+    method: IVPMethod = "RK45",
     plant: HandDynamics | None = None,
     hand: str | Hand = "planar-two-finger",
 ) -> Simulation:

@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import difflib
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
@@ -263,6 +264,7 @@ def _imported(name: str, path: str, mtime_ns: int) -> Hand:
     """The imported hand of one fetched model file, kept per (name, file, modification time):
     repeated plans do not parse the meshes again, a re-fetched file is imported again."""
     entry = VENDOR_CATALOGUE[name]
+    importer: Callable[..., Hand]
     if entry.format == "mjcf":
         from planner.hands.mjcf import hand_from_mjcf as importer
     else:
@@ -278,8 +280,9 @@ def _tuned(hand: Hand, joints: dict[str, dict[str, float]]) -> Hand:
     """The hand with the ``kp`` / ``effort`` of the joints named in ``joints``."""
     if not joints:
         return hand
+    tuning: dict[str, dict[str, Any]] = joints  # replace() takes any field's type
     fingers = tuple(
-        replace(f, joints=tuple(replace(j, **joints.get(j.name, {})) for j in f.joints))
+        replace(f, joints=tuple(replace(j, **tuning.get(j.name, {})) for j in f.joints))
         for f in hand.fingers
     )
     return replace(hand, fingers=fingers)

@@ -90,7 +90,8 @@ def piece_names(hand: Hand) -> list[str]:
 
 
 def _labels(hand: Hand) -> list[tuple[str, str]]:
-    out, count = [], {}
+    out: list[tuple[str, str]] = []
+    count: dict[str, int] = {}
     for i, capsules, shapes in _parts(hand):
         for piece in (*capsules, *shapes):
             base = (
@@ -121,7 +122,11 @@ _SAMPLE_CACHE: LRU[tuple] = LRU(8)
 
 
 def _sampled(hand: Hand, spacing: float | None, shape_spacing: float | None) -> _Samples:
-    local, radius, owner, starts, pieces = [], [], [], [], []
+    local: list[np.ndarray] = []
+    radius: list[np.ndarray] = []
+    owner: list[np.ndarray] = []
+    starts: list[int] = []
+    pieces: list[tuple[int, int]] = []
     for finger, capsules, shapes in _parts(hand):
         for _, joint, points, radii in swept_samples(capsules, shapes, spacing, shape_spacing):
             starts.append(sum(len(p) for p in local))
@@ -140,7 +145,7 @@ def _sampled(hand: Hand, spacing: float | None, shape_spacing: float | None) -> 
     ]
     for a in arrays:  # shared by every caller (:func:`_samples`)
         a.flags.writeable = False
-    return _Samples(*arrays, tuple(pieces))
+    return _Samples(arrays[0], arrays[1], arrays[2], arrays[3], tuple(pieces))
 
 
 def _sample_points(hand: Hand, q: np.ndarray, samples: _Samples) -> np.ndarray:

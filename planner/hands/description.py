@@ -475,7 +475,7 @@ def _joint(value: Any, path: str, ctx: _Ctx) -> Joint:
         if "axis" in value:
             axis = _unit_axis(value["axis"], f"{path}.axis", ctx)
         return Joint(name, kind, origin, axis)
-    actuator = {}
+    actuator: dict[str, Any] = {}
     if "effort" in value:
         actuator["effort"] = _positive(value["effort"], f"{path}.effort", ctx)
     if "kp" in value:
@@ -526,8 +526,9 @@ def _tip(value: Any, path: str, ctx: _Ctx) -> tuple[np.ndarray, Fingertip]:
             raise ctx.error(f"{path}.radius", f"a pad is flat: radius must be 0, got {radius:g}")
     direction = None
     if "pad_direction" in value:
-        direction = tuple(float(v) for v in _unit_axis(value["pad_direction"],
-                                                       f"{path}.pad_direction", ctx))  # fmt: skip
+        x, y, z = (float(v) for v in _unit_axis(value["pad_direction"],
+                                                f"{path}.pad_direction", ctx))  # fmt: skip
+        direction = (x, y, z)
     cone = math.pi
     if "pad_cone" in value:
         cone = _number(value["pad_cone"], f"{path}.pad_cone", ctx)
@@ -539,7 +540,8 @@ def _tip(value: Any, path: str, ctx: _Ctx) -> tuple[np.ndarray, Fingertip]:
 def _finger(value: Any, path: str, ctx: _Ctx) -> Finger:
     value = _mapping(value, path, ctx, _FINGER_FIELDS)
     name = _string(value["name"], f"{path}.name", ctx)
-    joints, parts = [], ([], [], [])  # capsules, inertials, shapes
+    joints: list[Joint] = []
+    parts: tuple[list[Capsule], list[Inertial], list[Shape]] = ([], [], [])
     items = _list(value["joints"], f"{path}.joints", ctx, nonempty=True)
     branch_items = _list(value.get("branches", []), f"{path}.branches", ctx)
     paths = [f"{path}.joints[{j}]" for j in range(len(items))]
@@ -584,7 +586,8 @@ def _branch_joint(value: Any, path: str, ctx: _Ctx, before: list[str]) -> Joint:
 
 
 def _check_unique_names(fingers: tuple[Finger, ...], ctx: _Ctx) -> None:
-    seen_fingers, seen_joints = {}, {}
+    seen_fingers: dict[str, int] = {}
+    seen_joints: dict[str, str] = {}
     for i, finger in enumerate(fingers):
         if finger.name in seen_fingers:
             raise ctx.error(
@@ -682,6 +685,7 @@ def hand_from_dict(
             **common,
         )
     except CouplingError as exc:  # a coupling to a joint that is not an actuated one
+        assert exc.finger is not None  # the hand's check names the finger
         chain = len(fingers[exc.finger].joints)
         where = f"joints[{exc.joint}]" if exc.joint < chain else f"branches[{exc.joint - chain}]"
         raise ctx.error(f"fingers[{exc.finger}].{where}.mimic.joint", str(exc)) from None

@@ -174,7 +174,7 @@ def _groups(hand: Hand) -> list[tuple[list[int], np.ndarray | slice]]:
     groups: dict[int, list[int]] = {}
     for i in range(len(hand.fingers)):
         groups.setdefault(root(i), []).append(i)
-    out = []
+    out: list[tuple[list[int], slice | np.ndarray]] = []
     for fingers in sorted(groups.values()):
         if len(fingers) == 1:
             out.append((fingers, slices[fingers[0]]))
@@ -292,7 +292,9 @@ def _initial_q(hand: Hand, q0: Any, batch: tuple[int, ...]) -> np.ndarray:
     return np.clip(np.broadcast_to(q0, (*batch, hand.dof)), lower, upper).copy()
 
 
-def _random_q(hand: Hand, rng: np.random.Generator, n: int, restarts: int, cols: slice):
+def _random_q(
+    hand: Hand, rng: np.random.Generator, n: int, restarts: int, cols: slice | np.ndarray
+) -> np.ndarray:
     """Restart postures (n * restarts, m_c): for each of the n problems, a Latin hypercube of
     ``restarts`` samples over the joint ranges (each joint's range cut into ``restarts``
     strata, one sample in each), so that narrow parts of every range are tried."""
@@ -487,6 +489,7 @@ def _group_residual(
         p, _ = tip_point_jacobian(hand.fingers[i], q[:, loc])
         r = np.linalg.norm(targets[:, j] - p, axis=-1)
         out = r if out is None else np.maximum(out, r)
+    assert out is not None  # a group has at least one finger
     return out
 
 

@@ -168,9 +168,9 @@ def _all_frames(finger: Finger, q_i: np.ndarray) -> list[np.ndarray]:
     palm = np.broadcast_to(np.eye(4), (*q_i.shape[:-1], 4, 4))
     columns = finger.all_columns[len(finger.joints) :]
     for joint, column in zip(finger.branches, columns, strict=True):
-        frames.append(
-            _moved(palm if joint.parent < 0 else frames[joint.parent], joint, column, q_i)
-        )
+        parent = joint.parent
+        assert parent is not None  # every branch joint names its parent (Finger checks it)
+        frames.append(_moved(palm if parent < 0 else frames[parent], joint, column, q_i))
     return frames
 
 

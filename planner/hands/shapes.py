@@ -213,7 +213,7 @@ def _mesh_points(shape: Shape, spacing: float) -> np.ndarray:
     ``sqrt(3) spacing / 2`` of one kept (:func:`covering_radius`)."""
     hull = _hull(shape)
     tri = np.asarray(hull.triangles, dtype=float)  # (F, 3, 3)
-    points = [np.asarray(hull.vertices, dtype=float)]
+    pieces = [np.asarray(hull.vertices, dtype=float)]
     edges = np.linalg.norm(tri[:, [1, 2, 0]] - tri, axis=-1)  # edge k: vertex k to k + 1
     longest, shortest = edges.argmax(axis=1), edges.argmin(axis=1)
     rows = np.arange(len(tri))
@@ -230,14 +230,14 @@ def _mesh_points(shape: Shape, spacing: float) -> np.ndarray:
         i, j = np.meshgrid(np.arange(nu + 1), np.arange(nv + 1), indexing="ij")
         keep = i * nv + j * nu <= nu * nv  # i / nu + j / nv <= 1, in integers
         u, v = i[keep] / nu, j[keep] / nv
-        points.append((A[faces, None] + u[:, None] * U[faces, None] + v[:, None] * V[faces, None])
+        pieces.append((A[faces, None] + u[:, None] * U[faces, None] + v[:, None] * V[faces, None])
                       .reshape(-1, 3))  # fmt: skip
         # the third edge, from U to V, at the same spacing
         steps = max(nu, nv)
         t = np.arange(steps + 1) / steps
         edge = A[faces, None] + (1 - t)[:, None] * U[faces, None] + t[:, None] * V[faces, None]
-        points.append(edge.reshape(-1, 3))
-    points = np.unique(np.round(np.concatenate(points), 12), axis=0)
+        pieces.append(edge.reshape(-1, 3))
+    points = np.unique(np.round(np.concatenate(pieces), 12), axis=0)
     cells = np.floor(points / (0.5 * spacing)).astype(np.int64)
     _, first = np.unique(cells, axis=0, return_index=True)
     return points[np.sort(first)]

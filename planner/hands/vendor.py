@@ -440,7 +440,8 @@ def _references(archive: zipfile.ZipFile, names: set, member: str, model_key: st
     else:
         compiler = xml.find("compiler")
         mesh_dir = "" if compiler is None else compiler.get("meshdir", compiler.get("assetdir", ""))
-        refs = [posixpath.join(mesh_dir, m.get("file")) for m in xml.iter("mesh") if m.get("file")]
+        files = [m.get("file", "") for m in xml.iter("mesh")]
+        refs = [posixpath.join(mesh_dir, f) for f in files if f]
     found = set()
     for ref in refs:
         path = _member_path(folder, ref, member)

@@ -124,7 +124,8 @@ def _read(path: Path) -> list[np.ndarray] | None:
 def _write(path: Path, pieces: list[np.ndarray]) -> None:
     """Write atomically; a cache that cannot be written is skipped (the result stands)."""
     arrays = {f"piece{i}": p for i, p in enumerate(pieces)}
-    atomic_write(path, lambda f: np.savez(f, count=len(pieces), **arrays), ".npz.tmp")
+    # numpy's stub lets **arrays fill savez's allow_pickle (bool): names piece0.. never do
+    atomic_write(path, lambda f: np.savez(f, count=len(pieces), **arrays), ".npz.tmp")  # type: ignore[arg-type]
 
 
 def _coacd_pieces(

@@ -127,6 +127,7 @@ class Protocol:
         """The disturbance (N) for an object of ``mass`` kg (the mass the scene uses)."""
         if self.force_newtons is not None:
             return float(self.force_newtons)
+        assert self.force_per_kg is not None  # exactly one of the two (__post_init__)
         return float(self.force_per_kg * mass)
 
     @property

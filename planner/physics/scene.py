@@ -194,7 +194,11 @@ def _on_joint(items: Sequence, k: int) -> list:
 
 def _check_attachments(finger: Finger) -> None:
     n = len(finger.all_joints)
-    for kind, items in (("capsule", finger.capsules), ("shape", finger.shapes)):
+    attached: tuple[tuple[str, Sequence[Capsule | Shape]], ...] = (
+        ("capsule", finger.capsules),
+        ("shape", finger.shapes),
+    )
+    for kind, items in attached:
         for i, item in enumerate(items):
             if not -1 <= item.joint < n:
                 raise InputError(

@@ -76,7 +76,7 @@ def example_3_8_hand_jacobian(
     return J_h
 
 
-def measures(theta11: np.ndarray) -> dict[str, np.ndarray]:
+def measures(theta11: float | np.ndarray) -> dict[str, np.ndarray]:
     """mu_t, mu_w (3.1-4), (3.1-5) and PM for gamma in GAMMAS at each theta11 (rad)."""
     theta11 = np.asarray(theta11, dtype=float)
     m = singular_value_measures(example_3_8_grasp_map(), example_3_8_hand_jacobian(theta11))
@@ -115,8 +115,12 @@ def figure_11(step_deg: float = 6.0) -> Figure11:
     grid_argmax = {k: float(grid[np.argmax(v)]) for k, v in curves.items() if k != "mu_w"}
     cont_arg, cont_max = {}, {}
     for key in grid_argmax:
+
+        def objective(t: float, key: str = key) -> float:
+            return -float(measures(t)[key])
+
         best = minimize_scalar(
-            lambda t, key=key: -measures(t)[key],
+            objective,
             bounds=(1e-6, np.pi / 2),
             method="bounded",
             options={"xatol": 1e-10},

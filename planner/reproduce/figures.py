@@ -23,7 +23,9 @@ from planner.grasp import (
 __all__ = ["figure_5", "figure_6", "revolute_tip_jacobian"]
 
 
-def revolute_tip_jacobian(axes: np.ndarray, anchors: np.ndarray, tip: np.ndarray) -> np.ndarray:
+def revolute_tip_jacobian(
+    axes: np.ndarray | None, anchors: np.ndarray, tip: np.ndarray
+) -> np.ndarray:
     r"""The Jacobian of a serial chain of revolute joints at its tip, in base axes.
 
     Column j is :math:`(w_j \times (p - q_j),\ w_j)` for joint axis :math:`w_j` through

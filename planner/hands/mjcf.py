@@ -57,6 +57,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -81,6 +82,7 @@ from planner.hands.urdf import (
     translation,
     unit_axis,
     unknown_name,
+    vector3,
 )
 from planner.transforms import rotation_about, se3
 
@@ -200,7 +202,12 @@ def hand_from_mjcf(
     fingers, loose = _with_couplings(tree, fingers)
     check_distinct_joints(fingers)
     palm_capsules, palm_shapes = tree.pieces(palm_id, -1, np.eye(4), skip=None)
-    extra = {"format": "mjcf", "palm": palm, "tips": list(tips), "link_frames": frames}
+    extra: dict[str, Any] = {
+        "format": "mjcf",
+        "palm": palm,
+        "tips": list(tips),
+        "link_frames": frames,
+    }
     if loose:
         extra["mimic"] = loose
     excludes = _excludes(tree, frames, fingers)
@@ -235,12 +242,13 @@ def _excludes(tree: _BodyTree, frames: dict, fingers: list[Finger]) -> list[list
         finger = fingers[entry["finger"]]
         return f"{finger.name}/{finger.all_joints[entry['joint']].name}"
 
-    pairs = []
+    pairs: list[list[str]] = []
     for signature in np.asarray(tree.model.exclude_signature, dtype=np.int64):
         a, b = tree.body_name(int(signature >> 16)), tree.body_name(int(signature & 0xFFFF))
-        names = (generated(a), generated(b))
-        if None not in names and names[0] != names[1] and list(names) not in pairs:
-            pairs.append(list(names))
+        first, second = generated(a), generated(b)
+        if first is not None and second is not None and first != second:
+            if [first, second] not in pairs:
+                pairs.append([first, second])
     return pairs
 
 
@@ -248,7 +256,8 @@ def _joint_equalities(tree: _BodyTree) -> dict[str, tuple[str | None, np.ndarray
     """The active joint equalities: ``{joint1: (joint2 or None, coef (5,))}``. MuJoCo's
     ``y - y0 = sum_i a_i (x - x0)^i`` (x0, y0 the joints' ``qpos0``) rewritten for ``qpos``
     itself, ``y = sum_i coef_i x^i``."""
-    model, out = tree.model, {}
+    model = tree.model
+    out: dict[str, tuple[str | None, np.ndarray]] = {}
     kind = int(tree.mujoco.mjtEq.mjEQ_JOINT)
     joint_name = lambda j: tree.name(tree.mujoco.mjtObj.mjOBJ_JOINT, int(j))  # noqa: E731
     for e in range(model.neq):
@@ -568,7 +577,8 @@ def _finger(
     radius, offset, pad, flat = given
     branch_bodies, forced = more
     tip_body, site = tree.tip(tip)
-    joints, frames = [], {}
+    joints: list[Joint] = []
+    frames: dict[str, dict[str, Any]] = {}
     parts: tuple[list, list, list] = ([], [], [])  # capsules, shapes, inertials
     pending = np.eye(4)
     surface = _tip_surface(tree, tip_body, site)
@@ -600,7 +610,7 @@ def _finger(
         joints=tuple(_forced(j, forced) for j in joints),
         tip=tip_pose @ X_tip,
         fingertip=Fingertip(made.shape, made.radius, made.patch_radius,
-                            None if direction is None else tuple(float(v) for v in direction),
+                            None if direction is None else vector3(direction),
                             float(cone)),
         capsules=tuple(parts[0]),
         inertials=tuple(parts[2]),
@@ -664,22 +674,24 @@ def _pad_frame(centre: np.ndarray, normal: np.ndarray) -> np.ndarray:
     return se3(np.column_stack([x, np.cross(z, x), z]), centre)
 
 
-def _check_tip_pads(value, count: int) -> list:
+def _check_tip_pads(value, count: int) -> list[tuple[np.ndarray, np.ndarray] | None]:
     """``tip_pad`` as one (centre (3,), unit normal (3,)) or None per tip."""
     if value is None:
         return [None] * count
     if len(value) != count:
         raise HandImportError(f"tip_pad: expected one entry per tip ({count}), got {len(value)}")
-    out = []
+    out: list[tuple[np.ndarray, np.ndarray] | None] = []
     for i, entry in enumerate(value):
         if entry is None:
             out.append(None)
             continue
+        centre: np.ndarray | None
+        normal: np.ndarray | None
         try:
             centre, normal = (np.asarray(v, dtype=float) for v in entry)
         except (TypeError, ValueError):
             centre = normal = None
-        if centre is None or centre.shape != (3,) or normal.shape != (3,) or not (
+        if centre is None or normal is None or centre.shape != (3,) or normal.shape != (3,) or not (
             np.all(np.isfinite(centre)) and np.all(np.isfinite(normal))
             and np.linalg.norm(normal) > 1e-12
         ):  # fmt: skip

@@ -53,6 +53,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any, Literal, cast, overload
 
 import numpy as np
 
@@ -207,10 +208,22 @@ def check_names(tips: Sequence[str], palm: str) -> list[str]:
     return names
 
 
+def vector3(v: Sequence[float] | np.ndarray) -> tuple[float, float, float]:
+    """A 3-vector as a tuple of floats (a :class:`Fingertip`'s pad direction)."""
+    x, y, z = (float(c) for c in v)
+    return x, y, z
+
+
+@overload
+def check_length(value: float | None, what: str, *, optional: Literal[False]) -> float: ...
+@overload
+def check_length(value: float | None, what: str, *, optional: bool) -> float | None: ...
 def check_length(value: float | None, what: str, *, optional: bool) -> float | None:
     """A finite length > 0 (m), or None when ``value`` is None and ``optional``."""
-    if value is None and optional:
-        return None
+    if value is None:
+        if optional:
+            return None
+        raise HandImportError(f"{what} must be a number in m, got {value!r}")
     try:
         number = float(value)
     except (TypeError, ValueError):
@@ -257,13 +270,14 @@ def check_pads(direction, cone, count: int) -> list[tuple[np.ndarray | None, flo
         cone = float(cone)
         if not (math.isfinite(cone) and 0 < cone <= math.pi):
             raise HandImportError(f"pad_cone must be an angle in (0, pi] rad, got {cone!r}")
+    kept: tuple[np.ndarray | None, float] | None = None if cone is None else (None, cone)
     if direction is None:
-        return [None if cone is None else (None, cone)] * count
+        return [kept] * count
     vectors = check_tip_offsets(direction, count, "pad_direction")
-    out = []
+    out: list[tuple[np.ndarray | None, float] | None] = []
     for i, v in enumerate(vectors):
         if v is None:
-            out.append(None if cone is None else (None, cone))
+            out.append(kept)
             continue
         norm = float(np.linalg.norm(v))
         if norm < 1e-12:
@@ -473,12 +487,15 @@ def _load_robot(path: Path):
     if tree.docinfo.internalDTD is not None:
         raise HandImportError(f"{path.name}: a URDF with a DTD (entities) is not supported")
     xml = tree.getroot()
-    if xml.tag != "robot":
-        raise HandImportError(f"{path.name}: not a URDF (root element <{xml.tag}>, not <robot>)")
+    tag = str(xml.tag)  # a parsed element's tag is a str (lxml's stub also allows bytes)
+    if tag != "robot":
+        raise HandImportError(f"{path.name}: not a URDF (root element <{tag}>, not <robot>)")
     capsules = set()
     for capsule in xml.iterfind("link/collision/geometry/capsule"):
-        collision = capsule.getparent().getparent()
-        link = collision.getparent()
+        geometry = capsule.getparent()
+        collision = None if geometry is None else geometry.getparent()
+        link = None if collision is None else collision.getparent()
+        assert collision is not None and link is not None  # the path found both
         capsules.add((link.get("name"), link.findall("collision").index(collision)))
         capsule.tag = "cylinder"
     try:
@@ -498,7 +515,7 @@ class _Tree:
         self.meshes = meshes
         self.links = {link.name: link for link in robot.links}
         self.joints = {joint.name: joint for joint in robot.joints}
-        self.parent: dict[str, object] = {}
+        self.parent: dict[str, Any] = {}  # yourdfpy's Joint (yourdfpy has no types)
         self.children: dict[str, list[str]] = {}
         for joint in robot.joints:
             for end in (joint.parent, joint.child):
@@ -575,7 +592,8 @@ class _Tree:
 
     def chain(self, palm: str, tip: str) -> list:
         """The URDF joints from ``palm`` to ``tip``, in chain order."""
-        joints, link = [], tip
+        joints: list[Any] = []
+        link = tip
         while link != palm:
             joint = self.parent.get(link)
             if joint is None or len(joints) > len(self.links):
@@ -622,12 +640,14 @@ def _finger(tree: _Tree, chain: list, tip: str, given: tuple, patch: float) -> F
     radius, offset, pad = given
     link = tree.links[tip]
     sphere = _tip_sphere(link)
+    file_radius: float | None
     capsule = None if sphere is not None else tree.tip_capsule(tip)
     if sphere is not None:
         file_radius, centre, direction, cone = sphere[0], sphere[1], None, math.pi
     elif capsule is not None:
         file_radius, centre, direction, cone = capsule[0], capsule[1], capsule[2], math.pi / 2
     elif (mesh := _tip_mesh(tree, tip)) is not None:
+        assert mesh.vertices is not None  # a mesh shape has its vertices
         centre, file_radius, direction = mesh_tip(mesh.vertices)
         file_radius, cone = (file_radius if radius is None else None), math.pi / 2
         centre = mesh.pose[:3, :3] @ centre + mesh.pose[:3, 3]
@@ -653,7 +673,7 @@ def _finger(tree: _Tree, chain: list, tip: str, given: tuple, patch: float) -> F
             made.shape,
             made.radius,
             made.patch_radius,
-            None if direction is None else tuple(float(v) for v in direction),
+            None if direction is None else vector3(direction),
             float(cone),
         ),
         capsules=tuple(c for found in pieces for c in found[0]),
@@ -684,7 +704,8 @@ class _MeshLoader:
     scaled by the element's ``scale``), cached by file."""
 
     def __init__(self, path: Path, root: Path):
-        self.path, self.root, self.cache = path, root, {}
+        self.path, self.root = path, root
+        self.cache: dict[Path, tuple[np.ndarray, np.ndarray]] = {}
 
     def load(self, mesh, link: str) -> tuple[np.ndarray, np.ndarray]:
         import trimesh
@@ -692,7 +713,8 @@ class _MeshLoader:
         target = resolve_model_file(mesh.filename, self.path, self.root)
         if target not in self.cache:
             try:
-                loaded = trimesh.load(str(target), force="mesh")
+                # force="mesh": a Trimesh, which trimesh's annotation (any Geometry) misses
+                loaded = cast(trimesh.Trimesh, trimesh.load(str(target), force="mesh"))
             except Exception as exc:  # trimesh raises many kinds on a bad file
                 raise HandImportError(
                     f"collision mesh {mesh.filename!r} of link {link!r} cannot be read: {exc}"

@@ -205,9 +205,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     default_openapi = app.openapi
 
     def openapi() -> dict[str, Any]:
-        if app.openapi_schema is None:
-            _problem_media_types(default_openapi())
-        return app.openapi_schema
+        schema = app.openapi_schema
+        if schema is None:
+            schema = default_openapi()  # FastAPI's, which keeps it as app.openapi_schema
+            _problem_media_types(schema)
+        return schema
 
     app.openapi = openapi  # type: ignore[method-assign]
 
@@ -215,6 +217,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodyLimitMiddleware, limit=settings.max_upload_bytes + 64 * 1024)
     app.add_middleware(MetricsMiddleware, metrics=app.state.metrics)
     return app
+
+
+app: FastAPI  # not bound here: built by __getattr__ on first access
 
 
 def __getattr__(name: str) -> Any:

@@ -22,7 +22,7 @@ import tempfile
 import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
-from typing import BinaryIO
+from typing import IO, BinaryIO, Generic, TypeVar
 
 from api.errors import InvalidArchive, PayloadTooLarge, UnsupportedMediaType
 
@@ -105,14 +105,17 @@ def _special(kind: str, name: str) -> InvalidArchive:
     )
 
 
-class _Plan:
+Member = TypeVar("Member", zipfile.ZipInfo, tarfile.TarInfo)
+
+
+class _Plan(Generic[Member]):
     """Members checked before anything is written: folders, and files with their sizes."""
 
     def __init__(self) -> None:
         self.folders: set[PurePosixPath] = set()
-        self.files: dict[PurePosixPath, object] = {}
+        self.files: dict[PurePosixPath, Member] = {}
 
-    def add(self, path: PurePosixPath, name: str, *, folder: bool, handle: object) -> None:
+    def add(self, path: PurePosixPath, name: str, *, folder: bool, handle: Member) -> None:
         if path in self.files or (not folder and path in self.folders):
             raise InvalidArchive(f"archive member {name!r} appears twice; names must be unique")
         if folder:
@@ -130,7 +133,7 @@ class _Plan:
                     )
 
 
-def _write(dest: Path, path: PurePosixPath, source: BinaryIO, budget: list[int]) -> None:
+def _write(dest: Path, path: PurePosixPath, source: IO[bytes], budget: list[int]) -> None:
     target = dest.joinpath(*path.parts)
     if dest not in target.parents:  # cannot happen after member_path; kept as a guard
         raise InvalidArchive(f"archive member {str(path)!r} would leave the upload folder")
@@ -147,11 +150,11 @@ def _write(dest: Path, path: PurePosixPath, source: BinaryIO, budget: list[int])
     target.chmod(0o644)
 
 
-def _zip_plan(archive: zipfile.ZipFile, max_members: int, max_bytes: int) -> _Plan:
+def _zip_plan(archive: zipfile.ZipFile, max_members: int, max_bytes: int) -> _Plan[zipfile.ZipInfo]:
     infos = archive.infolist()
     _check_count(len(infos), max_members)
     _check_total(sum(info.file_size for info in infos), max_bytes)
-    plan = _Plan()
+    plan: _Plan[zipfile.ZipInfo] = _Plan()
     for info in infos:
         path = member_path(info.filename)
         mode = info.external_attr >> 16
@@ -169,8 +172,9 @@ def _zip_plan(archive: zipfile.ZipFile, max_members: int, max_bytes: int) -> _Pl
     return plan
 
 
-def _tar_plan(archive: tarfile.TarFile, max_members: int, max_bytes: int) -> _Plan:
-    plan, count, total = _Plan(), 0, 0
+def _tar_plan(archive: tarfile.TarFile, max_members: int, max_bytes: int) -> _Plan[tarfile.TarInfo]:
+    plan: _Plan[tarfile.TarInfo] = _Plan()
+    count, total = 0, 0
     for member in archive:
         count += 1
         _check_count(count, max_members)
@@ -220,14 +224,15 @@ def extract_archive(
     removes it."""
     kind = archive_kind(content, filename)
     dest = Path(dest).resolve()
-    folders = set()
+    folders: set[PurePosixPath] = set()
+    files: list[PurePosixPath] = []
     budget = [max_bytes]
     try:
         if kind == "zip":
             with zipfile.ZipFile(io.BytesIO(content)) as archive:
                 plan = _zip_plan(archive, max_members, max_bytes)
                 plan.check_tree()
-                folders = plan.folders
+                folders, files = plan.folders, list(plan.files)
                 for path, info in plan.files.items():
                     with archive.open(info) as source:
                         _write(dest, path, source, budget)
@@ -235,16 +240,16 @@ def extract_archive(
             bound = max_bytes + 512 * _TAR_BLOCKS_PER_MEMBER * (max_members + 2)
             with tempfile.TemporaryFile(dir=dest) as raw:
                 _gunzip(content, raw, bound)
-                with tarfile.open(fileobj=raw, mode="r:") as archive:
-                    plan = _tar_plan(archive, max_members, max_bytes)
-                    plan.check_tree()
-                    folders = plan.folders
-                    for path, member in plan.files.items():
-                        source = archive.extractfile(member)
-                        if source is None:
+                with tarfile.open(fileobj=raw, mode="r:") as tar:
+                    members = _tar_plan(tar, max_members, max_bytes)
+                    members.check_tree()
+                    folders, files = members.folders, list(members.files)
+                    for path, member in members.files.items():
+                        extracted = tar.extractfile(member)
+                        if extracted is None:
                             raise _special("special member", str(path))
-                        with source:
-                            _write(dest, path, source, budget)
+                        with extracted:
+                            _write(dest, path, extracted, budget)
     except _READ_ERRORS as exc:
         raise InvalidArchive(
             f"the {kind} archive cannot be read: {exc}; upload a complete, unencrypted "
@@ -260,7 +265,7 @@ def extract_archive(
         target.mkdir(parents=True, exist_ok=True)
     for target in (dest, *[p for p in dest.rglob("*") if p.is_dir()]):
         target.chmod(0o755)
-    return [str(path) for path in plan.files]
+    return [str(path) for path in files]
 
 
 def remove_tree(folder: Path) -> None:

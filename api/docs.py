@@ -40,16 +40,18 @@ def install_docs(app: FastAPI) -> None:
     their assets from a CDN)."""
     app.mount(ASSETS, StaticFiles(directory=_assets_folder()), name="docs-assets")
     title = f"{app.title} {app.version}"
+    openapi_url = app.openapi_url
+    assert openapi_url is not None  # create_app keeps FastAPI's schema route
 
     swagger = get_swagger_ui_html(
-        openapi_url=app.openapi_url,
+        openapi_url=openapi_url,
         title=f"{title}: API",
         swagger_js_url=f"{ASSETS}/swagger-ui-bundle.js",
         swagger_css_url=f"{ASSETS}/swagger-ui.css",
         swagger_favicon_url=f"{ASSETS}/favicon.png",
     )
     reference = get_redoc_html(
-        openapi_url=app.openapi_url,
+        openapi_url=openapi_url,
         title=f"{title}: API reference",
         redoc_js_url=f"{ASSETS}/redoc.standalone.js",
         redoc_favicon_url=f"{ASSETS}/favicon.png",

@@ -247,10 +247,11 @@ async def _unexpected(request: Request, error: Exception) -> JSONResponse:
 
 def install_error_handlers(app: FastAPI) -> None:
     """Register every handler: validation, HTTP, web-layer, domain and the last resort."""
-    app.add_exception_handler(RequestValidationError, _validation)
-    app.add_exception_handler(StarletteHTTPException, _http)
-    app.add_exception_handler(ApiError, _api)
-    app.add_exception_handler(PlannerError, _domain)
+    # Starlette types every handler as taking any Exception, not the class it is registered for
+    app.add_exception_handler(RequestValidationError, _validation)  # type: ignore[arg-type]
+    app.add_exception_handler(StarletteHTTPException, _http)  # type: ignore[arg-type]
+    app.add_exception_handler(ApiError, _api)  # type: ignore[arg-type]
+    app.add_exception_handler(PlannerError, _domain)  # type: ignore[arg-type]
     app.add_exception_handler(Exception, _unexpected)
 
 

@@ -4,7 +4,7 @@ names the field in its errors; these models give the OpenAPI document its typed 
 from __future__ import annotations
 
 import re
-from typing import Annotated, Any, Literal, Union
+from typing import TYPE_CHECKING, Annotated, Any, Literal, TypeAlias, Union
 
 from pydantic import (
     BaseModel,
@@ -16,6 +16,7 @@ from pydantic import (
     field_validator,
     model_validator,
 )
+from pydantic.config import JsonDict
 
 from api.resolve import HAND_REFERENCE, MESH_REFERENCE, TASK_REFERENCE
 from planner.limits import (
@@ -60,7 +61,7 @@ __all__ = [
 Vector = list[float]
 Matrix = list[list[float]]
 
-EXAMPLE_3_8 = {
+EXAMPLE_3_8: JsonDict = {
     "planar": True,
     "contacts": [
         {"point": [1, 0], "normal": [-1, 0]},
@@ -102,7 +103,7 @@ class Contact(BaseModel):
     )
 
 
-POSTURE_EXAMPLE = {
+POSTURE_EXAMPLE: JsonDict = {
     "contacts": [
         {
             "point": [0.010492298930801969, -0.0017608151587272594, 0.019999999552965164],
@@ -363,7 +364,7 @@ MAX_PLAN_TOP_K = 50
 MAX_JOB_POOL_SIZE = 16384
 """Surface points sampled per object in a job item at most (``options.pool_size``)."""
 
-PLAN_EXAMPLE = {
+PLAN_EXAMPLE: JsonDict = {
     "mesh": "sample:box",
     "hand": "three-finger",
     "task": "lift_and_place",
@@ -390,7 +391,7 @@ def _option_annotation(spec: OptionSpec) -> Any:
 def _option_field(spec: OptionSpec) -> Any:
     """The pydantic ``Field`` of an option: its default, bounds (the service's maximum where
     it has one, :data:`SERVICE_MAXIMA`) and help text as the description."""
-    bounds: dict[str, float] = {}
+    bounds: dict[str, Any] = {}  # gt or ge, le: Field's keywords
     if spec.minimum is not None:
         bounds["gt" if spec.exclusive_minimum else "ge"] = spec.minimum
     maximum = SERVICE_MAXIMA.get(spec.name, spec.maximum)
@@ -415,25 +416,39 @@ def options_model(name: str, doc: str, leave_out: tuple[str, ...]) -> type[BaseM
     type of BaseModel
     """
     specs = [spec for spec in option_specs() if spec.name not in leave_out]
+    # Any: to mypy, **fields could also fill create_model's __config__ or __doc__
+    fields: dict[str, Any] = {
+        spec.name: (_option_annotation(spec), _option_field(spec)) for spec in specs
+    }
     return create_model(
         name,
         __config__=ConfigDict(extra="forbid", strict=True),
         __doc__=doc,
         __module__=__name__,
-        **{spec.name: (_option_annotation(spec), _option_field(spec)) for spec in specs},
+        **fields,
     )
 
 
 JOB_ONLY_OPTIONS = ("pool_size",)
 """Options a job item takes and a single plan request does not."""
-PlanOptionsModel = options_model(
-    "PlanOptionsModel",
-    """The options of ``planner.plan.PlanOptions`` (built from its table,
+if TYPE_CHECKING:  # built from the option table at import: to mypy, models of Any fields
+
+    class _OptionTableModel(BaseModel):
+        def __getattr__(self, name: str) -> Any: ...
+
+    class PlanOptionsModel(_OptionTableModel): ...
+
+    class JobOptionsModel(_OptionTableModel): ...
+
+else:
+    PlanOptionsModel = options_model(
+        "PlanOptionsModel",
+        """The options of ``planner.plan.PlanOptions`` (built from its table,
     ``planner.options.option_specs``) but ``pool_size``: same names, defaults and choices, the
     service's maximum where it has its own (``SERVICE_MAXIMA``). ``time_budget`` is also
     bounded by the setting ``MAX_PLAN_SECONDS``, ``candidates`` by ``MAX_PLAN_CANDIDATES``.""",
-    leave_out=JOB_ONLY_OPTIONS,
-)
+        leave_out=JOB_ONLY_OPTIONS,
+    )
 
 
 class InlineMesh(BaseModel):
@@ -518,9 +533,14 @@ def _choice(inline: type[BaseModel], nullable: bool = False) -> Any:
     ]
 
 
-MeshChoice = _choice(InlineMesh)
-HandChoice = _choice(InlineHand)
-TaskChoice = _choice(InlineTask, nullable=True)
+if TYPE_CHECKING:  # what the discriminated unions built by _choice hold
+    MeshChoice: TypeAlias = str | InlineMesh
+    HandChoice: TypeAlias = str | InlineHand
+    TaskChoice: TypeAlias = str | InlineTask | None
+else:
+    MeshChoice = _choice(InlineMesh)
+    HandChoice = _choice(InlineHand)
+    TaskChoice = _choice(InlineTask, nullable=True)
 
 
 def hand_reference(value: Any) -> Any:
@@ -738,7 +758,7 @@ class PlanStatus(BaseModel):
 # jobs ---------------------------------------------------------------------------------------
 
 
-JOB_EXAMPLE = {
+JOB_EXAMPLE: JsonDict = {
     "defaults": {"options": {"candidates": 128, "refine": 0}},
     "product": {
         "mesh": ["sample:box", "sample:mug"],
@@ -748,13 +768,14 @@ JOB_EXAMPLE = {
 }
 
 
-JobOptionsModel = options_model(
-    "JobOptionsModel",
-    """The options of a job item, as ``planner.batch`` items take them: those of
+if not TYPE_CHECKING:
+    JobOptionsModel = options_model(
+        "JobOptionsModel",
+        """The options of a job item, as ``planner.batch`` items take them: those of
     ``planner.plan.PlanOptions`` but ``seed``, which is the item's own field (built from the
     table, ``planner.options.option_specs``; ``pool_size`` at most ``MAX_JOB_POOL_SIZE``).""",
-    leave_out=("seed",),
-)
+        leave_out=("seed",),
+    )
 
 
 class JobManifest(BaseModel):

@@ -201,6 +201,7 @@ def _supervise(host: str, port: int, processes: int, access_log: bool, metrics: 
                         f"grasp-planner serve: a server process exited {lived:.1f} s after it "
                         f"started (exit code {child.exitcode}); its error is above"
                     )
+                assert child.pid is not None  # a started process has its pid
                 process_gone(metrics, child.pid)  # its gauges go, its counts stay
                 time.sleep(RESTART_PAUSE)
                 children[i], births[i] = started(), time.monotonic()

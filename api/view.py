@@ -113,13 +113,14 @@ def prepare_plan(
     """
     from api.resolve import resolve_hand
 
+    hand_reference = _hand_reference(data, hand)
     request = {
         "mesh": _mesh_reference(store, data, mesh, scale),
-        "hand": _hand_reference(data, hand),
+        "hand": hand_reference,
         "task": data.get("task"),
         "options": {key: data[key] for key in SAVED_OPTIONS if data.get(key) is not None},
     }
-    resolve_hand(store, request["hand"])  # a bad description fails here, not in the page
+    resolve_hand(store, hand_reference)  # a bad description fails here, not in the page
     plan_id = uuid.uuid4().hex
     store.put_plan(plan_id, request, {**data, "mesh": request["mesh"]})
     return plan_id

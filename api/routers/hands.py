@@ -108,7 +108,9 @@ def _record(row: dict[str, Any]) -> HandRecord:
 
 
 def _answer(store: Store, identifier: str, *, created: bool) -> Any:
-    record = _record(store.get_hand(identifier))
+    row = store.get_hand(identifier)
+    assert row is not None  # the caller stored it, or found it stored
+    record = _record(row)
     if created:
         return record
     return JSONResponse(record.model_dump(), status_code=200)
@@ -448,6 +450,7 @@ async def upload_hand_archive(
                     f"{key}: required with a model file ({str(model_path)!r}); or give a hand "
                     "description inside the archive as model"
                 )
+        assert tips is not None  # required: checked above
         parameters = {
             "format": _model_format(format, model_path),
             "model": str(model_path),

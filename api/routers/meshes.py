@@ -63,7 +63,9 @@ def store_mesh(
         content=content,
         summary=summary,
     )
-    return store.get_mesh(identifier), created
+    record = store.get_mesh(identifier)
+    assert record is not None  # stored above, or already there
+    return record, created
 
 
 def _format(declared: str | None, filename: str | None) -> str:

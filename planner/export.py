@@ -280,7 +280,9 @@ def _header(frame_id: str) -> dict[str, Any]:
     return {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": frame_id}
 
 
-def _trajectory(names: list[str], positions, effort: list, seconds: float) -> dict[str, Any]:
+def _trajectory(
+    names: list[str], positions: np.ndarray, effort: list, seconds: float
+) -> dict[str, Any]:
     """A one-point ``trajectory_msgs/JointTrajectory`` (the header's frame is empty: joint
     values have none)."""
     return {

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import trimesh
 
 from planner.errors import InputError
 from planner.hands.model import Hand
@@ -42,7 +43,7 @@ class Problem:
     same geometry)."""
 
     @property
-    def mesh_O(self):
+    def mesh_O(self) -> trimesh.Trimesh | None:
         return None if self.model is None else self.model.mesh_O
 
     @property

@@ -21,7 +21,10 @@ defined for stable grasps with J_h onto (rank G = d, rank J_h = n) and 0 otherwi
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial import ConvexHull, QhullError
 
 from planner.errors import InputError
@@ -307,7 +310,7 @@ def _spans(points: np.ndarray) -> bool:
     )
 
 
-def _per_grasp(func, W: np.ndarray) -> np.ndarray:
+def _per_grasp(func: Callable[[np.ndarray], ArrayLike], W: np.ndarray) -> np.ndarray:
     W = np.asarray(W, dtype=float)
     if W.ndim == 2:
         return np.asarray(func(W))
@@ -436,7 +439,11 @@ def epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> float:
     return _expand_verified(_expand_incremental(points, support, tol), support, tol)
 
 
-def _support_function(W_contacts: list[np.ndarray]):
+Support = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+"""A support function of P (:func:`_support_function`): directions (q, d) -> h (q,), points."""
+
+
+def _support_function(W_contacts: list[np.ndarray]) -> Support:
     """The support function of :func:`epsilon_linf`'s Minkowski sum P.
 
     Returns
@@ -472,7 +479,7 @@ def _nearest_facets(hull: ConvexHull, count: int) -> tuple[np.ndarray, np.ndarra
     return a, b, np.argsort(b)[:count]
 
 
-def _expand_incremental(points: np.ndarray, support, tol: float) -> np.ndarray:
+def _expand_incremental(points: np.ndarray, support: Support, tol: float) -> np.ndarray:
     """The expansion of :func:`epsilon_linf` on one unverified qhull in incremental mode.
 
     Stops when the nearest facet's bracket closes, when qhull keeps the facet whose
@@ -526,7 +533,7 @@ def _distinct_rows(points: np.ndarray) -> np.ndarray:
     )
 
 
-def _expand_verified(points: np.ndarray, support, tol: float) -> float:
+def _expand_verified(points: np.ndarray, support: Support, tol: float) -> float:
     """:func:`epsilon_linf` from its points, answered on a verified hull.
 
     The expansion goes on from a verified hull of ``points``; each expansion rebuilds the

@@ -52,7 +52,7 @@ def friction_at(
         for i, finger in enumerate(problem.hand.fingers):
             tip = finger.fingertip
             c[i] = conforming_coefficient(
-                problem.mesh_O,
+                problem.model.mesh_O,
                 points_O[i : i + 1],
                 _surface_fingertip(tip.shape, tip.radius),
                 tip.patch_radius,

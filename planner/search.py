@@ -728,7 +728,7 @@ def grasp_matrices(
     return G, J_h, W, R
 
 
-def closure_epsilon(*args, **kwargs) -> np.ndarray:
+def closure_epsilon(*args: Any, **kwargs: Any) -> np.ndarray:
     """Ferrari-Canny epsilon_L1 (B,) of contact sets (the arguments of
     :func:`primitive_wrenches`): positive exactly for force closure (Cor. 2-5)."""
     return epsilon_l1(primitive_wrenches(*args, **kwargs)[1])

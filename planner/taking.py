@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.forces import grasp_forces, squeeze_targets, weight_loads
+from planner.forces import GraspForces, grasp_forces, squeeze_targets, weight_loads
 from planner.hands.collision import fingertip_clearances
 from planner.hands.ik import joint_limits, solve_ik
 from planner.hands.model import Hand
@@ -66,7 +66,7 @@ def _efforts(hand: Hand) -> np.ndarray:
     return np.array([float(j.effort) for f in hand.fingers for j in f.moving_joints])
 
 
-def _why_not_holdable(forces, within_effort: bool, within_limits: bool) -> str | None:
+def _why_not_holdable(forces: GraspForces, within_effort: bool, within_limits: bool) -> str | None:
     """Why the hand cannot squeeze the grasp as planned, or None when it can."""
     if not forces.feasible:
         return f"no squeeze holds the weight inside the friction cones ({forces.reason})"
@@ -80,7 +80,7 @@ def _why_not_holdable(forces, within_effort: bool, within_limits: bool) -> str |
     return None
 
 
-def _pregrasp(hand: Hand, grasp, mesh_O) -> tuple[np.ndarray, float]:
+def _pregrasp(hand: Hand, grasp: Any, mesh_O: Any) -> tuple[np.ndarray, float]:
     """The pre-grasp posture and the clearance it opens.
 
     First the exact back-off: the first of :data:`PREGRASP_CLEARANCES` by which inverse
@@ -111,7 +111,9 @@ def _pregrasp(hand: Hand, grasp, mesh_O) -> tuple[np.ndarray, float]:
     return np.asarray(grasp.q, dtype=float).copy(), 0.0
 
 
-def _path_clearance(hand: Hand, q_path, X_path, mesh_O, points_O) -> float:
+def _path_clearance(
+    hand: Hand, q_path: np.ndarray, X_path: np.ndarray, mesh_O: Any, points_O: np.ndarray
+) -> float:
     from planner.search import posture_clearances
 
     link, tip = posture_clearances(

@@ -88,7 +88,7 @@ class Gains:
     K_I: float | np.ndarray = 5.0
     K_0: float | np.ndarray = 5.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("K_p", "K_v", "K_I", "K_0"):
             K = np.asarray(getattr(self, name), dtype=float)
             if not np.all(np.isfinite(K)):
@@ -165,7 +165,9 @@ def _check_square_invertible(J: np.ndarray) -> None:
         raise InputError("J_h is singular: the fingers are at a kinematic singularity")
 
 
-def _common(model: ControlModel, state: Measured, desired: Desired, gains: Gains):
+def _common(
+    model: ControlModel, state: Measured, desired: Desired, gains: Gains
+) -> tuple[np.ndarray, ...]:
     """Terms shared by (4.1-9) and (b-1)."""
     th, thd = np.asarray(state.theta, float), np.asarray(state.theta_dot, float)
     pose, pose_dot = np.asarray(state.pose, float), np.asarray(state.pose_dot, float)
@@ -235,7 +237,15 @@ def control_torque(
     return tau + M @ (P @ w)
 
 
-def solve_constrained(M, rhs_f, J, G, M_o, rhs_o, rhs_c) -> tuple[np.ndarray, ...]:
+def solve_constrained(
+    M: np.ndarray,
+    rhs_f: np.ndarray,
+    J: np.ndarray,
+    G: np.ndarray,
+    M_o: np.ndarray,
+    rhs_o: np.ndarray,
+    rhs_c: np.ndarray,
+) -> tuple[np.ndarray, ...]:
     r"""Solve :math:`M\ddot\theta + J^T x = f`, :math:`M_o a - G x = g_o`,
     :math:`J\ddot\theta - G^T a = h` for :math:`(\ddot\theta, a, x)`: (4.1-3), (4.0-5) with
     (4.0-6), and (4.0-3). Shapes: M (m, m), J (n, m), G (d, n), M_o (d, d)."""

@@ -23,6 +23,7 @@ The mesh must be in the object frame O of ``X_PO`` (for the body frame of
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,7 +34,7 @@ from planner.cache import LRU
 from planner.geometry.distance import closest_surface_points, signed_distance
 from planner.geometry.mesh import ObjectMesh
 from planner.hands.kinematics import forward_kinematics, joint_frames
-from planner.hands.model import Capsule, Hand
+from planner.hands.model import Capsule, Hand, Shape
 from planner.hands.shapes import swept_samples
 from planner.transforms import se3_inverse
 
@@ -69,7 +70,7 @@ def _all_capsules(hand: Hand) -> tuple[tuple[int, Capsule], ...]:
     return palm + tuple((i, c) for i, f in enumerate(hand.fingers) for c in f.capsules)
 
 
-def _parts(hand: Hand):
+def _parts(hand: Hand) -> Iterator[tuple[int, tuple[Capsule, ...], tuple[Shape, ...]]]:
     """``(finger, capsules, shapes)`` for the palm (finger -1), then each finger."""
     yield -1, hand.palm_capsules, hand.palm_shapes
     for i, f in enumerate(hand.fingers):
@@ -93,7 +94,8 @@ def _labels(hand: Hand) -> list[tuple[str, str]]:
     out: list[tuple[str, str]] = []
     count: dict[str, int] = {}
     for i, capsules, shapes in _parts(hand):
-        for piece in (*capsules, *shapes):
+        pieces: tuple[Capsule | Shape, ...] = (*capsules, *shapes)
+        for piece in pieces:
             base = (
                 "palm"
                 if i < 0

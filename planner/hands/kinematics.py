@@ -27,7 +27,7 @@ import numpy as np
 
 from planner.errors import InputError
 from planner.grasp import contact_jacobian, hand_jacobian
-from planner.hands.model import Finger, Hand
+from planner.hands.model import Finger, Hand, Joint
 from planner.transforms import planar_twist_transform, skew, twist_transform
 
 __all__ = [
@@ -136,7 +136,9 @@ def _motion(joint_type: str, axis: np.ndarray, value: np.ndarray) -> np.ndarray:
     return M
 
 
-def _moved(X: np.ndarray, joint, column, q_i: np.ndarray) -> np.ndarray:
+def _moved(
+    X: np.ndarray, joint: Joint, column: tuple[int, float, float] | None, q_i: np.ndarray
+) -> np.ndarray:
     """The moving frame of ``joint`` placed on the parent frame ``X`` (..., 4, 4)."""
     X = X @ joint.origin
     if column is None:
@@ -285,7 +287,9 @@ def tip_jacobian(hand: Hand, q: Any) -> list[np.ndarray]:
     return out
 
 
-def _contact_inputs(hand: Hand, q: np.ndarray, points: Any, frames: Any):
+def _contact_inputs(
+    hand: Hand, q: np.ndarray, points: Any, frames: Any
+) -> tuple[np.ndarray, np.ndarray]:
     points, frames = np.asarray(points, dtype=float), np.asarray(frames, dtype=float)
     k, dim = len(hand.fingers), 2 if hand.planar else 3
     if hand.planar and points.shape[-1:] == (3,):

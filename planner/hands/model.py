@@ -138,7 +138,7 @@ class Shape:
     faces: np.ndarray | None = None
     name: str = ""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.kind not in SHAPE_KINDS:
             raise InputError(
                 f"Shape.kind: unknown {self.kind!r}; allowed: {', '.join(SHAPE_KINDS)}"
@@ -211,7 +211,7 @@ class Finger:
     """Joints off the chain (module docstring), fixed or coupled, each with its ``parent``;
     they follow :attr:`joints` in :attr:`all_joints`, the list shapes are attached to."""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         self._check_branches()
         self.all_columns  # noqa: B018 (checks every coupling once, at construction)
 
@@ -357,7 +357,7 @@ class Hand:
     """``(joint, value)`` of the coupled joints of :attr:`base` that became constants: those of
     idle fingers, and those of active fingers whose leader is idle (fixed joints here)."""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         self.finger_columns  # noqa: B018 (checks every leader once, at construction)
 
     @cached_property

@@ -269,7 +269,9 @@ def subset_hand(
     return out
 
 
-def _idle_values(hand: Hand, active: tuple[str, ...], idle) -> np.ndarray:
+def _idle_values(
+    hand: Hand, active: tuple[str, ...], idle: str | Mapping[str, float]
+) -> np.ndarray:
     """The full hand's q (m,): idle joints at the idle posture, active ones at mid-range
     (they do not matter: no idle joint follows them)."""
     lo, hi = joint_limits(hand)

@@ -106,7 +106,13 @@ def _cache_key(mesh: trimesh.Trimesh, threshold: float, max_pieces: int, seed: i
     return content_digest(mesh.vertices, mesh.faces, text)
 
 
-def _cache_path(mesh, cache_dir, threshold, max_pieces, seed) -> Path:
+def _cache_path(
+    mesh: trimesh.Trimesh,
+    cache_dir: str | os.PathLike | None,
+    threshold: float,
+    max_pieces: int,
+    seed: int,
+) -> Path:
     folder = cache_root() / "coacd" if cache_dir is None else Path(cache_dir).expanduser()
     return folder / f"{_cache_key(mesh, threshold, max_pieces, seed)}.npz"
 

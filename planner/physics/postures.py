@@ -16,6 +16,7 @@ build by hand.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from planner.contacts import force_dimension
 from planner.errors import InputError
@@ -35,7 +36,7 @@ def normal_rows(n: int, k: int) -> np.ndarray:
     return np.arange(k) * (n // k)
 
 
-def _checked(hand: Hand, q, J_h) -> tuple[np.ndarray, np.ndarray]:
+def _checked(hand: Hand, q: ArrayLike, J_h: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     q, J_h = np.asarray(q, dtype=float), np.asarray(J_h, dtype=float)
     if q.shape != (hand.dof,):
         raise InputError(f"q: expected shape ({hand.dof},) for hand {hand.name!r}, got {q.shape}")
@@ -44,7 +45,9 @@ def _checked(hand: Hand, q, J_h) -> tuple[np.ndarray, np.ndarray]:
     return q, J_h
 
 
-def squeeze_posture(hand: Hand, q, J_h, x, kp=None) -> np.ndarray:
+def squeeze_posture(
+    hand: Hand, q: ArrayLike, J_h: ArrayLike, x: ArrayLike, kp: ArrayLike | None = None
+) -> np.ndarray:
     """Servo targets that exert contact forces ``x`` at posture ``q``.
 
     Parameters
@@ -70,7 +73,14 @@ def squeeze_posture(hand: Hand, q, J_h, x, kp=None) -> np.ndarray:
     return squeeze_targets(q, J_h.T @ x, kp)
 
 
-def grip_force(G, mu, contact_model: str, mu_torsion=0.0, normal=1.0, edges=8) -> np.ndarray:
+def grip_force(
+    G: ArrayLike,
+    mu: float | np.ndarray,
+    contact_model: str,
+    mu_torsion: float | np.ndarray = 0.0,
+    normal: float = 1.0,
+    edges: int = 8,
+) -> np.ndarray:
     """An internal force of the grasp with its largest normal component ``normal`` (N).
 
     Parameters

@@ -108,7 +108,7 @@ class Protocol:
     noslip_iterations: int = 2
     condim: int = 4
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if (self.force_per_kg is None) == (self.force_newtons is None):
             raise InputError(
                 f"protocol {self.name!r}: give exactly one of force_per_kg and force_newtons"

@@ -12,13 +12,18 @@ from __future__ import annotations
 
 import importlib.util
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from planner.control.law import Gains
 from planner.control.simulate import PlanarExample, Simulation, predicted_error, simulate
 from planner.hands.description import load_hand
 from planner.hands.kinematics import joint_frames
+
+if TYPE_CHECKING:  # matplotlib is imported where it draws
+    from matplotlib.axes import Axes
 
 __all__ = [
     "Section42",
@@ -67,9 +72,9 @@ class Section42:
 def section_4_2(
     internal_force: float = 10.0,
     duration: float = 10.0,
-    initial_error=DEFAULT_ERROR,
+    initial_error: ArrayLike = DEFAULT_ERROR,
     gains: Gains | None = None,
-    **kwargs,
+    **kwargs: Any,
 ) -> Section42:
     """Run the Section 4.2 simulation (:func:`planner.control.simulate.simulate`; extra
     keyword arguments are passed on) and the (4.1-18) prediction.
@@ -106,7 +111,7 @@ def simulate_json(
     duration: float = 10.0,
     plot: str | None = None,
     animation: str | None = None,
-    **kwargs,
+    **kwargs: Any,
 ) -> dict:
     """One-call entry for ``grasp-planner simulate``: run, optionally write the PNG and the
     GIF, return ``{t, e_p, e_p_predicted, e_f, cone_margin}``."""
@@ -118,7 +123,7 @@ def simulate_json(
     return result.to_dict()
 
 
-def mass_error_study(error: float = 0.1, duration: float = 10.0, **kwargs) -> dict:
+def mass_error_study(error: float = 0.1, duration: float = 10.0, **kwargs: Any) -> dict:
     """Robustness of (4.1-9) to model errors: the controller's link and object masses and
     inertias scaled by 1 + error and 1 - error (the plant exact). Returns the
     :meth:`Section42.summary` of each run under keys "exact", "+error", "-error", plus the
@@ -145,7 +150,7 @@ def _hand_points(theta: np.ndarray) -> list[np.ndarray]:
     return lines
 
 
-def _draw_scene(ax, sim: Simulation, k: int, scale: float = 0.06) -> None:
+def _draw_scene(ax: Axes, sim: Simulation, k: int, scale: float = 0.06) -> None:
     """Fingers, object, friction cones (green, pointing into the object) and the fingers'
     forces on the object (arrows, green inside the cone, red outside) at sample k."""
     ex: PlanarExample = sim.example
@@ -226,7 +231,7 @@ def animate_section_4_2(result: Section42, path: str, frames: int = 60, fps: int
     fig, ax = plt.subplots(figsize=(5, 3), dpi=80)
     ks = np.linspace(0, len(sim.t) - 1, frames).astype(int)
 
-    def draw(k):
+    def draw(k: int) -> None:
         ax.clear()
         _draw_scene(ax, sim, k)
 

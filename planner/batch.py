@@ -47,7 +47,7 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import yaml
 
@@ -312,7 +312,7 @@ class ProcessExecutor:
         )
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
 
@@ -384,18 +384,18 @@ class RayExecutor:
         self._remote = ray.remote(run_item)
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         if self._started:
             self._ray.shutdown()
 
-    def submit(self, item: dict):
+    def submit(self, item: dict) -> Any:  # a Ray ObjectRef
         return self._remote.remote(item)
 
     def wait_any(self, pending: set) -> tuple[set, set]:
         done, rest = self._ray.wait(list(pending), num_returns=1)
         return set(done), set(rest)
 
-    def result(self, handle) -> dict:
+    def result(self, handle: Any) -> dict:
         return self._ray.get(handle)
 
 
@@ -493,7 +493,11 @@ def run_batch(
                 finished, pending = ex.wait_any(pending)
                 for h in finished:
                     line = ex.result(h)
-                    _write(handle, line) if record is None else record(line)
+                    if record is not None:
+                        record(line)
+                    else:
+                        assert handle is not None  # opened when there is no record
+                        _write(handle, line)
                     summary.done += 1
                     summary.failed += 0 if line["ok"] else 1
                     summary.held += 1 if line.get("held") else 0
@@ -507,7 +511,13 @@ def run_batch(
     return summary
 
 
-def _fill(ex, todo: Iterator[dict], pending: set, limit: int, should_stop) -> None:
+def _fill(
+    ex: ProcessExecutor | RayExecutor,
+    todo: Iterator[dict],
+    pending: set,
+    limit: int,
+    should_stop: Callable[[], bool] | None,
+) -> None:
     while len(pending) < limit:
         if should_stop is not None and should_stop():
             return
@@ -517,7 +527,7 @@ def _fill(ex, todo: Iterator[dict], pending: set, limit: int, should_stop) -> No
         pending.add(ex.submit(item))
 
 
-def _write(handle, line: dict) -> None:
+def _write(handle: IO[str], line: dict) -> None:
     """One whole line, flushed and synced before the next (so a kill tears at most one)."""
     handle.write(json.dumps(line, allow_nan=False, separators=(",", ":")) + "\n")
     handle.flush()

@@ -19,11 +19,14 @@ import sys
 import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from planner.errors import PlannerError
 from planner.options import OptionSpec, option_names, option_specs
 from planner.serialize import jsonable
+
+if TYPE_CHECKING:  # planner.plan is imported where a command plans
+    from planner.plan import PlanResult
 
 __all__ = ["UsageError", "build_parser", "main"]
 
@@ -423,7 +426,7 @@ def _plan(args: argparse.Namespace) -> int:
     return 0 if result.found else 1
 
 
-def _print_plan_summary(result) -> None:
+def _print_plan_summary(result: PlanResult) -> None:
     counts = result.counts
     print(
         f"{result.hand} on {result.mesh}, task {result.task}, measure {result.measure}, "
@@ -458,6 +461,7 @@ def _print_plan_summary(result) -> None:
         print(f"no grasp found: {result.reason}")
         return
     g = result.grasp
+    assert g is not None  # a found plan has its best grasp
     m = g.measures
     print(
         f"best grasp ({g.stage}): PM {g.pm:.6g}  mu_t {m['mu_t_' + _family(result)]:.4g}  "
@@ -528,15 +532,17 @@ def _taking_words(r: dict) -> str:
     return ""
 
 
-def _print_ranking(result) -> None:
+def _print_ranking(result: PlanResult) -> None:
     """Why the best grasp is first when another of the top list has a higher PM: grasps the
     hand can take (holdable, then a collision-free approach and closing) come first."""
     g = result.grasp
+    assert g is not None  # called for a found plan
     higher = [o for o in result.top if o.pm > g.pm and o.taking is not None]
     if not higher:
         return
     other = max(higher, key=lambda o: o.pm)
     t = other.taking
+    assert t is not None  # higher keeps the grasps with a taking
     if not t["holdable"]:
         why = f"not holdable ({t['not_holdable_because']})"
     else:
@@ -547,7 +553,7 @@ def _print_ranking(result) -> None:
     )
 
 
-def _family(result) -> str:
+def _family(result: PlanResult) -> str:
     return "task" if result.measure in ("task", "epsilon") else result.measure
 
 

@@ -49,7 +49,7 @@ options; gravity 0.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -180,7 +180,13 @@ def _shape_geom(parent: ET.Element, asset: ET.Element, name: str, shape: Shape) 
     return geom
 
 
-def _link_geoms(parent, asset, prefix: str, capsules, shapes) -> None:
+def _link_geoms(
+    parent: ET.Element,
+    asset: ET.Element,
+    prefix: str,
+    capsules: Iterable[tuple[int, Capsule]],
+    shapes: Iterable[tuple[int, Shape]],
+) -> None:
     """Geoms of the capsules and shapes ``(index, item)`` attached to one body."""
     for i, capsule in capsules:
         _capsule_geom(parent, f"{prefix}/capsule{i}", capsule)
@@ -481,7 +487,7 @@ def scene_mjcf(
 # --------------------------------------------------------------------------------------------
 
 
-def _names(model: mujoco.MjModel, kind: mujoco.mjtObj, ids) -> tuple[str, ...]:
+def _names(model: mujoco.MjModel, kind: mujoco.mjtObj, ids: Iterable[int]) -> tuple[str, ...]:
     return tuple(mujoco.mj_id2name(model, kind, int(i)) for i in ids)
 
 

@@ -23,6 +23,7 @@ the vertical), ours use cosines (angles from the palm's x axis, gravity along -y
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -30,7 +31,7 @@ import numpy as np
 from planner.errors import InputError
 from planner.hands.description import load_hand
 from planner.hands.kinematics import finger_columns, forward_kinematics, joint_frames
-from planner.hands.model import Hand, Inertial
+from planner.hands.model import Finger, Hand, Inertial
 
 __all__ = [
     "HandDynamics",
@@ -58,11 +59,13 @@ def _gravity_vector(gravity: float | np.ndarray) -> np.ndarray:
     return g
 
 
-def _finger_energy(finger, q, qd, g: np.ndarray):
+def _finger_energy(finger: Finger, q: Any, qd: Any, g: np.ndarray) -> tuple[Any, Any, Any]:
     """Kinetic and potential energy (CasADi SX) of one finger and its tip point (3,), from its
     variables ``q``, ``qd`` (n_i SX, ``finger_columns``: a leader on another finger moves
     this finger's coupled joints, so its rate enters this finger's energy too)."""
-    T, V, links = 0, 0, {-1: (ca.SX.eye(3), ca.SX.zeros(3))}
+    T: Any = 0  # CasADi SX once a link adds to it
+    V: Any = 0
+    links = {-1: (ca.SX.eye(3), ca.SX.zeros(3))}
     for index, (joint, column) in enumerate(
         zip(finger.all_joints, finger.all_columns, strict=True)
     ):
@@ -175,7 +178,12 @@ class NumpyHandModel:
     \dot\theta) + \partial_\theta V`, all derivatives central differences.
     """
 
-    def __init__(self, hand: str | Hand = "planar-two-finger", gravity=GRAVITY, h: float = 1e-5):
+    def __init__(
+        self,
+        hand: str | Hand = "planar-two-finger",
+        gravity: float | np.ndarray = GRAVITY,
+        h: float = 1e-5,
+    ) -> None:
         self.hand, self.g, self.h = load_hand(hand), _gravity_vector(gravity), h
         self.m = self.hand.dof
 
@@ -250,10 +258,10 @@ class NumpyHandModel:
 def two_link_closed_form(
     theta: np.ndarray,
     theta_dot: np.ndarray,
-    m=(1.0, 1.0),
+    m: tuple[float, float] = (1.0, 1.0),
     l1: float = 1.0,
-    h=(0.5, 0.5),
-    d=(12**-0.5, 12**-0.5),
+    h: tuple[float, float] = (0.5, 0.5),
+    d: tuple[float, float] = (12**-0.5, 12**-0.5),
     g: float = GRAVITY,
 ) -> tuple[np.ndarray, np.ndarray]:
     r"""M and N of a planar two-link finger in *relative* joint angles, gravity along -y.

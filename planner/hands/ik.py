@@ -35,7 +35,7 @@ fingertips of radius 0 (the pad's centre on the contact); pad orientation is not
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,7 +49,7 @@ from planner.hands.kinematics import (
     forward_kinematics,
     tip_point_jacobian,
 )
-from planner.hands.model import Finger, Hand
+from planner.hands.model import Finger, Hand, Joint
 from planner.transforms import rotation_about, skew
 
 __all__ = [
@@ -108,7 +108,7 @@ class IKResult:
 # --------------------------------------------------------------------------------------------
 
 
-def _couplings(hand: Hand):
+def _couplings(hand: Hand) -> Iterator[tuple[Finger, Joint, int, float, float]]:
     """Every coupled joint of the hand: ``(finger, joint, column of q, multiplier, offset)``,
     the column that of its leader (:attr:`Hand.finger_columns`)."""
     for finger, cols in zip(hand.fingers, finger_columns(hand), strict=True):
@@ -556,7 +556,9 @@ def solve_ik(
     return _result(hand, q.reshape(*batch, hand.dof), t.reshape(*batch, -1, 3), X_full, tol)
 
 
-def _result(hand: Hand, q: np.ndarray, targets_P: np.ndarray, X_PO: np.ndarray, tol: float):
+def _result(
+    hand: Hand, q: np.ndarray, targets_P: np.ndarray, X_PO: np.ndarray, tol: float
+) -> IKResult:
     """Check a solution afresh: residuals from forward kinematics, limits from ``q``."""
     lower, upper = joint_limits(hand)
     residuals = np.linalg.norm(forward_kinematics(hand, q)[..., :3, 3] - targets_P, axis=-1)
@@ -582,7 +584,16 @@ def _pads(hand: Hand) -> list[tuple[int, np.ndarray, float]]:
     ]
 
 
-def _pad_rows(hand, pads, s, slices, m, twist, e, J) -> None:
+def _pad_rows(
+    hand: Hand,
+    pads: list[tuple[int, np.ndarray, float]],
+    s: dict,
+    slices: Sequence[slice | np.ndarray],
+    m: int,
+    twist: list[int],
+    e: np.ndarray,
+    J: np.ndarray,
+) -> None:
     """Fill the pad rows (after the 3k position rows) of ``e`` and ``J`` in place: for finger
     i, ``PAD_WEIGHT (t_i - u_i)`` while the angle between the pad direction
     :math:`t_i = R_{PT_i} d_i` and the direction to the contact :math:`u_i = -R_{PO} n_i` is

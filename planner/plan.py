@@ -465,7 +465,9 @@ def grasp_caption(rank: int, pm: float, taking: dict | None) -> str:
 # --------------------------------------------------------------------------------------------
 
 
-def _task_ellipsoids(task: Task | None, d: int, R_OT: np.ndarray, mass: float | None):
+def _task_ellipsoids(
+    task: Task | None, d: int, R_OT: np.ndarray, mass: float | None
+) -> TaskEllipsoids:
     if task is None:
         return TaskEllipsoids(np.eye(d), np.zeros(d), np.eye(d))
     if task.dimension != d:
@@ -525,7 +527,9 @@ def check_inputs(hand: Hand, task: Task | None, options: PlanOptions, *, mesh: b
         _task_ellipsoids(task, d, np.eye(3), None)  # raises: the dimensions differ
 
 
-def _problem(mesh, hand, task, options: PlanOptions) -> Problem:
+def _problem(
+    mesh: ObjectMesh | str | None, hand: Hand | str, task: Task | str | None, options: PlanOptions
+) -> Problem:
     _check_options(options)
     hand = load_hand(hand) if not isinstance(hand, Hand) else hand
     options = replace(options, measure=options.measure or hand.default_measure or "task")
@@ -656,7 +660,18 @@ def _count_outcomes(counts: StageCounts, outcome: np.ndarray) -> None:
         setattr(counts, name, getattr(counts, name) + int((outcome == code).sum()))
 
 
-def _surviving(problem: Problem, points, normals, faces, q, X_PO, mu, mu_t, eps, timings):
+def _surviving(
+    problem: Problem,
+    points: np.ndarray,
+    normals: np.ndarray,
+    faces: np.ndarray | None,
+    q: np.ndarray,
+    X_PO: np.ndarray,
+    mu: np.ndarray,
+    mu_t: np.ndarray,
+    eps: np.ndarray,
+    timings: dict[str, float],
+) -> tuple[Candidates, np.ndarray]:
     """Collision filter and scores of IK-feasible postures: the Candidates kept, and each
     posture's outcome (B,) (an index into :data:`OUTCOMES`, never 0: IK succeeded)."""
     t = time.perf_counter()
@@ -710,7 +725,14 @@ def _surviving(problem: Problem, points, normals, faces, q, X_PO, mu, mu_t, eps,
     return kept, outcome
 
 
-def _stage1_mesh(problem: Problem, deadline: float, counts, timings, rng, report: _Reporter):
+def _stage1_mesh(
+    problem: Problem,
+    deadline: float,
+    counts: StageCounts,
+    timings: dict[str, float],
+    rng: np.random.Generator,
+    report: _Reporter,
+) -> tuple[Candidates, str | None]:
     """Stage 1 with sampled contacts and the palm free; ``report`` is told the contact sets
     sampled of those planned after each batch."""
     hand, model, opts = problem.hand, problem.model, problem.options
@@ -868,7 +890,9 @@ def _fixed_contacts(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     return points, normals
 
 
-def _stage1_fixed(problem: Problem, counts, timings, rng):
+def _stage1_fixed(
+    problem: Problem, counts: StageCounts, timings: dict[str, float], rng: np.random.Generator
+) -> tuple[Candidates, None]:
     """Stage 1 with fixed contacts: object poses sampled along the motion, or palm free."""
     hand, opts = problem.hand, problem.options
     k = len(hand.fingers)

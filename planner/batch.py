@@ -47,7 +47,7 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import yaml
 
@@ -123,7 +123,12 @@ def _check_item(item: Any, source: str, where: str, base: Path | None) -> dict[s
     if not isinstance(options, dict):
         raise _fail(source, where, f"options: expected a mapping, got {type(options).__name__}")
     _only(options, OPTION_FIELDS, source, where, "options: ")
-    out = {"mesh": mesh, "hand": hand, "task": task, "options": dict(sorted(options.items()))}
+    out: dict[str, Any] = {
+        "mesh": mesh,
+        "hand": hand,
+        "task": task,
+        "options": dict(sorted(options.items())),
+    }
     out["seed"] = seed if seed is not None else derived_seed(out)
     return out
 
@@ -194,7 +199,8 @@ def load_manifest(source: str | os.PathLike | dict | list) -> list[dict[str, Any
         raw += _product(data["product"], label)
     if not raw:
         raise _fail(label, "the top level", "no items: give 'items' or 'product'")
-    items, seen = [], {}
+    items: list[dict[str, Any]] = []
+    seen: dict[str, int] = {}
     for i, item in enumerate(raw):
         where = f"item {i}"
         resolved = _check_item(
@@ -306,7 +312,7 @@ class ProcessExecutor:
         )
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
 
@@ -315,6 +321,7 @@ class ProcessExecutor:
         saved = {k: os.environ.get(k) for k in NUMERICS}
         for k in NUMERICS:
             os.environ.setdefault(k, "1")
+        assert self._pool is not None, "submit inside the executor's with block"
         try:
             return self._pool.submit(run_item, item)
         finally:
@@ -377,18 +384,18 @@ class RayExecutor:
         self._remote = ray.remote(run_item)
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         if self._started:
             self._ray.shutdown()
 
-    def submit(self, item: dict):
+    def submit(self, item: dict) -> Any:  # a Ray ObjectRef
         return self._remote.remote(item)
 
     def wait_any(self, pending: set) -> tuple[set, set]:
         done, rest = self._ray.wait(list(pending), num_returns=1)
         return set(done), set(rest)
 
-    def result(self, handle) -> dict:
+    def result(self, handle: Any) -> dict:
         return self._ray.get(handle)
 
 
@@ -465,9 +472,11 @@ def run_batch(
         Keys already recorded elsewhere (with ``record``), skipped as if in ``out``.
     """
     start = time.perf_counter()
+    path = None
     if record is None:
-        out = Path(out)
-        done_keys = finished_keys(out)
+        assert out is not None, "out is needed without record"
+        path = Path(out)
+        done_keys = finished_keys(path)
     else:
         done_keys = set(skip or ())
     todo: Iterator[dict] = iter([i for i in items if i["key"] not in done_keys])
@@ -476,7 +485,7 @@ def run_batch(
     executor = ProcessExecutor() if executor is None else executor
     with executor as ex:
         limit = in_flight or 2 * max(getattr(ex, "workers", None) or os.cpu_count() or 1, 1)
-        handle = None if record is not None else out.open("a", encoding="utf-8")
+        handle = None if path is None else path.open("a", encoding="utf-8")
         try:
             pending: set = set()
             _fill(ex, todo, pending, limit, should_stop)
@@ -484,7 +493,11 @@ def run_batch(
                 finished, pending = ex.wait_any(pending)
                 for h in finished:
                     line = ex.result(h)
-                    _write(handle, line) if record is None else record(line)
+                    if record is not None:
+                        record(line)
+                    else:
+                        assert handle is not None  # opened when there is no record
+                        _write(handle, line)
                     summary.done += 1
                     summary.failed += 0 if line["ok"] else 1
                     summary.held += 1 if line.get("held") else 0
@@ -498,7 +511,13 @@ def run_batch(
     return summary
 
 
-def _fill(ex, todo: Iterator[dict], pending: set, limit: int, should_stop) -> None:
+def _fill(
+    ex: ProcessExecutor | RayExecutor,
+    todo: Iterator[dict],
+    pending: set,
+    limit: int,
+    should_stop: Callable[[], bool] | None,
+) -> None:
     while len(pending) < limit:
         if should_stop is not None and should_stop():
             return
@@ -508,7 +527,7 @@ def _fill(ex, todo: Iterator[dict], pending: set, limit: int, should_stop) -> No
         pending.add(ex.submit(item))
 
 
-def _write(handle, line: dict) -> None:
+def _write(handle: IO[str], line: dict) -> None:
     """One whole line, flushed and synced before the next (so a kill tears at most one)."""
     handle.write(json.dumps(line, allow_nan=False, separators=(",", ":")) + "\n")
     handle.flush()

@@ -21,7 +21,10 @@ defined for stable grasps with J_h onto (rank G = d, rank J_h = n) and 0 otherwi
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial import ConvexHull, QhullError
 
 from planner.errors import InputError
@@ -307,7 +310,7 @@ def _spans(points: np.ndarray) -> bool:
     )
 
 
-def _per_grasp(func, W: np.ndarray) -> np.ndarray:
+def _per_grasp(func: Callable[[np.ndarray], ArrayLike], W: np.ndarray) -> np.ndarray:
     W = np.asarray(W, dtype=float)
     if W.ndim == 2:
         return np.asarray(func(W))
@@ -436,7 +439,11 @@ def epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> float:
     return _expand_verified(_expand_incremental(points, support, tol), support, tol)
 
 
-def _support_function(W_contacts: list[np.ndarray]):
+Support = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+"""A support function of P (:func:`_support_function`): directions (q, d) -> h (q,), points."""
+
+
+def _support_function(W_contacts: list[np.ndarray]) -> Support:
     """The support function of :func:`epsilon_linf`'s Minkowski sum P.
 
     Returns
@@ -472,7 +479,7 @@ def _nearest_facets(hull: ConvexHull, count: int) -> tuple[np.ndarray, np.ndarra
     return a, b, np.argsort(b)[:count]
 
 
-def _expand_incremental(points: np.ndarray, support, tol: float) -> np.ndarray:
+def _expand_incremental(points: np.ndarray, support: Support, tol: float) -> np.ndarray:
     """The expansion of :func:`epsilon_linf` on one unverified qhull in incremental mode.
 
     Stops when the nearest facet's bracket closes, when qhull keeps the facet whose
@@ -504,7 +511,8 @@ def _expand_incremental(points: np.ndarray, support, tol: float) -> np.ndarray:
             facet = hull.equations[nearest[0]].copy()
             # the nearest offset of a growing hull never falls: if it does, the hull drifted
             drifted = b[nearest[0]] < lowest - tol
-            if h[0] - b[nearest[0]] <= tol or np.array_equal(facet, previous) or drifted:
+            same = previous is not None and np.array_equal(facet, previous)
+            if h[0] - b[nearest[0]] <= tol or same or drifted:
                 break
             previous, lowest = facet, b[nearest[0]]
             new = _distinct_rows(new[h - b[nearest] > tol])
@@ -525,7 +533,7 @@ def _distinct_rows(points: np.ndarray) -> np.ndarray:
     )
 
 
-def _expand_verified(points: np.ndarray, support, tol: float) -> float:
+def _expand_verified(points: np.ndarray, support: Support, tol: float) -> float:
     """:func:`epsilon_linf` from its points, answered on a verified hull.
 
     The expansion goes on from a verified hull of ``points``; each expansion rebuilds the
@@ -542,6 +550,7 @@ def _expand_verified(points: np.ndarray, support, tol: float) -> float:
     """
     hull, previous, verified = _spanning_hull(points), None, True
     for _ in range(MAX_EXPANSIONS):
+        assert hull is not None, "points of P span d dimensions, and so do more points"
         a, b, nearest = _nearest_facets(hull, EXPAND_FACETS)
         h, new = support(a[nearest])
         if h[0] <= tol and verified:  # P lies in a . w <= 0: the origin is not inside
@@ -550,7 +559,8 @@ def _expand_verified(points: np.ndarray, support, tol: float) -> float:
         # done when the bracket closes, or when qhull kept the facet whose support point was
         # just added outside it: the point lies within qhull's own precision of the facet,
         # which bounds the bracket instead of tol
-        if h[0] <= tol or h[0] - b[nearest[0]] <= tol or np.array_equal(facet, previous):
+        same = previous is not None and np.array_equal(facet, previous)
+        if h[0] <= tol or h[0] - b[nearest[0]] <= tol or same:
             if verified:
                 return max(0.0, float(b[nearest[0]]))
             hull, previous, verified = _spanning_hull(points), None, True
@@ -675,7 +685,12 @@ def wrench_space_measures(
     epsilon = _hull_epsilon(hull)
     out = {"epsilon_l1": epsilon, "hull_volume": 0.0 if hull is None else float(hull.volume)}
     if D_A is not None:
-        facets = _unscaled_facets(hull, scale) if epsilon > 0 else _origin_hull_facets(W)
+        # epsilon > 0 only on a hull
+        facets = (
+            _unscaled_facets(hull, scale)
+            if hull is not None and epsilon > 0
+            else _origin_hull_facets(W)
+        )
         out["task_cone_scale"] = _cone_scale(facets, D_A, center)
     return out
 

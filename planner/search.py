@@ -462,6 +462,7 @@ def sample_contact_sets(
         first, anchor = first[has], anchor[has]
         m = min(NEIGHBOURS, len(model))
         dist, nbr = model.tree.query(model.points[anchor], k=m)
+        nbr = np.asarray(nbr)  # (s, m) indices: scipy's stub also allows a scalar
         valid = dist <= geometry.spread
         valid &= np.einsum("snj,sj->sn", model.normals[nbr], model.normals[first]) < 0.0
         keys = np.where(valid, rng.random(nbr.shape) ** (1.0 / weights[nbr]), -1.0)
@@ -727,7 +728,7 @@ def grasp_matrices(
     return G, J_h, W, R
 
 
-def closure_epsilon(*args, **kwargs) -> np.ndarray:
+def closure_epsilon(*args: Any, **kwargs: Any) -> np.ndarray:
     """Ferrari-Canny epsilon_L1 (B,) of contact sets (the arguments of
     :func:`primitive_wrenches`): positive exactly for force closure (Cor. 2-5)."""
     return epsilon_l1(primitive_wrenches(*args, **kwargs)[1])

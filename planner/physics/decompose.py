@@ -106,7 +106,13 @@ def _cache_key(mesh: trimesh.Trimesh, threshold: float, max_pieces: int, seed: i
     return content_digest(mesh.vertices, mesh.faces, text)
 
 
-def _cache_path(mesh, cache_dir, threshold, max_pieces, seed) -> Path:
+def _cache_path(
+    mesh: trimesh.Trimesh,
+    cache_dir: str | os.PathLike | None,
+    threshold: float,
+    max_pieces: int,
+    seed: int,
+) -> Path:
     folder = cache_root() / "coacd" if cache_dir is None else Path(cache_dir).expanduser()
     return folder / f"{_cache_key(mesh, threshold, max_pieces, seed)}.npz"
 
@@ -124,7 +130,8 @@ def _read(path: Path) -> list[np.ndarray] | None:
 def _write(path: Path, pieces: list[np.ndarray]) -> None:
     """Write atomically; a cache that cannot be written is skipped (the result stands)."""
     arrays = {f"piece{i}": p for i, p in enumerate(pieces)}
-    atomic_write(path, lambda f: np.savez(f, count=len(pieces), **arrays), ".npz.tmp")
+    # numpy's stub lets **arrays fill savez's allow_pickle (bool): names piece0.. never do
+    atomic_write(path, lambda f: np.savez(f, count=len(pieces), **arrays), ".npz.tmp")  # type: ignore[arg-type]
 
 
 def _coacd_pieces(

@@ -108,7 +108,7 @@ class Protocol:
     noslip_iterations: int = 2
     condim: int = 4
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if (self.force_per_kg is None) == (self.force_newtons is None):
             raise InputError(
                 f"protocol {self.name!r}: give exactly one of force_per_kg and force_newtons"
@@ -127,6 +127,7 @@ class Protocol:
         """The disturbance (N) for an object of ``mass`` kg (the mass the scene uses)."""
         if self.force_newtons is not None:
             return float(self.force_newtons)
+        assert self.force_per_kg is not None  # exactly one of the two (__post_init__)
         return float(self.force_per_kg * mass)
 
     @property

@@ -74,7 +74,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -84,6 +84,7 @@ from planner.contacts import wrench_basis
 from planner.errors import InputError
 
 if TYPE_CHECKING:
+    from planner.hands.model import Hand
     from planner.search import TaskEllipsoids
 
 __all__ = [
@@ -107,7 +108,7 @@ this much (relative to the largest) above zero: above rounding, well conditioned
 # --------------------------------------------------------------------------------------------
 
 
-def contact_frame_sx(normal_out, tangent) -> ca.SX:
+def contact_frame_sx(normal_out: ca.SX, tangent: np.ndarray) -> ca.SX:
     """A contact frame (3 x 3 SX, columns x, y, z = inward normal) smooth in the outward
     normal: x is ``tangent`` (a fixed vector, not along the normal) projected on the tangent
     plane. The measures do not depend on the choice of x (module docstring of
@@ -118,7 +119,7 @@ def contact_frame_sx(normal_out, tangent) -> ca.SX:
     return ca.horzcat(x, ca.cross(z, x), z)
 
 
-def grasp_map_sx(points, frames, model: str) -> ca.SX:
+def grasp_map_sx(points: Sequence[Any], frames: Sequence[Any], model: str) -> ca.SX:
     """G (6 x k n_i SX) of (2.2-4): columns :math:`(A_i b, p_i \\times A_i b_f)` for each
     column b of the basis (2.2-3), body frame at the object frame's origin.
 
@@ -139,7 +140,13 @@ def grasp_map_sx(points, frames, model: str) -> ca.SX:
     return ca.horzcat(*blocks)
 
 
-def hand_jacobian_sx(hand, joint_frames, points_P, frames_P, model: str) -> ca.SX:
+def hand_jacobian_sx(
+    hand: Hand,
+    joint_frames: Sequence[Sequence[ca.SX]],
+    points_P: Sequence[ca.SX],
+    frames_P: Sequence[ca.SX],
+    model: str,
+) -> ca.SX:
     r"""J_h (k n_i x m SX) of (2.2-10), coupled joints adding ``multiplier`` times their
     column to their leader's (on the same finger or another, as
     :func:`planner.hands.kinematics.hand_jacobian_at`): rows
@@ -223,9 +230,12 @@ class _Program:
     def __init__(self, G0: np.ndarray, J0: np.ndarray, blocks: tuple[np.ndarray, ...]):
         self.G0, self.J0, self.blocks = G0, J0, blocks
         self.G, self.J = ca.SX.sym("G", *G0.shape), ca.SX.sym("J", *J0.shape)
-        self.vars, self.start, self.bounds, self.eqs = [], [], [], []
+        self.vars: list[ca.SX] = []
+        self.start: list[np.ndarray] = []
+        self.bounds: list[tuple[float, float]] = []
+        self.eqs: list[ca.SX] = []
 
-    def variable(self, name: str, start, lower: float = -np.inf) -> ca.SX:
+    def variable(self, name: str, start: Any, lower: float = -np.inf) -> ca.SX:
         start = np.atleast_1d(np.asarray(start, dtype=float))
         x = ca.SX.sym(name, len(start))
         self.vars.append(x)
@@ -395,7 +405,7 @@ def _task(p: _Program, task: TaskEllipsoids, gamma: float) -> ca.SX:
     return gamma * t + (1 - gamma) * inverse_alpha * _inverse_sigma_max_J(p)
 
 
-def _s_lemma(a2, lam, c: np.ndarray, D: np.ndarray, GG):
+def _s_lemma(a2: Any, lam: Any, c: np.ndarray, D: np.ndarray, GG: Any) -> Any:
     """The S-lemma matrix [[a2 - lam, 0, c^T], [0, lam I, D^T], [c, D, G G^T]] (SX or
     ndarray, as GG is)."""
     d = len(c)
@@ -413,7 +423,9 @@ def _s_lemma(a2, lam, c: np.ndarray, D: np.ndarray, GG):
     return S
 
 
-def _trust_region_maximiser(P: np.ndarray, D: np.ndarray, c: np.ndarray):
+def _trust_region_maximiser(
+    P: np.ndarray, D: np.ndarray, c: np.ndarray
+) -> tuple[np.ndarray, float]:
     """u (d,) maximising (c + D u)^T P^-1 (c + D u) over |u| <= 1, and its multiplier
     lambda (the root of |(lambda I - H)^-1 g| = 1 above h_max, H = D^T P^-1 D,
     g = D^T P^-1 c; the eigenvector of h_max when g is 0)."""
@@ -471,7 +483,7 @@ def lifted_pm(
     gamma: float,
     G0: np.ndarray,
     J0: np.ndarray,
-    blocks: Sequence[Sequence[int]] | None = None,
+    blocks: Sequence[Sequence[int] | np.ndarray] | None = None,
 ) -> tuple[LiftedMeasure | None, str | None]:
     """The lifted program of PM (3.1-6) for a measure family (module docstring), started at
     the numeric G0 (d, n) and J0 (n, m).
@@ -507,24 +519,28 @@ def lifted_pm(
     return p.build(value), None
 
 
-def _checked_blocks(J0: np.ndarray, blocks) -> tuple[np.ndarray, ...]:
+def _checked_blocks(
+    J0: np.ndarray, blocks: Sequence[Sequence[int] | np.ndarray] | None
+) -> tuple[np.ndarray, ...]:
     """``blocks`` as index arrays, checked to partition the rows of J0 with J0 J0^T exactly
     zero between blocks (as it is when they share no column)."""
     n = len(J0)
     if blocks is None:
         return (np.arange(n),)
-    blocks = tuple(np.asarray(b, dtype=int) for b in blocks)
-    if sorted(np.concatenate(blocks).tolist()) != list(range(n)):
+    rows = tuple(np.asarray(b, dtype=int) for b in blocks)
+    if sorted(np.concatenate(rows).tolist()) != list(range(n)):
         raise InputError(f"lifted_pm: blocks must partition J_h's {n} rows")
     JJ0 = J0 @ J0.T
-    for i, a in enumerate(blocks):
-        for b in blocks[i + 1 :]:
+    for i, a in enumerate(rows):
+        for b in rows[i + 1 :]:
             if np.any(JJ0[np.ix_(a, b)]):
                 raise InputError("lifted_pm: J_h J_h^T is not block diagonal over the blocks")
-    return blocks
+    return rows
 
 
-def row_blocks(columns: Sequence[slice | np.ndarray], rows_per_contact: int, m: int):
+def row_blocks(
+    columns: Sequence[slice | np.ndarray], rows_per_contact: int, m: int
+) -> tuple[np.ndarray, ...]:
     """J_h's row blocks (:func:`lifted_pm`): contacts whose fingers share a joint column,
     directly or through others, in one block.
 

@@ -44,6 +44,7 @@ on the contacts, no collision) and better than the grasp it started from.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,7 +58,9 @@ from planner.geometry.distance import closest_surface_points
 from planner.hands.collision import _excluded, _sample_points, _samples
 from planner.hands.ik import joint_limits, solve_ik, solve_ik_palm_free
 from planner.hands.kinematics import finger_columns, forward_kinematics
+from planner.hands.model import Finger, Joint
 from planner.lifted import (
+    LiftedMeasure,
     contact_frame_sx,
     grasp_map_sx,
     hand_jacobian_sx,
@@ -69,6 +72,9 @@ from planner.scoring import is_valid, make_grasp
 from planner.search import grasp_matrices, grasp_measures
 
 __all__ = ["refine_grasp"]
+
+Values = Callable[[np.ndarray], np.ndarray]
+"""Batched -PM of geometry vectors (B, size) -> (B,) (:func:`_values_function`)."""
 
 PATCH_FACTOR = 2.5
 """The quadric patch (and trust region) radius, in fingertip patch radii."""
@@ -113,7 +119,7 @@ FD_STEP = 1e-6
 # --------------------------------------------------------------------------------------------
 
 
-def _joint_motion(joint, value):
+def _joint_motion(joint: Joint, value: ca.SX) -> ca.SX:
     axis = np.asarray(joint.axis, dtype=float)
     M = ca.SX.eye(4)
     if joint.type == "prismatic":
@@ -124,12 +130,12 @@ def _joint_motion(joint, value):
     return M
 
 
-def _finger_frames(finger, q_i):
+def _finger_frames(finger: Finger, q_i: ca.SX) -> tuple[list[ca.SX], ca.SX]:
     """Symbolic moving frames of every joint of ``finger.all_joints`` (the chain, then the
     branch joints on their parents) and the tip frame, in the palm (4 x 4 SX), from the
     finger's variables ``q_i`` (n_i SX, ``q[finger_columns(hand)[i]]``)."""
 
-    def moved(X, joint, column):
+    def moved(X: ca.SX, joint: Joint, column: Any) -> ca.SX:
         X = ca.mtimes(X, ca.DM(joint.origin))
         if column is None:
             return X
@@ -143,12 +149,13 @@ def _finger_frames(finger, q_i):
         frames.append(X)
     tip = ca.mtimes(X, ca.DM(finger.tip))
     for joint, column in zip(finger.branches, finger.all_columns[len(frames) :], strict=True):
+        assert joint.parent is not None  # a branch joint always names its parent
         parent = ca.SX.eye(4) if joint.parent < 0 else frames[joint.parent]
         frames.append(moved(parent, joint, column))
     return frames, tip
 
 
-def _se3_exp(xi):
+def _se3_exp(xi: ca.SX) -> ca.SX:
     """exp of a twist (v, omega) (6 SX) as a 4 x 4 SX matrix (Rodrigues, smooth at 0)."""
     v, w = xi[:3], xi[3:]
     theta2 = ca.dot(w, w)
@@ -172,7 +179,9 @@ def _se3_exp(xi):
 # --------------------------------------------------------------------------------------------
 
 
-def _quadric_patch(mesh_O, point, normal, radius):
+def _quadric_patch(
+    mesh_O: Any, point: np.ndarray, normal: np.ndarray, radius: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Tangents t1, t2 and coefficients (l1, l2, a, b, c) of the graph fit at a contact."""
     t1 = np.eye(3)[np.argmin(np.abs(normal))]
     t1 = t1 - (t1 @ normal) * normal
@@ -191,7 +200,15 @@ def _quadric_patch(mesh_O, point, normal, radius):
     return t1, t2, coeffs
 
 
-def _patch_point(p0, n, t1, t2, coeffs, u, v):
+def _patch_point(
+    p0: np.ndarray,
+    n: np.ndarray,
+    t1: np.ndarray,
+    t2: np.ndarray,
+    coeffs: np.ndarray,
+    u: ca.SX,
+    v: ca.SX,
+) -> tuple[ca.SX, ca.SX]:
     l1, l2, a, b, c = (float(x) for x in coeffs)
     h = l1 * u + l2 * v + a * u * u + b * u * v + c * v * v
     hu, hv = l1 + 2 * a * u + b * v, l2 + b * u + 2 * c * v
@@ -208,54 +225,56 @@ def _patch_point(p0, n, t1, t2, coeffs, u, v):
 class _Objective(ca.Callback):
     """-PM of the geometry vector g = (X_PO rows 1-3 (12), q (m), points (3k), normals (3k))."""
 
-    def __init__(self, name: str, size: int, values, opts: dict | None = None):
+    def __init__(self, name: str, size: int, values: Values, opts: dict | None = None):
         ca.Callback.__init__(self)
         self._size, self._values = size, values
-        self._jacobian = None
+        self._jacobian: _Gradient | None = None
         self.construct(name, {} if opts is None else opts)
 
-    def get_n_in(self):
+    def get_n_in(self) -> int:
         return 1
 
-    def get_n_out(self):
+    def get_n_out(self) -> int:
         return 1
 
-    def get_sparsity_in(self, i):
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
         return ca.Sparsity.dense(self._size, 1)
 
-    def get_sparsity_out(self, i):
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
         return ca.Sparsity.dense(1, 1)
 
-    def eval(self, arg):
+    def eval(self, arg: Sequence[ca.DM]) -> list[float]:
         return [float(self._values(np.asarray(arg[0]).reshape(1, -1))[0])]
 
-    def has_jacobian(self, *args):
+    def has_jacobian(self, *args: Any) -> bool:
         return True
 
-    def get_jacobian(self, name, inames, onames, opts):
+    def get_jacobian(
+        self, name: str, inames: Any, onames: Any, opts: Mapping[str, Any]
+    ) -> _Gradient:
         self._jacobian = _Gradient(name, self._size, self._values, opts)
         return self._jacobian
 
 
 class _Gradient(ca.Callback):
-    def __init__(self, name: str, size: int, values, opts: dict):
+    def __init__(self, name: str, size: int, values: Values, opts: Mapping[str, Any]):
         ca.Callback.__init__(self)
         self._size, self._values = size, values
         self.construct(name, opts)
 
-    def get_n_in(self):
+    def get_n_in(self) -> int:
         return 2
 
-    def get_n_out(self):
+    def get_n_out(self) -> int:
         return 1
 
-    def get_sparsity_in(self, i):
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
         return ca.Sparsity.dense(self._size, 1) if i == 0 else ca.Sparsity.dense(1, 1)
 
-    def get_sparsity_out(self, i):
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
         return ca.Sparsity.dense(1, self._size)
 
-    def eval(self, arg):
+    def eval(self, arg: Sequence[ca.DM]) -> list[ca.DM]:
         x = np.asarray(arg[0]).ravel()
         h = FD_STEP * np.maximum(1.0, np.abs(x))
         E = np.diag(h)
@@ -264,7 +283,7 @@ class _Gradient(ca.Callback):
         return [ca.DM((f[:n] - f[n:]) / (2 * h)).T]
 
 
-def _values_function(problem: Problem, grasp: Grasp):
+def _values_function(problem: Problem, grasp: Grasp) -> tuple[Values, int]:
     """Batched -PM of geometry vectors (B, size) -> (B,)."""
     hand = problem.hand
     k, m = len(hand.fingers), hand.dof
@@ -293,7 +312,7 @@ def _values_function(problem: Problem, grasp: Grasp):
             problem.torque_scale,
         )
         eps = None if measure == "epsilon" else np.zeros(B)
-        out = grasp_measures(G, J_h, W, problem.ellipsoids, measure, problem.gamma, eps)
+        out = grasp_measures(G, J_h, W, problem.ellipsoids, problem.measure, problem.gamma, eps)
         return -out["pm"]
 
     return values, 12 + m + 6 * k
@@ -304,7 +323,9 @@ def _values_function(problem: Problem, grasp: Grasp):
 # --------------------------------------------------------------------------------------------
 
 
-def _no_penetration(problem: Problem, grasp: Grasp, X_OP_sym, frames_sym):
+def _no_penetration(
+    problem: Problem, grasp: Grasp, X_OP_sym: ca.SX, frames_sym: list[list[ca.SX]]
+) -> list[ca.SX]:
     """Linearised clearance constraints (expressions >= 0) at the active link samples."""
     hand, mesh_O = problem.hand, problem.mesh_O
     samples = _samples(hand, None)
@@ -330,7 +351,9 @@ def _no_penetration(problem: Problem, grasp: Grasp, X_OP_sym, frames_sym):
     return out
 
 
-def _self_clearance(problem: Problem, grasp: Grasp, frames_sym, tips_sym):
+def _self_clearance(
+    problem: Problem, grasp: Grasp, frames_sym: list[list[ca.SX]], tips_sym: list[ca.SX]
+) -> tuple[list[ca.SX], np.ndarray]:
     r"""Linearised finger-against-finger clearances (expressions, each >= its bound).
 
     The hand's swept-sphere samples and fingertip spheres at the stage-1 posture; for every
@@ -341,17 +364,16 @@ def _self_clearance(problem: Problem, grasp: Grasp, frames_sym, tips_sym):
     their lower bounds (the start's own value where it is below; the re-check decides)."""
     hand = problem.hand
     samples = _samples(hand, None)
-    q = grasp.q[None]
-    x = [_sample_points(hand, q, samples)[0]] if samples.starts.size else []
-    radius = [samples.radius] if samples.starts.size else []
-    finger = [samples.finger] if samples.starts.size else []
-    part = [samples.owner] if samples.starts.size else []
     k, n_pieces = len(hand.fingers), len(samples.pieces)  # tips are parts n_pieces + i
-    x.append(forward_kinematics(hand, grasp.q)[:, :3, 3])
-    radius.append(np.array([f.fingertip.radius for f in hand.fingers]))
-    finger.append(np.arange(k))
-    part.append(n_pieces + np.arange(k))
-    x, radius, finger, part = (np.concatenate(a) for a in (x, radius, finger, part))
+    tips = forward_kinematics(hand, grasp.q)[:, :3, 3]
+    tip_radius = np.array([f.fingertip.radius for f in hand.fingers])
+    if samples.starts.size:
+        x = np.vstack([_sample_points(hand, grasp.q[None], samples)[0], tips])
+        radius = np.r_[samples.radius, tip_radius]
+        finger = np.r_[samples.finger, np.arange(k)]
+        part = np.r_[samples.owner, n_pieces + np.arange(k)]
+    else:
+        x, radius, finger, part = tips, tip_radius, np.arange(k), n_pieces + np.arange(k)
     pairs = cKDTree(x).query_pairs(SELF_ACTIVE + 2 * float(radius.max()), output_type="ndarray")
     a, b = pairs.T if len(pairs) else (np.zeros(0, dtype=int),) * 2
     keep = (finger[a] != finger[b]) & (finger[a] >= 0) & (finger[b] >= 0)
@@ -371,7 +393,9 @@ def _self_clearance(problem: Problem, grasp: Grasp, frames_sym, tips_sym):
     return out, np.array(lower)
 
 
-def _sphere_sx(samples, index: int, frames_sym, tips_sym) -> ca.SX:
+def _sphere_sx(
+    samples: Any, index: int, frames_sym: list[list[ca.SX]], tips_sym: list[ca.SX]
+) -> ca.SX:
     """The palm-frame centre (SX (3,)) of sphere ``index`` of :func:`_self_clearance`: a
     sample of the hand's pieces, then the fingertips."""
     if index >= len(samples.local):
@@ -381,7 +405,9 @@ def _sphere_sx(samples, index: int, frames_sym, tips_sym) -> ca.SX:
     return ca.mtimes(X[:3, :3], ca.DM(samples.local[index])) + X[:3, 3]
 
 
-def _internal_force(problem: Problem, grasp: Grasp, points, normals, f):
+def _internal_force(
+    problem: Problem, grasp: Grasp, points: list[Any], normals: list[Any], f: ca.SX
+) -> tuple[list[ca.SX], list[ca.SX]]:
     r"""Force closure as constraints (Cor. 2-5): G has full rank (checked afterwards) and an
     internal force lies inside the friction cones. With contact forces :math:`f_i` (object
     frame) :math:`\sum f_i = 0`, :math:`\sum p_i \times f_i = 0`, normal components summing to
@@ -427,7 +453,14 @@ def _initial_internal_force(problem: Problem, grasp: Grasp) -> np.ndarray:
     return (f / max(x[:, 0].sum(), 1e-12)).ravel()
 
 
-def _matrices_sx(problem: Problem, grasp: Grasp, X_PO, joint_frames, points, normals):
+def _matrices_sx(
+    problem: Problem,
+    grasp: Grasp,
+    X_PO: ca.SX,
+    joint_frames: list[list[ca.SX]],
+    points: list[Any],
+    normals: list[Any],
+) -> tuple[ca.SX, ca.SX]:
     """G (2.2-4) and J_h (2.2-10) as CasADi expressions of the decision variables; each
     contact frame's x axis from the coordinate axis least aligned with the stage-1 normal."""
     model = problem.contact_model
@@ -463,7 +496,7 @@ def _ipopt_options(exact: bool) -> dict:
     return options
 
 
-def _inverse(X):
+def _inverse(X: ca.SX) -> ca.SX:
     R, p = X[:3, :3], X[:3, 3]
     out = ca.SX.eye(4)
     out[:3, :3] = R.T
@@ -553,7 +586,8 @@ def _refine_round(
     geometry = ca.vertcat(
         ca.reshape(X_PO[:3, :].T, 12, 1), q, *[p for p in points], *[n for n in normals]
     )
-    lifted, why_not = None, "finite differences asked for"
+    lifted: LiftedMeasure | None = None
+    why_not: str | None = "finite differences asked for"
     if derivatives == "exact" and not hand.planar:
         lifted, why_not = _lifted(problem, grasp, nlp, X_PO, frames, points, normals)
     elif hand.planar:
@@ -593,7 +627,9 @@ class _NLP:
     ubg: np.ndarray
     callback: Any = None  # the objective's casadi.Callback, kept alive with the NLP
 
-    def add(self, w: ca.SX, w0, lower, upper, equations: ca.SX) -> None:
+    def add(
+        self, w: ca.SX, w0: np.ndarray, lower: np.ndarray, upper: np.ndarray, equations: ca.SX
+    ) -> None:
         """Append variables w (start w0, bounds) and equations (= 0)."""
         self.z, self.x0 = ca.vertcat(self.z, w), np.r_[self.x0, w0]
         self.lbx, self.ubx = np.r_[self.lbx, lower], np.r_[self.ubx, upper]
@@ -602,7 +638,15 @@ class _NLP:
         self.lbg, self.ubg = np.r_[self.lbg, np.zeros(n)], np.r_[self.ubg, np.zeros(n)]
 
 
-def _lifted(problem: Problem, grasp: Grasp, nlp: _NLP, X_PO, frames, points, normals):
+def _lifted(
+    problem: Problem,
+    grasp: Grasp,
+    nlp: _NLP,
+    X_PO: ca.SX,
+    frames: list[list[ca.SX]],
+    points: list[Any],
+    normals: list[Any],
+) -> tuple[LiftedMeasure | None, str | None]:
     """PM's lifted program (:func:`planner.lifted.lifted_pm`) at the start, its variables and
     equations added to ``nlp``; or None and why there is none."""
     hand = problem.hand
@@ -610,15 +654,21 @@ def _lifted(problem: Problem, grasp: Grasp, nlp: _NLP, X_PO, frames, points, nor
     G0, J0 = (np.asarray(a) for a in ca.Function("GJ", [nlp.z], [G_sx, J_sx])(nlp.x0))
     n_i = wrench_basis(problem.contact_model).shape[1]
     blocks = row_blocks(finger_columns(hand), n_i, hand.dof)
-    opts = problem.options
-    lifted, why_not = lifted_pm(opts.measure, problem.ellipsoids, problem.gamma, G0, J0, blocks)
+    lifted, why_not = lifted_pm(problem.measure, problem.ellipsoids, problem.gamma, G0, J0, blocks)
     if lifted is not None:
         equations = lifted.constraints(G_sx, J_sx, lifted.w)
         nlp.add(lifted.w, lifted.w0, lifted.lower, lifted.upper, equations)
     return lifted, why_not
 
 
-def _solve(nlp: _NLP, objective, lifted, why_not, values, geometry):
+def _solve(
+    nlp: _NLP,
+    objective: ca.SX,
+    lifted: LiftedMeasure | None,
+    why_not: str | None,
+    values: Values,
+    geometry: ca.SX,
+) -> tuple[np.ndarray, dict[str, Any]]:
     """IPOPT on the NLP from its start: the solution (p,) and what the report says of it."""
     options = _ipopt_options(lifted is not None)
     solver = ca.nlpsol("refine", "ipopt", {"x": nlp.z, "f": objective, "g": nlp.g}, options)
@@ -635,7 +685,9 @@ def _solve(nlp: _NLP, objective, lifted, why_not, values, geometry):
     }
 
 
-def _pose_variables(motion, grasp: Grasp):
+def _pose_variables(
+    motion: Any, grasp: Grasp
+) -> tuple[ca.SX, ca.SX, np.ndarray, np.ndarray, np.ndarray]:
     """The object pose's decision variables and X_PO (SX 4 x 4) of them, with their bounds
     and start: a constrained motion's coordinates s, or a palm-frame twist from the stage-1
     pose (the translation in units of its largest step: variables of order 1)."""
@@ -652,10 +704,14 @@ def _pose_variables(motion, grasp: Grasp):
     return s, X_PO, -step, step, np.zeros(6)
 
 
-def _surface_contacts(problem: Problem, grasp: Grasp, uv):
+def _surface_contacts(
+    problem: Problem, grasp: Grasp, uv: ca.SX
+) -> tuple[list[Any], list[Any], list[float]]:
     """Each contact point and outward normal (SX (3,)) on its quadric patch, as functions of
     (u, v) in patch radii, with the (u, v) bound (fixed contacts: the stage-1 ones)."""
-    points, normals, bounds_uv = [], [], []
+    points: list[Any] = []
+    normals: list[Any] = []
+    bounds_uv: list[float] = []
     for i, finger in enumerate(problem.hand.fingers):
         p0, n0 = grasp.points_O[i], grasp.normals_O[i]
         if uv.numel() == 0:
@@ -671,7 +727,15 @@ def _surface_contacts(problem: Problem, grasp: Grasp, uv):
     return points, normals, bounds_uv
 
 
-def _constraints(problem: Problem, grasp: Grasp, q, X_PO, points, normals, f):
+def _constraints(
+    problem: Problem,
+    grasp: Grasp,
+    q: ca.SX,
+    X_PO: ca.SX,
+    points: list[Any],
+    normals: list[Any],
+    f: ca.SX,
+) -> tuple[list[list[ca.SX]], ca.SX, np.ndarray, np.ndarray]:
     """The joint frames (per finger, SX) and the NLP's constraints g with their bounds:
     fingertip centres on the contacts, force closure, no penetration of the object, no finger
     against another, the cones."""
@@ -717,6 +781,7 @@ class _BackOnTheMesh:
         X_new, p_new, n_new = (np.asarray(a) for a in self.pose_fn(z))
         q_new, faces = z[self.joints], grasp.faces
         if problem.options.contacts is None:
+            assert problem.mesh_O is not None  # contacts are searched on a mesh
             p_new, faces, _ = closest_surface_points(problem.mesh_O, p_new)
             n_new = outward_face_normals(problem.mesh_O)[faces]
         else:

@@ -32,8 +32,10 @@ Objective
     (:func:`planner.search.grasp_measures`) sits inside a :class:`casadi.Callback`, its
     gradient by batched central differences, with a limited-memory Hessian. IPOPT stops on its
     iteration count (:data:`MAX_ITER_EXACT`, :data:`MAX_ITER`), never on the clock, so that the
-    same grasp refines to the same grasp however busy the machine is. Variables are of order 1:
-    the translation in units of its largest step, (u, v) in patch radii.
+    same grasp refines to the same grasp however busy the machine is. With exact derivatives
+    a kept step is refined again from the kept grasp, re-anchored there (:data:`ROUNDS`).
+    Variables are of order 1: the translation in units of its largest step, (u, v) in patch
+    radii.
 
 Afterwards the refined grasp is **put back on the mesh** (each contact projected to its
 closest surface point, the mesh's face normal taken), the inverse kinematics re-solved from the
@@ -91,12 +93,13 @@ MAX_ITER = 20
 """IPOPT iterations per refinement with finite differences (the only bound on its work)."""
 MAX_ITER_EXACT = 300
 """IPOPT iterations per round of a refinement with exact derivatives."""
-ROUNDS = 2
-"""NLP rounds of a refinement with exact derivatives, at most: a round that stops at its
-iteration limit with a step kept is followed by one from the kept grasp (the NLP linearises
-the clearances and anchors the surface patches at its start; maximising PM also tends to
-points where the start's lifted forms are nearly degenerate, and the next round's are
-rebuilt there)."""
+ROUNDS = 3
+"""NLP rounds of a refinement with exact derivatives, at most. The NLP linearises the
+clearances and anchors the surface patches and the lifted forms at its start, and its trust
+region is small (:data:`POSE_STEP`, :data:`PATCH_FACTOR`): a kept step is followed by a
+second round from the kept grasp, and a third only when the second stopped at its iteration
+limit (maximising PM tends to points where the start's lifted forms are nearly degenerate;
+the next round's are rebuilt there)."""
 CONE_MARGIN = 0.8
 """The NLP keeps the internal force inside cones narrowed to this fraction of mu_e (times
 cos(pi/m), the inscribed cone's inner circle): room for mu_e and the normals to change when
@@ -537,13 +540,14 @@ def refine_grasp(
         )
     kept, out = _refine_round(problem, grasp, derivatives)
     rounds = 1
-    # a round stopped at its iteration limit with a step kept: again from the kept grasp,
-    # its surface patches, linearised clearances and lifted program re-anchored there
+    # a step kept: again from the kept grasp, the surface patches, linearised clearances and
+    # lifted program re-anchored there; after the second round only while the last one
+    # stopped at its iteration limit
     while (
         kept is not None
         and rounds < ROUNDS
         and out["derivatives"] == "exact"
-        and out["status"] == "Maximum_Iterations_Exceeded"
+        and (rounds == 1 or out["status"] == "Maximum_Iterations_Exceeded")
     ):
         again, second = _refine_round(problem, kept, derivatives)
         rounds += 1

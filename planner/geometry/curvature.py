@@ -649,11 +649,13 @@ def _neighbourhoods(
     """
     m = len(cloud.points)
     _, idx = cloud.tree.query(centres, k=k, distance_upper_bound=radius)
+    idx = np.asarray(idx)  # (n, k): scipy's stub also allows a scalar
     nbr_normals = np.take(cloud.normals_padded, idx, axis=0)  # 4x faster than [idx]
     same = (idx < m) & (_rowdot(nbr_normals, normals) > FAR_SIDE_COS)
     short = np.flatnonzero(same.sum(axis=1) < MIN_SAMPLES)
     if len(short):
         dist_s, idx_s = cloud.tree.query(centres[short], k=min(k, m))
+        dist_s, idx_s = np.asarray(dist_s), np.asarray(idx_s)  # arrays, as above
         if idx_s.ndim == 1:
             dist_s, idx_s = dist_s[:, None], idx_s[:, None]
         same_s = _rowdot(cloud.normals_padded[idx_s], normals[short]) > FAR_SIDE_COS
@@ -699,7 +701,7 @@ def _fit_chunk(
     A, b, L = np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 3, 3))
     for rows, width in _blocks_by_width(w):
         A[rows], b[rows], L[rows] = _normal_equations(
-            cloud, *(x[rows, :width] for x in (idx, w, nbr_normals)),
+            cloud, idx[rows, :width], w[rows, :width], nbr_normals[rows, :width],
             centres[rows], normals[rows], radius,
         )  # fmt: skip
     coeffs, degenerate = _solve_fit(A, b)
@@ -996,6 +998,7 @@ class ShapeOperatorField:
         centres = self._origin + (cells - _VOXEL_OFFSET + 0.5) * self.voxel
         k = min(FIELD_NEIGHBOURS, len(self))
         dist, idx = self.sites.tree.query(centres, k=k)
+        dist, idx = np.asarray(dist), np.asarray(idx)  # (m, k): scipy's stub allows scalars
         if k == 1:
             dist, idx = dist[:, None], idx[:, None]
         w = 1.0 / (dist**2 + (1e-3 * self._spacing) ** 2)

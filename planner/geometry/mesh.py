@@ -858,7 +858,7 @@ def _consistently_wound(faces: np.ndarray, table: _EdgeTable) -> tuple[np.ndarra
 def _adjacent_face_pairs(table: _EdgeTable) -> tuple[np.ndarray, np.ndarray]:
     """Pairs (k, 2) of faces sharing an edge used by exactly two faces, and whether the pair is
     inconsistently wound (both traverse the edge the same way)."""
-    shared = np.nonzero(table.counts[table.inverse] == 2)[0]
+    shared: np.ndarray = np.nonzero(table.counts[table.inverse] == 2)[0]
     shared = shared[np.argsort(table.inverse[shared], kind="stable")].reshape(-1, 2)
     pairs = shared // 3
     parity = table.forward[shared[:, 0]] == table.forward[shared[:, 1]]
@@ -935,6 +935,7 @@ def _pieces_to_flip(
     np.minimum.at(low, pieces, corners.min(axis=1))
     np.maximum.at(high, pieces, corners.max(axis=1))
     inside = (low[:, None] >= low[None]).all(axis=2) & (high[:, None] <= high[None]).all(axis=2)
+    inside = np.asarray(inside)  # (n, n): numpy's stub of .all(axis=) also allows a scalar
     np.fill_diagonal(inside, False)  # inside[i, j]: piece i lies in piece j's box
     outer = closed & ~(inside & closed[None]).any(axis=1)
     flip = outer & (volume < 0)
@@ -1085,6 +1086,7 @@ def _report(
     consistent = stats["inconsistent"] == 0
     volume = float(_signed_volumes(vertices, faces).sum()) if closed else None
     bodies = stats["bodies"]
+    low, high = ((float(x), float(y), float(z)) for x, y, z in mesh.bounds)
     report = MeshReport(
         source=label,
         file_type=file_type,
@@ -1103,7 +1105,7 @@ def _report(
         euler_number=len(vertices) - stats["edges"] + len(faces),
         area=float(mesh.area),
         volume=volume,
-        bounds=tuple(tuple(float(x) for x in row) for row in mesh.bounds),
+        bounds=(low, high),
         scale=scale,
     )
     fields = dict(report.__dict__)

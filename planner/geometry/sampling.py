@@ -173,6 +173,7 @@ def sample_surface_contacts(
         ]
         if missing:
             raise InputError(f"weight='mu_e' needs {', '.join(missing)}")
+        assert fingertip is not None and patch_radius is not None and mu0 is not None  # checked
         tip = Fingertip.parse(fingertip)
         a = float(patch_radius)
         if not math.isfinite(a) or a <= 0:
@@ -219,6 +220,7 @@ def sample_surface_contacts(
         else:
             first, faces = points[:, None, :], face[:, None]
         if weight == "mu_e" and len(first):
+            assert tip is not None and a is not None  # set for weight="mu_e" (above)
             factor = _friction_factor(mesh, first.reshape(-1, 3), faces.reshape(-1), tip, a)
             accept = rng.random(len(first)) < factor.reshape(len(first), -1).prod(axis=1)
             first, faces = first[accept], faces[accept]

@@ -13,8 +13,11 @@ This is Section 3.1's procedure (1)-(3) on a real mesh
    probability proportional to :math:`\mu_e/\mu_0 = g(\hat c)` (a-8), so that edges and
    corners, where Appendix A says grasps are poor, are rarely tried; the other fingers take
    distinct pool points near its antipode (within the spread of the hand's other fingertips),
-   again weighted by g. A fraction :data:`UNIFORM_FRACTION` of the sets is drawn without the
-   antipodal bias. Each set is tried in two finger orders (the hand's chirality).
+   again weighted by g, and kept as far apart as the hand's fingertips must be (among the
+   antipode's :data:`NEIGHBOURS` nearest pool points, or its :data:`WIDE_NEIGHBOURS` nearest
+   where those lie too close together, as on thin objects). A fraction
+   :data:`UNIFORM_FRACTION` of the sets is drawn without the antipodal bias. Each set is
+   tried in two finger orders (the hand's chirality).
 2. **Cheap rejections.** The fingertip centres :math:`p_i + r_i n_i` must be at distances
    that the hand's fingertips can take at all (bounds from forward kinematics of random
    postures); the set must be in force closure with the effective friction
@@ -100,6 +103,11 @@ UNIFORM_FRACTION = 0.25
 """Share of contact sets drawn without the antipodal bias."""
 NEIGHBOURS = 64
 """Pool points considered around an antipode."""
+WIDE_NEIGHBOURS = 512
+"""Pool points considered around an antipode whose nearest ``NEIGHBOURS`` hold no
+fingertip placements far enough apart (a dense pool on a small or thin object: on the
+adjustable wrench's handle the nearest 64 lie within about 1 cm of the antipode, while the
+fingertips keep 1.8 cm apart)."""
 FK_SAMPLES = 4096
 """Random postures behind the fingertip distance bounds."""
 DISTANCE_SLACK = 0.05
@@ -460,15 +468,20 @@ def sample_contact_sets(
         anchor = model.partner[first]
         has = anchor >= 0
         first, anchor = first[has], anchor[has]
-        m = min(NEIGHBOURS, len(model))
-        dist, nbr = model.tree.query(model.points[anchor], k=m)
-        nbr = np.asarray(nbr)  # (s, m) indices: scipy's stub also allows a scalar
-        valid = dist <= geometry.spread
-        valid &= np.einsum("snj,sj->sn", model.normals[nbr], model.normals[first]) < 0.0
-        keys = np.where(valid, rng.random(nbr.shape) ** (1.0 / weights[nbr]), -1.0)
-        chosen, enough = _separated_picks(model.points, nbr, keys, len(others),
-                                          _separation(geometry))  # fmt: skip
+        separation = _separation(geometry)
+        nbr, keys = _neighbour_keys(model, geometry, first, anchor, NEIGHBOURS, weights, rng)
+        chosen, enough = _separated_picks(model.points, nbr, keys, len(others), separation)
         plain, plain_enough = _separated_picks(model.points, nbr, keys, len(others), 0.0)
+        short = np.flatnonzero(~enough)
+        if short.size and len(model) > NEIGHBOURS:
+            # a dense pool on a small or thin object: the nearest neighbours lie too close
+            # together for separated fingertips, but the spread may hold some further out
+            nbr, keys = _neighbour_keys(
+                model, geometry, first[short], anchor[short], WIDE_NEIGHBOURS, weights, rng
+            )
+            wide, wide_enough = _separated_picks(model.points, nbr, keys, len(others), separation)
+            chosen[short[wide_enough]] = wide[wide_enough]
+            enough[short[wide_enough]] = True
         chosen = np.where(enough[:, None], chosen, plain)  # separated where it can be
         enough |= plain_enough
         first, chosen = first[enough], chosen[enough]
@@ -485,6 +498,27 @@ def sample_contact_sets(
             idx = idx[distinct]
         out.append(np.repeat(idx[:, None, :], 2, axis=1))
     return np.concatenate(out) if out else np.zeros((0, 2, k), dtype=int)
+
+
+def _neighbour_keys(
+    model: ObjectModel,
+    geometry: HandGeometry,
+    first: np.ndarray,
+    anchor: np.ndarray,
+    count: int,
+    weights: np.ndarray,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ``count`` pool points nearest each antipode ``anchor`` (S,) and their random
+    sampling keys (S, count), ``u ** (1 / weight)`` for a uniform u (weighted sampling
+    without replacement, by decreasing key), -1 for those that may not be taken: further
+    than the hand's spread from the antipode, or facing the same way as ``first``."""
+    m = min(count, len(model))
+    dist, nbr = model.tree.query(model.points[anchor], k=m)
+    nbr = np.asarray(nbr)  # (s, m) indices: scipy's stub also allows a scalar
+    valid = dist <= geometry.spread
+    valid &= np.einsum("snj,sj->sn", model.normals[nbr], model.normals[first]) < 0.0
+    return nbr, np.where(valid, rng.random(nbr.shape) ** (1.0 / weights[nbr]), -1.0)
 
 
 def _separation(geometry: HandGeometry) -> float:

@@ -132,3 +132,38 @@ def test_bad_arguments(box, kwargs, match):
     count = args.pop("count")
     with pytest.raises(ValueError, match=match):
         sample_surface_contacts(box, count, **args)
+
+
+def test_antipodal_sets_on_a_thin_plate_keep_the_fingertips_apart(tmp_path, monkeypatch):
+    """A dense pool on a thin plate (20 x 4 x 1.2 cm): the 64 pool points nearest an antipode
+    lie within about a centimetre of it, on both faces; the sampler then looks further out
+    (up to the hand's spread) so that the two non-opposing fingertips keep the distance the
+    hand allows between them (1.8 cm for the three-finger hand). Nearly every antipode asked
+    for gives a set (180 of 288 did when only the nearest 64 were looked at), and over 90% of
+    all sets are ones the hand can take (69% then)."""
+    from planner.geometry.mesh import load_mesh
+    from planner.hands.description import load_hand
+    from planner.search import (
+        UNIFORM_FRACTION,
+        hand_geometry,
+        prepare_object,
+        reachable_distances,
+        sample_contact_sets,
+    )
+
+    monkeypatch.setenv("GRASP_PLANNER_CACHE", str(tmp_path))
+    path = tmp_path / "plate.stl"
+    trimesh.creation.box(extents=(0.2, 0.04, 0.012)).export(path)
+    model = prepare_object(load_mesh(str(path)), pool_size=1024, seed=0)
+    geometry = hand_geometry(load_hand("three-finger"))
+    sets = sample_contact_sets(model, geometry, 384, np.ones(len(model)), np.random.default_rng(0))
+    anti = sets[np.any(sets[:, 0] != sets[:, 1], axis=1)]  # two assignments: antipodal sets
+    others = list(geometry.others)
+    gap = np.linalg.norm(
+        model.points[anti[:, 0, others[0]]] - model.points[anti[:, 0, others[1]]], axis=1
+    )
+    asked = 384 - round(UNIFORM_FRACTION * 384)  # the others are uniform sets
+    assert len(anti) >= 0.95 * asked
+    assert np.all(gap >= geometry.lower[others[0], others[1]])
+    idx = sets[:, 0]
+    assert reachable_distances(geometry, model.points[idx], model.normals[idx]).mean() > 0.9

@@ -444,9 +444,15 @@ def _trust_region_maximiser(
     def excess(lam: float) -> float:
         return float(np.linalg.norm(gv / (lam - h))) - 1.0
 
-    # |u(lambda)| falls from +inf at h_max to at most 1 at h_max + |g|
-    lo, hi = h[-1] + 1e-12 * abs(gv[-1]), h[-1] + np.linalg.norm(g)
-    lam = brentq(excess, lo, hi, xtol=1e-15 * max(abs(hi), 1.0), rtol=4 * np.finfo(float).eps)
+    # |u(lambda)| falls from +inf at h_max: it is at least 1 at h_max + |gv_max| (its last
+    # term alone is 1) and at most 1 at h_max + |g| (every denominator is at least |g|)
+    lo, hi = h[-1] + abs(gv[-1]), h[-1] + np.linalg.norm(g)
+    if excess(lo) <= 0.0:  # g along the last eigenvector (lo = hi), up to rounding
+        lam = lo
+    elif excess(hi) >= 0.0:
+        lam = hi
+    else:
+        lam = brentq(excess, lo, hi, xtol=1e-15 * max(abs(hi), 1.0), rtol=4 * np.finfo(float).eps)
     return V @ (gv / (lam - h)), float(lam)
 
 

@@ -6,6 +6,8 @@ refused with a reason."""
 
 from __future__ import annotations
 
+import warnings
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -308,3 +310,44 @@ def test_the_frames_of_the_refinement_are_those_of_the_numpy_code(hand):
     np.testing.assert_allclose(np.asarray(ca.evalf(G)), grasp_map(
         p, contact_frames(n, inward=False), "pcwf"), atol=1e-12)  # fmt: skip
     np.testing.assert_allclose(np.asarray(ca.evalf(J)), _numpy_J(hand, q, X_PO, p, n), atol=1e-12)
+
+
+@pytest.mark.parametrize("c_scale", [1.0, 1e-6])
+def test_the_trust_region_maximiser_is_the_maximum_over_the_ball(c_scale):
+    """u* maximises (c + D u)^T P^-1 (c + D u) over |u| <= 1: against a dense sampling of the
+    unit sphere (the maximum of a convex function lies on it), also where c is so small that
+    h_max + 1e-12 |g| rounds to h_max (the old bracket then divided by zero); and the
+    multiplier satisfies (lambda I - H) u = g with |u| = 1."""
+    from planner.lifted import _trust_region_maximiser
+
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(3, 3))
+    P = A @ A.T + 0.1 * np.eye(3)
+    D, c = rng.normal(size=(3, 3)), c_scale * rng.normal(size=3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no division by zero on the way
+        u, lam = _trust_region_maximiser(P, D, c)
+    H, g = D.T @ np.linalg.solve(P, D), D.T @ np.linalg.solve(P, c)
+    np.testing.assert_allclose(np.linalg.norm(u), 1.0, atol=1e-9)
+    np.testing.assert_allclose((lam * np.eye(3) - H) @ u, g, rtol=1e-8, atol=1e-8 * np.abs(g).max())
+    v = rng.normal(size=(200_000, 3))
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+
+    def value(U):
+        W = c + U @ D.T
+        return np.einsum("ij,ij->i", W, np.linalg.solve(P, W.T).T)
+
+    assert value(u[None])[0] >= value(v).max() * (1 - 1e-12)
+    assert value(u[None])[0] <= value(v).max() * (1 + 1e-3)
+
+
+def test_the_trust_region_maximiser_with_g_along_the_top_eigenvector():
+    """g parallel to H's top eigenvector: the multiplier is h_max + |g| (the bracket's two
+    ends coincide) and u is g's direction."""
+    from planner.lifted import _trust_region_maximiser
+
+    P, D = np.eye(3), np.diag([1.0, 2.0, 3.0])
+    c = np.array([0.0, 0.0, 0.5])  # g = D^T c = (0, 0, 1.5), along the eigenvector of h = 9
+    u, lam = _trust_region_maximiser(P, D, c)
+    np.testing.assert_allclose(u, [0.0, 0.0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(lam, 9.0 + 1.5, rtol=1e-12)

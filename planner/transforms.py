@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike
 from planner.errors import InputError
 
 __all__ = [
+    "cross",
     "planar_rotation",
     "planar_twist_transform",
     "planar_wrench_transform",
@@ -48,6 +49,18 @@ def skew(w: np.ndarray) -> np.ndarray:
     S[..., 1, 0], S[..., 1, 2] = w[..., 2], -w[..., 0]
     S[..., 2, 0], S[..., 2, 1] = -w[..., 1], w[..., 0]
     return S
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    r""":math:`a \times b = S(a) b` (2.1-8) over the last axis, shape (..., 3) broadcast.
+
+    The same products and differences as ``numpy.cross`` (so the same bits), without its
+    axis handling, which costs most of the time on the small batches of the inverse
+    kinematics' Jacobians.
+    """
+    a1, a2, a3 = a[..., 0], a[..., 1], a[..., 2]
+    b1, b2, b3 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1], axis=-1)
 
 
 def unskew(S: np.ndarray) -> np.ndarray:

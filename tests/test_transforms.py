@@ -116,3 +116,15 @@ def test_transforms_broadcast_over_batches(rng):
     assert T.shape == (5, 6, 6)
     for i in range(5):
         assert np.allclose(T[i], wrench_transform(R[i], p[i]))
+
+
+def test_cross_is_numpys_cross_to_the_bit_and_s_a_b():
+    """planner.transforms.cross: the same bits as numpy.cross, broadcast over leading axes,
+    and a x b = S(a) b (2.1-8)."""
+    from planner.transforms import cross, skew
+
+    rng = np.random.default_rng(7)
+    a, b = rng.normal(size=(4, 5, 3)), rng.normal(size=(5, 3))
+    assert np.array_equal(cross(a, b), np.cross(a, b))
+    assert np.array_equal(cross(b[0], a), np.cross(b[0], a))
+    np.testing.assert_allclose(cross(a, b), np.einsum("...ij,...j->...i", skew(a), b), atol=1e-15)

@@ -21,6 +21,7 @@ Conventions (docs/conventions.md#joint-order):
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -28,7 +29,7 @@ import numpy as np
 from planner.errors import InputError
 from planner.grasp import contact_jacobian, hand_jacobian
 from planner.hands.model import Finger, Hand, Joint
-from planner.transforms import planar_twist_transform, skew, twist_transform
+from planner.transforms import cross, planar_twist_transform, skew, twist_transform
 
 __all__ = [
     "PLANAR_ROWS",
@@ -130,10 +131,20 @@ def _motion(joint_type: str, axis: np.ndarray, value: np.ndarray) -> np.ndarray:
         M[..., :3, :3] = np.eye(3)
         M[..., :3, 3] = value[..., None] * axis
         return M
-    K = skew(axis)
+    K, KK = _rodrigues_terms(np.asarray(axis, float).tobytes())
     s, c = np.sin(value)[..., None, None], np.cos(value)[..., None, None]
-    M[..., :3, :3] = np.eye(3) + s * K + (1.0 - c) * (K @ K)
+    M[..., :3, :3] = np.eye(3) + s * K + (1.0 - c) * KK
     return M
+
+
+@lru_cache(maxsize=1024)
+def _rodrigues_terms(axis: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """S(axis) and S(axis)^2 (3, 3) of Rodrigues' formula, for the axis's float64 bytes (a
+    joint's axis is fixed: computed once, not at every evaluation of the chain)."""
+    K = skew(np.frombuffer(axis))
+    KK = K @ K
+    K.flags.writeable = KK.flags.writeable = False  # shared by every call
+    return K, KK
 
 
 def _moved(
@@ -188,7 +199,7 @@ def _palm_jacobian(finger: Finger, frames: list, p_tip: np.ndarray, n_i: int) ->
         if joint.type == "prismatic":
             J[..., :3, col] += a * w
         else:
-            J[..., :3, col] += a * np.cross(w, p_tip - X[..., :3, 3])
+            J[..., :3, col] += a * cross(w, p_tip - X[..., :3, 3])
             J[..., 3:, col] += a * w
     return J
 

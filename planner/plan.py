@@ -1128,18 +1128,8 @@ def plan(
             r |= _placement(refined[id(r)], ranked, top)
     timings["total"] = time.perf_counter() - start
     report("done", 1, 1)
-    reason = None
-    if not top:
-        reason = counts.reason() if counts.scored == 0 else "no scored grasp passed the checks"
-        if budget_cut:
-            reason += " (the time budget ended the search early)"
     held = top if verification is None else top[: verification["held"]]
-    if top and not held:
-        assert verification is not None  # without it, held is top
-        reason = (
-            f"none of the {verification['tried']} best ranked grasps held in MuJoCo under the "
-            f"{options.verify!r} protocol (each grasp's taking.verification says why)"
-        )
+    reason = _not_found_reason(top, held, counts, budget_cut, verification, options.verify)
     return PlanResult(
         found=bool(held),
         reason=reason,
@@ -1255,6 +1245,31 @@ def _with_taking(problem: Problem, grasp: Grasp) -> Grasp:
             problem.mu_torsion0, problem.mu0,
         ),
     )  # fmt: skip
+
+
+def _not_found_reason(
+    top: list[Grasp],
+    held: list[Grasp],
+    counts: StageCounts,
+    budget_cut: list[str],
+    verification: dict | None,
+    protocol: str | None,
+) -> str | None:
+    """Why a plan found nothing (None when it found a grasp): what stage 1's counts say, or
+    that no ranked grasp held in MuJoCo; and whether the time budget cut the search."""
+    if held:
+        return None
+    if not top:
+        reason = counts.reason() if counts.scored == 0 else "no scored grasp passed the checks"
+        return reason + (" (the time budget ended the search early)" if budget_cut else "")
+    assert verification is not None  # without it, held is top
+    reason = (
+        f"none of the {verification['tried']} best ranked grasps held in MuJoCo under the "
+        f"{protocol!r} protocol (each grasp's taking.verification says why)"
+    )
+    if budget_cut:
+        reason += "; the time budget ended the search early, so fewer were ranked"
+    return reason
 
 
 def _taken_first(grasp: Grasp) -> tuple[bool, bool]:

@@ -151,8 +151,9 @@ def test_planned_grasp_rechecked_independently(mug_plan):
 
 def test_result_is_never_worse_than_the_best_sample_and_ranked(mug_plan):
     _, result = mug_plan
-    # ranked: the grasps the hand can squeeze as planned first, each part by PM
-    keys = [(not g.taking["holdable"], -g.pm) for g in result.top]
+    # ranked: the grasps the hand can squeeze as planned first, then those whose approach
+    # and closing clear the object, each part by PM
+    keys = [(not g.taking["holdable"], not g.taking["collision_free"], -g.pm) for g in result.top]
     assert keys == sorted(keys)
     assert result.top[0] is result.grasp
     for g in result.top:
@@ -313,6 +314,35 @@ def test_a_refinement_the_budget_skips_is_reported_and_flagged(monkeypatch):
         assert r["status"] == "skipped" and not r["accepted"] and r["iterations"] == 0
         assert r["rounds"] == 0
     assert result.found and result.grasp.stage == "sampled"
+
+
+def test_none_held_under_a_cut_budget_says_the_budget_cut_the_ranking(monkeypatch):
+    """With physics in the loop, when no ranked grasp holds and the budget cut the search,
+    the reason says both (fewer grasps were ranked than a full search would have); without
+    a cut it says only the first. MuJoCo is replaced by a verdict that never holds."""
+    import planner.plan as plan_module
+    import planner.taking as taking_module
+
+    monkeypatch.setattr(
+        taking_module, "verification", lambda *a, **k: {"success": False, "wall_seconds": 0.0}
+    )
+    options = PlanOptions(candidates=64, refine=1, seed=1, time_budget=600.0, verify="strict")
+    uncut = plan("sample:box", "three-finger", "lift_and_place", options)
+    real = plan_module._refinements
+
+    def late(problem, top, end, budget_cut, report):
+        return real(problem, top, end - 1e6, budget_cut, report)  # the budget ended long ago
+
+    monkeypatch.setattr(plan_module, "_refinements", late)
+    cut = plan("sample:box", "three-finger", "lift_and_place", options)
+    for result in (uncut, cut):
+        assert not result.found and result.grasp is None
+        assert result.reason.startswith("none of the ")
+        assert "held in MuJoCo under the 'strict' protocol" in result.reason
+    assert not uncut.budget_exhausted and "time budget" not in uncut.reason
+    assert cut.budget_exhausted and cut.reason.endswith(
+        "the time budget ended the search early, so fewer were ranked"
+    )
 
 
 def test_a_search_cut_by_the_time_budget_says_so():

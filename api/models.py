@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal, TypeAlias, Union
 
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Discriminator,
     Field,
@@ -383,9 +384,27 @@ SERVICE_MAXIMA = {
 
 
 def _option_annotation(spec: OptionSpec) -> Any:
-    """The pydantic type of an option of the table: its type or its choices, or None."""
+    """The pydantic type of an option of the table: its type or its choices, or None. A
+    free-form string option (``fingers``) of another type is refused with what it allows
+    (its help), not only "a valid string"."""
     kind = Literal[spec.choices] if spec.choices is not None else spec.type
+    if spec.type is str and spec.choices is None:
+        kind = Annotated[str, BeforeValidator(_string_option(spec))]
     return kind | None if spec.nullable else kind
+
+
+_JSON_KINDS = {bool: "a boolean", int: "an integer", float: "a number", list: "a list",
+               dict: "an object", type(None): "null"}  # fmt: skip
+
+
+def _string_option(spec: OptionSpec) -> Any:
+    def check(value: Any) -> Any:
+        if not isinstance(value, str) and not (value is None and spec.nullable):
+            kind = _JSON_KINDS.get(type(value), type(value).__name__)
+            raise ValueError(f"expected a string ({spec.help}), got {kind}")
+        return value
+
+    return check
 
 
 def _option_field(spec: OptionSpec) -> Any:

@@ -235,6 +235,36 @@ def test_bad_plans_are_422_naming_the_field(client, change, detail):
     assert problem["detail"].startswith(field)  # the detail names the field first
 
 
+@pytest.mark.parametrize(
+    ("fingers", "detail"),
+    [
+        ("pinky", "options.fingers: hand 'three-finger' has no finger 'pinky'; allowed: "),
+        ("finger1,pinky,thumb", "options.fingers: hand 'three-finger' has no finger 'pinky'"),
+        ("finger1,finger2", "cannot hold an object in force closure"),
+        ("thumb,thumb,finger1", "options.fingers: a finger is named twice"),
+        ("", "options.fingers: expected 'all', 'auto' or "),
+        (3, "options.fingers: Value error, expected a string (the fingers that touch"),
+        (["finger1", "thumb"], "options.fingers: Value error, expected a string"),
+        (None, "options.fingers: Value error, expected a string"),
+    ],
+)
+def test_a_bad_fingers_option_is_422_naming_the_field_and_the_allowed_values(
+    client, fingers, detail
+):
+    hand = load_hand("three-finger")
+    for path in ("/v1/plans?wait=true", "/v1/plans"):  # refused before it is queued
+        response = client.post(path, json=with_options(fingers=fingers))
+        problem = assert_problem(response, 422, detail)
+        assert problem["detail"].startswith("options.fingers: "), problem["detail"]
+        text = problem["detail"]
+        if isinstance(fingers, str):  # the hand's own finger names are the allowed values
+            assert "'all', 'auto'" in text
+            assert all(f.name in text.split("allowed")[-1] for f in hand.fingers), text
+        else:  # a wrong type: what the option takes
+            assert "all, auto" in text and "finger names separated by commas" in text
+    assert client.get("/v1/plans").json()["plans"] == []  # nothing was stored or queued
+
+
 def test_planar_hand_is_422_with_the_planners_message(client):
     response = client.post("/v1/plans", json={**BOX_PLAN, "hand": "planar-two-finger"})
     assert_problem(response, 422, "planar")

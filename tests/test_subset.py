@@ -9,9 +9,12 @@ frame unchanged), one whose follower is idle and leader active is refused; ``fin
 MuJoCo holds the idle joints at their values (vendor and generated scenes are both built
 by ``planner.physics.scene``, from the full hand); its exports name the idle joints at their
 values and ``evaluate`` of its JSON gives its measures; unknown finger names and too few
-fingers are refused naming the allowed values; "auto" returns the full hand's plan when it
-finds one; and (slow) the Allegro hand, which finds nothing with four fingers on a few YCB
-objects, finds grasps with thumb, index and middle that start without penetration.
+fingers are refused naming the allowed values; a subset hand written as a description
+(``hand_to_dict``, through JSON) and read back keeps its active fingers, its idle joints and
+their values, its constant couplings, its full hand and its idle geometry; "auto" returns
+the full hand's plan when it finds one; and (slow) the Allegro hand, which finds nothing
+with four fingers on a few YCB objects, finds grasps with thumb, index and middle that start
+without penetration.
 """
 
 from __future__ import annotations
@@ -22,10 +25,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from planner.errors import InputError
+from planner.errors import HandError, InputError
 from planner.evaluate import evaluate_grasp, plan_evaluation_input
 from planner.export import joint_state, moveit_grasp
-from planner.hands.description import hand_from_dict, load_hand
+from planner.hands.description import hand_from_dict, hand_to_dict, load_hand
 from planner.hands.ik import joint_limits
 from planner.hands.kinematics import forward_kinematics, joint_frames
 from planner.hands.model import Shape
@@ -134,6 +137,82 @@ def test_a_coupling_whose_leader_is_idle_becomes_a_constant(rng):
         subset_hand(hand, ["a"])
 
 
+def _through_json(hand):
+    return hand_from_dict(json.loads(json.dumps(jsonable(hand_to_dict(hand)))))
+
+
+def _assert_same_geometry(a, b):
+    assert len(a.palm_capsules) == len(b.palm_capsules)
+    for x, y in zip(a.palm_capsules, b.palm_capsules, strict=True):
+        assert x.joint == y.joint and x.radius == pytest.approx(y.radius, abs=1e-12)
+        np.testing.assert_allclose(x.a, y.a, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(x.b, y.b, rtol=0, atol=1e-12)
+    assert [s.name for s in a.palm_shapes] == [s.name for s in b.palm_shapes]
+    for x, y in zip(a.palm_shapes, b.palm_shapes, strict=True):
+        np.testing.assert_allclose(x.pose, y.pose, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(x.size, y.size, rtol=0, atol=1e-12)
+
+
+def test_a_subset_hand_survives_its_description(four, rng):
+    lo, hi = joint_limits(four)
+    ring = [c for c, n in enumerate(four.joint_names) if n.startswith("ring")]
+    posture = {four.joint_names[c]: float(lo[c] + 0.3 * (hi[c] - lo[c])) for c in ring}
+    assert any(v != 0.0 for v in posture.values())  # not the straight posture by accident
+    sub = subset_hand(four, ACTIVE, posture)
+    data = hand_to_dict(sub)
+    assert data["subset"] == {"fingers": list(ACTIVE), "idle_joints": posture}
+    again = _through_json(sub)
+    assert [f.name for f in again.fingers] == list(ACTIVE) and again.joint_names == sub.joint_names
+    assert again.idle_joints == sub.idle_joints and dict(again.idle_joints) == posture
+    assert again.base is not None and again.base.joint_names == four.joint_names
+    assert again.description == sub.description
+    _assert_same_geometry(again, sub)
+    sub_lo, sub_hi = joint_limits(sub)
+    q = sub_lo + (sub_hi - sub_lo) * rng.random((4, sub.dof))
+    np.testing.assert_allclose(full_joint_values(again, q), full_joint_values(sub, q), atol=1e-12)
+    np.testing.assert_allclose(
+        forward_kinematics(again, q), forward_kinematics(sub, q), rtol=0, atol=1e-12
+    )
+    scene = build_scene(again)  # MuJoCo holds the idle joints at the written values
+    assert len(scene.idle_actuators) == 4
+    scene.set_posture(q[0])
+    np.testing.assert_allclose(
+        scene.data.qpos[scene.qpos_idle], [posture[f"ring_{i}"] for i in range(4)]
+    )
+    assert hand_to_dict(again) == json.loads(json.dumps(jsonable(data)))  # written alike again
+    assert "subset" not in hand_to_dict(four)
+
+
+def test_a_subset_hands_constant_coupling_survives_its_description():
+    hand = hand_from_dict(CROSS)  # b2 = -0.6 a1 + 0.2 follows finger a
+    sub = subset_hand(hand, ["b"], {"a1": 0.4, "a2": -0.3})
+    again = _through_json(sub)
+    assert again.idle_joints == (("a1", 0.4), ("a2", -0.3))
+    assert dict(again.idle_coupled) == pytest.approx(dict(sub.idle_coupled))
+    assert again.fingers[0].joints[1].type == "fixed"
+    _assert_same_geometry(again, sub)
+
+
+def test_a_bad_subset_field_names_the_field(four):
+    data = hand_to_dict(subset_hand(four, ACTIVE))
+    bad = json.loads(json.dumps(jsonable(data)))
+    bad["subset"]["fingers"] = ["index", "pinky", "thumb"]
+    with pytest.raises(HandError, match=r"<dict>: subset: fingers: .*got index, pinky, thumb"):
+        hand_from_dict(bad)
+    bad = json.loads(json.dumps(jsonable(data)))
+    del bad["subset"]["idle_joints"]["ring_2"]
+    with pytest.raises(
+        HandError, match=r"subset: idle: expected a value for each .*missing: ring_2"
+    ):
+        hand_from_dict(bad)
+    bad["subset"]["idle_joints"] = [0.0]
+    with pytest.raises(HandError, match=r"subset.idle_joints: must be a mapping, got a list"):
+        hand_from_dict(bad)
+    bad["subset"] = {"fingers": list(ACTIVE)}
+    with pytest.raises(HandError, match=r"subset.idle_joints: missing"):
+        hand_from_dict(bad)
+
+
 def test_fingers_option_values_are_checked(four):
     assert parse_fingers(four, "all", "pcwf") == "all"
     assert parse_fingers(four, "thumb, index,middle", "pcwf") == ACTIVE  # the hand's order
@@ -222,12 +301,13 @@ def test_a_subset_plans_exports_and_evaluation(box_plan):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("ycb_id", ["002_master_chef_can"])  # 004, 009, 011: four fingers
-# found a grasp when the budget did not cut stage 1 (they failed in 20 s under load)
-def test_allegro_finds_with_three_fingers_what_four_cannot(ycb_id):
-    """The full Allegro hand's every posture that reaches a force-closure set collides on
-    these objects (all four stage-1 rounds, no budget cut); thumb, index and middle find
-    grasps, which hold under DexGraspBench and start less than 1 mm deep."""
+@pytest.mark.parametrize("ycb_id", ["002_master_chef_can"])
+def test_allegro_with_three_fingers_finds_a_grasp_that_holds(ycb_id):
+    """Thumb, index and middle of the Allegro hand (the ring finger idle) find a grasp that
+    holds under DexGraspBench with the idle finger held, and starts less than 1 mm deep.
+    (The full hand found none on the chef can, all four stage-1 rounds, until stage 1 kept
+    the other fingers' points apart on dense pools, 2026-12-22: now it finds one, so this
+    test no longer asks it not to.)"""
     from planner.geometry.ycb import fetch_ycb
     from planner.hands.catalogue import vendor_hand
     from planner.hands.vendor import fetch_vendor_models
@@ -236,10 +316,13 @@ def test_allegro_finds_with_three_fingers_what_four_cannot(ycb_id):
     fetch_ycb()
     fetch_vendor_models()  # into the same cache as the YCB meshes (at once when fetched)
     hand = vendor_hand("allegro")
-    options = PlanOptions(time_budget=600, refine=0, candidates=128)
-    full = plan(f"ycb:{ycb_id}", hand, "lift_and_place", options)
-    assert not full.found and not full.budget_exhausted and full.counts.scored == 0
-    options = replace(options, fingers="ff_tip,mf_tip,th_tip", verify="dexgraspbench")
+    options = PlanOptions(
+        time_budget=600,
+        refine=0,
+        candidates=128,
+        fingers="ff_tip,mf_tip,th_tip",
+        verify="dexgraspbench",
+    )
     sub = plan(f"ycb:{ycb_id}", hand, "lift_and_place", options)
     assert sub.found, sub.reason
     assert sub.to_dict()["idle_fingers"] == ["rf_tip"]

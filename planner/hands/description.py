@@ -14,6 +14,9 @@ fields, with their defaults)::
     default_measure?: null             # task | minmax | volume | epsilon: plans' default PM
     imported_from?: null               # str: the file an imported hand came from
     extra?: {}                         # free-form mapping, kept as is
+    subset?:                           # the hand restricted to some of its fingers
+      fingers: [index, thumb, ...]     # the active fingers' names (non-empty, distinct)
+      idle_joints: {joint: value, ...} # every actuated joint of the other fingers, held still
     palm?:
       capsules?: [capsule, ...]        # in the palm frame
       shapes?: [shape, ...]
@@ -58,6 +61,11 @@ half-angle in (0, pi] rad; default pi).
 Origins follow URDF: ``rpy`` are fixed-axis roll, pitch, yaw, ``R = Rz(yaw) Ry(pitch)
 Rx(roll)``, and ``xyz`` the translation, the pose of the joint frame in the previous frame.
 
+With ``subset``, the rest of the description is the full hand and the hand built is
+:func:`planner.hands.subset.subset_hand` of it, ``fingers`` active and the idle fingers at
+``idle_joints`` (radians or metres, within the limits): what :func:`hand_to_dict` writes for
+a subset hand, so that its idle fingers, their posture and the full hand survive.
+
 A description written by the URDF/MJCF importer may carry, instead of ``fingers`` (and
 ``palm``), a ``source`` block::
 
@@ -89,7 +97,7 @@ import numpy as np
 import yaml
 
 from planner.contacts import ContactModel
-from planner.errors import HandError, PlannerError
+from planner.errors import HandError, InputError, PlannerError
 from planner.hands.catalogue import (
     BUILTIN_HANDS,
     VENDOR_CATALOGUE,
@@ -145,6 +153,7 @@ _TOP_FIELDS = {
     "extra": False,
     "palm": False,
     "fingers": True,
+    "subset": False,
 }
 _SOURCE_TOP_FIELDS = {
     "name": False,
@@ -155,6 +164,7 @@ _SOURCE_TOP_FIELDS = {
     "default_measure": False,
     "extra": False,
     "source": True,
+    "subset": False,
 }
 _SOURCE_FIELDS = {
     "format": True,
@@ -207,6 +217,7 @@ _TIP_FIELDS = {
     "pad_cone": False,
 }
 _ORIGIN_FIELDS = {"xyz": False, "rpy": False}
+_SUBSET_FIELDS = {"fingers": True, "idle_joints": True}
 
 
 # --------------------------------------------------------------------------------------------
@@ -657,6 +668,11 @@ def hand_from_dict(
         raise ctx.error(
             "", f"a hand description must be a mapping (name:, fingers:), got {_kind(data)}"
         )
+    if "subset" in data:
+        full = hand_from_dict(
+            {k: v for k, v in data.items() if k != "subset"}, source, base_dir=base_dir
+        )
+        return _subset(full, data["subset"], ctx)
     if "source" in data:
         return _imported_hand(data, ctx, Path(base_dir) if base_dir is not None else Path("."))
     data = _mapping(data, "", ctx, _TOP_FIELDS)
@@ -692,6 +708,28 @@ def hand_from_dict(
 
 
 _DEFAULTS = {"description": "", "contact_model": "pcwf", "mu": 0.5, "mu_torsion": 0.0}
+
+
+def _subset(full: Hand, value: Any, ctx: _Ctx) -> Hand:
+    """``full`` restricted as the ``subset`` field says (module docstring)."""
+    from planner.hands.subset import subset_hand  # it imports the hand model, not this module
+
+    value = _mapping(value, "subset", ctx, _SUBSET_FIELDS)
+    fingers = [
+        _string(name, f"subset.fingers[{i}]", ctx)
+        for i, name in enumerate(_list(value["fingers"], "subset.fingers", ctx, nonempty=True))
+    ]
+    idle = value["idle_joints"]
+    if not isinstance(idle, dict):
+        raise ctx.error("subset.idle_joints", f"must be a mapping, got {_kind(idle)}")
+    idle = {
+        str(name): _number(v, f"subset.idle_joints.{name}", ctx, maximum=MAX_JOINT)
+        for name, v in idle.items()
+    }
+    try:
+        return subset_hand(full, fingers, idle=idle)
+    except InputError as exc:
+        raise ctx.error("subset", str(exc)) from None
 
 
 def _common_fields(data: dict, ctx: _Ctx) -> dict:
@@ -980,7 +1018,19 @@ def hand_to_dict(hand: Hand) -> dict:
     visual meshes (``Hand.visuals``), left out on purpose: they only draw the hand, and
     their meshes would make a description (a stored upload, ``GET /v1/hands/{id}``) many
     times larger. A hand imported from its file (a vendor hand, a ``source`` description)
-    has them; a hand rebuilt from a written description draws its collision geometry."""
+    has them; a hand rebuilt from a written description draws its collision geometry.
+
+    A hand restricted to some fingers (:func:`planner.hands.subset.subset_hand`) is written
+    as its full hand (``Hand.base``) with a ``subset`` field: the active fingers and the idle
+    joints' values (``Hand.idle_joints``), from which the reader rebuilds it (its idle
+    geometry, ``idle_coupled`` and ``base``)."""
+    if hand.base is not None:
+        full = hand_to_dict(hand.base)
+        full["subset"] = {
+            "fingers": [f.name for f in hand.fingers],
+            "idle_joints": {name: float(value) for name, value in hand.idle_joints},
+        }
+        return full
     fingers = []
     for finger in hand.fingers:
         tip = {

@@ -338,7 +338,11 @@ def box_grasp():
     options = PlanOptions(seed=0, refine=0, time_budget=30)
     result = plan(obj, hand, get_task("lift_and_place"), options)
     assert result.found
-    g = result.grasp
+    # the best ranked grasp whose fingertips can back off 1 cm exactly within the joint
+    # limits (the tests below open the hand by that much; a grasp at a joint limit cannot)
+    g, q_pregrasp = next(
+        (g, q) for g in result.top if (q := _opened_by_ik(hand, g, 0.01)) is not None
+    )
     x = grip_force(g.G, g.mu_e, result.contact_model, 0.0, normal=3.0)
     return {
         "hand": hand,
@@ -347,18 +351,17 @@ def box_grasp():
         "result": result,
         "x": x,
         "q_squeeze": squeeze_posture(hand, g.q, g.J_h, x),
-        "q_pregrasp": _opened_by_ik(hand, g, 0.01),
+        "q_pregrasp": q_pregrasp,
     }
 
 
 def _opened_by_ik(hand, g, clearance):
     """Every fingertip backed off its contact by ``clearance`` along the normal, exactly (IK
-    with the object pose fixed, started at the grasp)."""
+    with the object pose fixed, started at the grasp); None where the limits forbid it."""
     from planner.hands.ik import solve_ik
 
     result = solve_ik(hand, g.X_PO, g.points_O + clearance * g.normals_O, g.normals_O, q0=g.q)
-    assert np.all(result.success)
-    return np.asarray(result.q)
+    return np.asarray(result.q) if np.all(result.success) else None
 
 
 def test_the_grip_is_an_internal_force_pushing_at_every_contact(box_grasp):

@@ -269,16 +269,30 @@ def test_the_glb_shows_how_the_grasp_is_taken(taken, tmp_path):
     assert np.all(np.einsum("ij,ij->i", f, g.normals_O) < 0)
     normal_parts = -np.einsum("ij,ij->i", f, g.normals_O)
     np.testing.assert_allclose(normal_parts, g.taking["forces"]["squeeze"][::3], rtol=1e-9)
-    # the pre-grasp fingertips sit their clearance off the contacts, along the normals
+    # the pre-grasp fingertips sit their clearance off the contacts, along the normals, when
+    # the joint limits allow that exact back-off; else (a grasp at a joint limit) the nearest
+    # posture found, whose every fingertip clears the object by the clearance reported
+    from planner.hands.collision import fingertip_clearances
+    from planner.hands.ik import solve_ik
+    from planner.taking import MIN_PREGRASP_CLEARANCE
+
     hand = load_hand("three-finger")
     X_OP = se3_inverse(g.X_PO)
-    tips = forward_kinematics(hand, overlays["q_pregrasp"])[:, :3, 3] @ X_OP[:3, :3].T
+    q_pre = overlays["q_pregrasp"]
+    tips = forward_kinematics(hand, q_pre)[:, :3, 3] @ X_OP[:3, :3].T
     tips += X_OP[:3, 3]
     radii = np.array([finger.fingertip.radius for finger in hand.fingers])
     clearance = g.taking["pregrasp_clearance"]
-    assert clearance > 0
-    expected = g.points_O + (radii + clearance)[:, None] * g.normals_O
-    np.testing.assert_allclose(tips, expected, atol=1e-4)
+    assert clearance >= MIN_PREGRASP_CLEARANCE
+    backed_off = g.points_O + clearance * g.normals_O
+    exact = solve_ik(hand, g.X_PO, backed_off, g.normals_O, q0=g.q, restarts=0).success
+    if np.all(exact):
+        expected = g.points_O + (radii + clearance)[:, None] * g.normals_O
+        np.testing.assert_allclose(tips, expected, atol=1e-4)
+    else:
+        mesh_O = taken.object_model.mesh_O
+        measured = fingertip_clearances(hand, q_pre[None], mesh_O, g.X_PO[None])[0]
+        assert measured.min() == pytest.approx(clearance, abs=1e-9)
 
     path = tmp_path / "taken.glb"
     taken.write_scene(str(path))

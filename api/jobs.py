@@ -31,10 +31,14 @@ from pydantic import ValidationError
 
 from api.errors import PayloadTooLarge
 from api.models import JobOptionsModel
-from api.resolve import job_error, job_hand, job_mesh, job_task
+from api.resolve import in_options, job_error, job_hand, job_mesh, job_task, resolve_hand
 from api.settings import Settings
 from api.store import Store, try_lock
 from planner.batch import ManifestError, ProcessExecutor, load_manifest, run_batch
+from planner.errors import InputError
+from planner.hands.model import Hand
+from planner.plan import PlanOptions, check_inputs
+from planner.tasks import get_task
 
 __all__ = ["JobRunner", "ServiceProcessExecutor", "job_view", "resolve_manifest"]
 
@@ -86,6 +90,21 @@ def _check_options(options: dict[str, Any], settings: Settings, where: str) -> N
         )
 
 
+def _check_inputs(store: Store, item: dict[str, Any], hands: dict[str, Hand], where: str) -> None:
+    """What :func:`planner.plan.check_inputs` refuses (fingers the hand does not have, a hand
+    without link geometry, a task of the wrong dimension), refused now rather than as an
+    error line per item; ``item`` still names the client's references, ``hands`` caches the
+    hands loaded for them."""
+    reference = item["hand"]
+    if reference not in hands:
+        hands[reference] = resolve_hand(store, reference)
+    task = None if item["task"] is None else get_task(item["task"])
+    try:
+        check_inputs(hands[reference], task, PlanOptions(**item["options"]), mesh=True)
+    except InputError as exc:
+        raise job_error(where, str(in_options(exc))) from None
+
+
 def resolve_manifest(
     manifest: dict[str, Any], store: Store, settings: Settings
 ) -> tuple[list[dict[str, Any]], dict[str, str]]:
@@ -116,20 +135,22 @@ def resolve_manifest(
     if len(items) > limit:  # pragma: no cover - _count is exact
         raise PayloadTooLarge(f"the manifest has {len(items)} items; at most {limit} per job")
     refs: dict[str, str] = {}
+    hands: dict[str, Hand] = {}
     for i, item in enumerate(items):
         where = f"item {i}"
         mesh = job_mesh(store, item["mesh"], where)
-        if mesh is not None:
-            refs[str(mesh)] = item["mesh"]
-            item["mesh"] = str(mesh)
         hand = job_hand(store, item["hand"], where)
-        if hand is not None:
-            refs[str(hand)] = item["hand"]
-            item["hand"] = str(hand)
         job_task(store, item["task"], where)
         if item["seed"] > MAX_SEED:
             raise job_error(where, f"seed: at most 2**63 - 1, got {item['seed']}")
         _check_options(item["options"], settings, where)
+        _check_inputs(store, item, hands, where)
+        if mesh is not None:
+            refs[str(mesh)] = item["mesh"]
+            item["mesh"] = str(mesh)
+        if hand is not None:
+            refs[str(hand)] = item["hand"]
+            item["hand"] = str(hand)
     return items, refs
 
 

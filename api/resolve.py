@@ -28,6 +28,7 @@ from typing import Any
 from api.settings import Settings
 from api.store import Store
 from planner.batch import ManifestError
+from planner.errors import InputError
 from planner.geometry.mesh import MeshError, ObjectMesh, load_mesh, mesh_from_bytes
 from planner.geometry.samples import SAMPLES
 from planner.geometry.ycb import YCB_IDS
@@ -40,6 +41,7 @@ from planner.hands.catalogue import (
 )
 from planner.hands.description import HandError, hand_from_dict, hand_to_dict, load_hand
 from planner.hands.model import Hand
+from planner.options import option_specs
 from planner.serialize import jsonable
 from planner.tasks import Task, TaskError, get_task, task_from_dict, task_library
 
@@ -50,6 +52,7 @@ __all__ = [
     "TASK_REFERENCE",
     "UPLOAD_ID",
     "description_hand",
+    "in_options",
     "is_upload_id",
     "job_error",
     "job_hand",
@@ -137,6 +140,19 @@ def resolve_hand(store: Store, reference: str | dict[str, Any], label: str = "ha
     if description is None:
         raise HandError(f"{label}: {unknown_hand(reference)}")
     return hand_from_dict(description, f"hand {reference}")
+
+
+OPTION_NAMES = frozenset(spec.name for spec in option_specs())
+
+
+def in_options(error: InputError) -> InputError:
+    """The planner's error about an option it checks against the hand (``fingers: ...``:
+    unknown finger names, too few fingers) named as the request's field, ``options.fingers:
+    ...``, as the service's other option errors are; any other error as it is."""
+    field = str(error).split(":", 1)[0]
+    if type(error) is InputError and field in OPTION_NAMES:
+        return InputError(f"options.{error}")
+    return error
 
 
 def _count_nodes(value: Any, limit: int) -> int:

@@ -200,6 +200,21 @@ def _one(**fields) -> dict:
         (_one(options={"time_budget": 31}), "item 0: options.time_budget: at most 30 s"),
         (_one(options={"measure": "best"}), "item 0: options.measure"),
         (_one(options={"pool_size": 10**6}), "item 0: options.pool_size"),
+        # checked against the item's hand, as POST /v1/plans checks them
+        (
+            _one(options={"fingers": "finger1,pinky"}),
+            "item 0: options.fingers: hand 'three-finger' has no finger 'pinky'; allowed: ",
+        ),
+        (
+            {
+                "items": [
+                    {"mesh": "sample:box"},
+                    {"mesh": "sample:mug", "options": {"fingers": "x"}},
+                ]
+            },
+            "item 1: options.fingers: hand 'three-finger' has no finger 'x'",
+        ),
+        (_one(options={"fingers": "thumb,thumb"}), "item 0: options.fingers: a finger is named"),
         (
             {"items": [{"mesh": "sample:box"}, {"mesh": "sample:mug", "hand": "/etc/passwd"}]},
             "item 1: hand:",

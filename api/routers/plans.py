@@ -68,7 +68,7 @@ from api.models import (
     RosJointState,
 )
 from api.pool import PlanPoolDep, PoolDep, WorkerPool
-from api.resolve import is_upload_id, resolve_hand, resolve_mesh, resolve_task
+from api.resolve import in_options, is_upload_id, resolve_hand, resolve_mesh, resolve_task
 from api.routers.meshes import store_mesh
 from api.settings import Settings, SettingsDep
 from api.store import PLAN_ACTIVE, Store, StoreDep, try_lock
@@ -78,7 +78,6 @@ from planner.export import export
 from planner.geometry.body import body_frame, mesh_in_body_frame
 from planner.geometry.mesh import MeshError, ObjectMesh
 from planner.hands.model import Hand
-from planner.options import option_specs
 from planner.plan import (
     PlanOptions,
     Progress,
@@ -178,19 +177,6 @@ class PlanInputs:
     options: PlanOptions
 
 
-OPTION_NAMES = frozenset(spec.name for spec in option_specs())
-
-
-def _in_options(error: InputError) -> InputError:
-    """The planner's error about an option it checks against the hand (``fingers: ...``:
-    unknown finger names, too few fingers) named as the request's field, ``options.fingers:
-    ...``, as the service's other option errors are; any other error as it is."""
-    field = str(error).split(":", 1)[0]
-    if type(error) is InputError and field in OPTION_NAMES:
-        return InputError(f"options.{error}")
-    return error
-
-
 def prepare_plan(
     store: Store, settings: Settings, request: PlanRequest, mesh_content: bytes | None = None
 ) -> PlanInputs:
@@ -205,7 +191,7 @@ def prepare_plan(
     try:
         check_inputs(hand, task, options, mesh=True)
     except InputError as exc:
-        raise _in_options(exc) from None
+        raise in_options(exc) from None
     if isinstance(request.mesh, InlineMesh):
         if mesh_content is None:
             mesh_content = decode_inline_mesh(request.mesh, settings)

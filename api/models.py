@@ -703,9 +703,11 @@ class PlanRecord(BaseModel):
     verification: dict[str, Any] | None = Field(
         None,
         description=(
-            "with verify: the protocol, how many ranked grasps were tried (in rank order, "
-            "until one held), held (1 or 0), the rank of the one returned first in top "
-            "(chosen_rank), the convex pieces simulated"
+            "with verify: the protocol the returned grasp held under (or the last one tried), "
+            "the protocols in order of preference, how many simulations were run (the ranked "
+            "grasps in rank order until one held, under each protocol in turn), held (1 or 0), "
+            "the rank of the one returned first in top (chosen_rank), the convex pieces "
+            "simulated"
         ),
     )
     fingers: list[str] = Field(

@@ -25,7 +25,8 @@ Run from the repository root (the YCB meshes must be fetched: ``grasp-planner me
 ycb``; for a vendor hand its models: ``grasp-planner hands fetch``)::
 
     PYTHONPATH=. python benchmarks/bench_hold.py [--objects 78] [--hand three-finger]
-        [--verify dexgraspbench] [--time-budget 5] [--part 1/2] [--fingers auto] [--only IDS]
+        [--verify dexgraspbench | strict+dexgraspbench,dexgraspbench] [--time-budget 5]
+        [--part 1/2] [--fingers auto] [--only IDS]
 """
 
 from __future__ import annotations
@@ -175,9 +176,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="PlanOptions.seed (default 0)")
     parser.add_argument(
         "--verify",
-        choices=PROTOCOL_NAMES,
         help="physics in the loop: plan with PlanOptions(verify=...), which returns the best "
-        "ranked grasp that holds under this protocol",
+        "ranked grasp that holds under this protocol (or tiers of them: "
+        "strict+dexgraspbench,dexgraspbench, see PlanOptions.verify)",
     )
     parser.add_argument(
         "--time-budget", type=float, default=5.0, help="PlanOptions.time_budget (s)"

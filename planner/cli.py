@@ -483,12 +483,12 @@ def _print_plan_summary(result: PlanResult) -> None:
         if v["held"]:
             print(
                 f"verified in MuJoCo ({v['protocol']}): the grasp ranked {v['chosen_rank']} held "
-                f"in all six directions ({v['tried']} tried, best ranked first)"
+                f"in all six directions ({v['tried']} simulations, best ranked first)"
             )
         else:
             print(
-                f"verified in MuJoCo ({v['protocol']}): none of the {v['tried']} best ranked "
-                "grasps held in all six directions"
+                f"verified in MuJoCo ({' or '.join(v['protocols'])}): none of the {v['ranked']} "
+                "best ranked grasps held in all six directions"
             )
     t = result.timings
     print(f"time {t['total']:.2f} s (prepare {t.get('prepare', 0):.2f} s)")

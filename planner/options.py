@@ -166,9 +166,14 @@ class PlanOptions:
     fingertip_only : bool
         Plan a hand whose links have no collision geometry (a fingertip-only study); refused
         otherwise, and the result says so (``PlanResult.fingertip_only``).
-    verify : {"dexgraspbench", "strict"}, optional
-        Verify the ranked grasps in MuJoCo under this protocol, in order, and return the best
-        one that holds (:mod:`planner.physics`); none holding is no grasp found.
+    verify : str, optional
+        Verify the ranked grasps in MuJoCo under this protocol ("dexgraspbench" or
+        "strict"), in order, and return the best one that holds (:mod:`planner.physics`);
+        none holding is no grasp found. Tiers separated by commas are tried in that order of
+        preference, and ``+`` joins protocols that must all hold
+        (:func:`planner.physics.protocols.preference`): "strict+dexgraspbench,dexgraspbench"
+        returns the best grasp that holds under both and, when none of the ranked grasps
+        does, the best that holds under ``dexgraspbench``.
     fingers : str
         "all" (the default): every finger touches. A comma-separated list of finger names:
         only those touch, the others are idle, held straight (each joint at its value
@@ -234,8 +239,9 @@ class PlanOptions:
     )
     verify: str | None = option(
         None,
-        "verify the ranked grasps in MuJoCo under this protocol and return the best one that holds",
-        choices=tuple(PROTOCOLS),
+        "verify the ranked grasps in MuJoCo under this protocol and return the best one that "
+        f"holds ({', '.join(PROTOCOLS)}; '+' joins protocols that must all hold, ',' separates "
+        "tiers in order of preference)",
     )
     fingers: str = option(
         "all",

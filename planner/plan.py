@@ -177,12 +177,9 @@ def _check_options(options: PlanOptions) -> None:
     if options.mass is not None:
         check_number(options.mass, "mass", MAX_MASS, strict_low=True, unit="kg")
     if options.verify is not None:
-        from planner.physics.protocols import PROTOCOLS
+        from planner.physics.protocols import preference
 
-        if options.verify not in PROTOCOLS:
-            raise InputError(
-                f"verify: unknown protocol {options.verify!r}; allowed: {', '.join(PROTOCOLS)}"
-            )
+        preference(options.verify)
     if options.motion is not None and options.contacts is None:
         raise InputError(
             "motion: a constrained object motion needs fixed contacts (PlanOptions.contacts), "
@@ -1129,7 +1126,7 @@ def plan(
     timings["total"] = time.perf_counter() - start
     report("done", 1, 1)
     held = top if verification is None else top[: verification["held"]]
-    reason = _not_found_reason(top, held, counts, budget_cut, verification, options.verify)
+    reason = _not_found_reason(top, held, counts, budget_cut, verification)
     return PlanResult(
         found=bool(held),
         reason=reason,
@@ -1182,49 +1179,74 @@ def _placement(grasp: Grasp, ranked: list[Grasp], top: list[Grasp]) -> dict[str,
 
 
 def _verified(
-    problem: Problem, ranked: list[Grasp], name: str, top_k: int, report: _Reporter
+    problem: Problem, ranked: list[Grasp], verify: str, top_k: int, report: _Reporter
 ) -> tuple[list[Grasp], dict]:
     """Physics in the loop: the ranked grasps (each with its ``taking``) are verified in
-    MuJoCo under protocol ``name`` in rank order until one holds.
+    MuJoCo in rank order until one passes, for each tier of ``verify`` in turn
+    (:func:`planner.physics.protocols.preference`: a grasp passes a tier when it holds under
+    every protocol of it) until one passes it. A grasp is simulated under a protocol once.
 
-    Returns the grasps to list and a summary. When one holds, it comes first, followed by the
-    best ranked others (``top_k`` in all); each tried grasp carries its verdict in
-    ``taking["verification"]``. The summary says how many were tried, whether one held
-    (``held`` 1 or 0), its rank in the planner's order (holdable, collision-free, PM)
-    (``chosen_rank``, None when none held) and
-    the number of convex pieces of the simulated object. ``report`` is told each grasp tried
-    (of at most ``len(ranked)``).
+    Returns the grasps to list and a summary. When one passes, it comes first, followed by
+    the best ranked others (``top_k`` in all); each simulated grasp carries in its ``taking``
+    the verdict that decided its last tier (``verification``: the first that failed, else the
+    last) and whether it held under each protocol it was simulated under (``held_under``).
+    The summary says which tier the chosen grasp passed (``protocol``, its protocols joined
+    by ``+``; the last tier tried when none passed), the tiers in order (``protocols``), how
+    many simulations were run (``tried``), how many ranked grasps could be tried
+    (``ranked``), whether one passed (``held`` 1 or 0), its rank in the planner's order
+    (holdable, collision-free, PM) (``chosen_rank``, None when none passed) and the number of
+    convex pieces of the simulated object. ``report`` is told each simulation.
     """
     from planner.physics.decompose import convex_pieces
+    from planner.physics.protocols import preference
     from planner.taking import verification
 
     model = problem.model
     assert model is not None  # only plans on a mesh are verified
     pieces = convex_pieces(model.mesh_O)
-    tried: list[Grasp] = []
-    chosen = None
-    for rank, grasp in enumerate(ranked):
-        report("verification", rank, len(ranked))
-        taken = grasp.taking
-        assert taken is not None  # _with_taking gave every ranked grasp one
-        verdict = verification(
-            problem.hand, taken, grasp.X_PO, model.mesh_O, model.body.mass,
-            problem.mu0, problem.mu_torsion0, protocol=name, pieces=pieces,
-        )  # fmt: skip
-        verdict.pop("wall_seconds")  # the plan's timings["verify"] has it; a result has no clock
-        tried.append(replace(grasp, taking=taken | {"verification": verdict}))
-        if verdict["success"]:
-            chosen = rank
+    tiers = preference(verify)
+    bound = len(ranked) * len({name for tier in tiers for name in tier})
+    verdicts: dict[tuple[int, str], dict] = {}  # (rank, protocol) -> verdict
+
+    def verdict(rank: int, name: str) -> dict:
+        if (rank, name) not in verdicts:
+            report("verification", len(verdicts), bound)
+            taken = ranked[rank].taking
+            assert taken is not None  # _with_taking gave every ranked grasp one
+            found = verification(
+                problem.hand, taken, ranked[rank].X_PO, model.mesh_O, model.body.mass,
+                problem.mu0, problem.mu_torsion0, protocol=name, pieces=pieces,
+            )  # fmt: skip
+            found.pop("wall_seconds")  # the plan's timings["verify"] has it; no clock
+            verdicts[rank, name] = found
+        return verdicts[rank, name]
+
+    listed = list(ranked)
+    chosen, used = None, tiers[0]
+    for used in tiers:
+        for rank, grasp in enumerate(ranked):
+            deciding = next((v for v in (verdict(rank, n) for n in used) if not v["success"]), None)
+            held = {n: verdicts[r, n]["success"] for r, n in verdicts if r == rank}
+            last = verdicts[rank, used[-1]] if deciding is None else deciding
+            assert grasp.taking is not None
+            taken = grasp.taking | {"verification": last, "held_under": held}
+            listed[rank] = replace(grasp, taking=taken)
+            if deciding is None:
+                chosen = rank
+                break
+        if chosen is not None:
             break
-    report("verification", len(tried), len(ranked))
+    report("verification", len(verdicts), len(verdicts))
+    simulated = [g for i, g in enumerate(listed) if any(r == i for r, _ in verdicts)]
     if chosen is None:
-        top = tried[:top_k]
+        top = simulated[:top_k]
     else:
-        others = tried[:chosen] + ranked[chosen + 1 :]
-        top = [tried[chosen], *others[: top_k - 1]]
+        top = [listed[chosen], *(listed[:chosen] + listed[chosen + 1 :])[: top_k - 1]]
     summary = {
-        "protocol": name,
-        "tried": len(tried),
+        "protocol": "+".join(used),
+        "protocols": ["+".join(tier) for tier in tiers],
+        "tried": len(verdicts),
+        "ranked": len(ranked),
         "held": int(chosen is not None),
         "chosen_rank": chosen,
         "pieces": len(pieces),
@@ -1253,7 +1275,6 @@ def _not_found_reason(
     counts: StageCounts,
     budget_cut: list[str],
     verification: dict | None,
-    protocol: str | None,
 ) -> str | None:
     """Why a plan found nothing (None when it found a grasp): what stage 1's counts say, or
     that no ranked grasp held in MuJoCo; and whether the time budget cut the search."""
@@ -1263,9 +1284,11 @@ def _not_found_reason(
         reason = counts.reason() if counts.scored == 0 else "no scored grasp passed the checks"
         return reason + (" (the time budget ended the search early)" if budget_cut else "")
     assert verification is not None  # without it, held is top
+    names = " or ".join(repr(n) for n in verification["protocols"])
+    plural = "s" if len(verification["protocols"]) > 1 else ""
     reason = (
-        f"none of the {verification['tried']} best ranked grasps held in MuJoCo under the "
-        f"{protocol!r} protocol (each grasp's taking.verification says why)"
+        f"none of the {verification['ranked']} best ranked grasps held in MuJoCo under the "
+        f"{names} protocol{plural} (each grasp's taking.verification says why)"
     )
     if budget_cut:
         reason += "; the time budget ended the search early, so fewer were ranked"

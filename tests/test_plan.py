@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +16,7 @@ import pytest
 import trimesh
 
 from planner.cli import main
+from planner.errors import InputError
 from planner.evaluate import evaluate_grasp
 from planner.geometry.mesh import load_mesh
 from planner.hands.description import hand_from_dict, hand_to_dict, load_hand
@@ -598,3 +600,107 @@ def test_cli_plan_draws_a_grid_of_the_top_grasps(tmp_path, capsys):
     assert "--grid must be from 1 to --top-k (5), got 9" in capsys.readouterr().err
     assert main(["plan", "--mesh", "sample:box", "--grid", "2"]) == 2
     assert "--grid applies to --render-grid only" in capsys.readouterr().err
+
+
+def _counting_verdicts(holds):
+    """A MuJoCo stand-in: the verdict of the n-th simulation under a protocol (n from 0) is
+    ``holds(protocol, n)``; the calls are recorded."""
+    calls: list[str] = []
+
+    def verdict(*args, protocol, **kwargs):
+        n = calls.count(protocol)
+        calls.append(protocol)
+        return {"success": holds(protocol, n), "protocol": protocol, "wall_seconds": 0.0}
+
+    return verdict, calls
+
+
+@pytest.mark.parametrize(
+    ("verify", "holds", "expected"),
+    [
+        # strict holds for the third ranked grasp: dexgraspbench is never simulated
+        ("strict,dexgraspbench", lambda p, n: p == "strict" and n == 2, ("strict", 2, 3)),
+        # strict holds for none: every ranked grasp is tried, then dexgraspbench from the top
+        ("strict,dexgraspbench", lambda p, n: p == "dexgraspbench" and n == 1, ("dgb", 1, None)),
+        # the first protocol that holds wins, whatever the other would say
+        ("dexgraspbench, strict", lambda p, n: True, ("dexgraspbench", 0, 1)),
+    ],
+)
+def test_verify_tries_the_protocols_in_order_of_preference(monkeypatch, verify, holds, expected):
+    import planner.taking as taking_module
+
+    verdict, calls = _counting_verdicts(holds)
+    monkeypatch.setattr(taking_module, "verification", verdict)
+    options = PlanOptions(candidates=64, refine=0, seed=1, time_budget=600.0, verify=verify)
+    result = plan("sample:box", "three-finger", "lift_and_place", options)
+    summary = result.verification
+    protocol, rank, tried = expected
+    protocol = "dexgraspbench" if protocol == "dgb" else protocol
+    ranked = calls.count("strict") if tried is None else None
+    assert summary["protocols"] == [p.strip() for p in verify.split(",")]
+    assert summary["protocol"] == protocol and summary["chosen_rank"] == rank
+    assert summary["held"] == 1 and result.found
+    if tried is None:  # every ranked grasp under strict, then two under dexgraspbench
+        assert ranked >= 2 and calls == ["strict"] * ranked + ["dexgraspbench"] * 2
+        tried = ranked + 2
+    assert summary["tried"] == len(calls) == tried
+    first = result.top[0].taking["verification"]
+    assert first["success"] and first["protocol"] == protocol
+    # the grasps ranked above the chosen one carry the verdict that failed them last
+    assert all(not g.taking["verification"]["success"] for g in result.top[1 : rank + 1])
+
+
+def test_none_held_under_several_protocols_names_them_all(monkeypatch):
+    import planner.taking as taking_module
+
+    verdict, calls = _counting_verdicts(lambda p, n: False)
+    monkeypatch.setattr(taking_module, "verification", verdict)
+    options = PlanOptions(candidates=64, refine=0, seed=1, verify="strict,dexgraspbench")
+    result = plan("sample:box", "three-finger", "lift_and_place", options)
+    ranked = calls.count("strict")
+    assert not result.found and calls.count("dexgraspbench") == ranked
+    assert result.verification["tried"] == 2 * ranked and result.verification["chosen_rank"] is None
+    assert result.reason.startswith(
+        f"none of the {ranked} best ranked grasps held in MuJoCo under the 'strict' or "
+        "'dexgraspbench' protocols"
+    )
+
+
+@pytest.mark.parametrize(
+    ("verify", "message"),
+    [
+        ("lenient", "verify: unknown protocol 'lenient'; allowed: dexgraspbench, strict"),
+        ("strict,", "verify: unknown protocol ''"),
+        ("strict,strict", "verify: a tier is named twice in 'strict,strict'"),
+        ("strict+strict", "verify: a protocol is named twice in 'strict+strict'"),
+        ("strict+dexgraspbench,dexgraspbench+strict", "verify: a tier is named twice"),
+        ("strict+lenient", "allowed: dexgraspbench, strict; several joined by '+'"),
+    ],
+)
+def test_a_bad_verify_preference_is_refused_naming_the_allowed_protocols(verify, message):
+    with pytest.raises(InputError, match=re.escape(message)):
+        plan("sample:box", "three-finger", "lift_and_place", PlanOptions(verify=verify))
+
+
+def test_a_tier_of_protocols_joined_by_plus_needs_every_one_to_hold(monkeypatch):
+    """ "strict+dexgraspbench,dexgraspbench": ranks 0 and 1 hold under strict only, rank 2
+    under both, so rank 2 passes the first tier; dexgraspbench is simulated only where strict
+    held (each grasp under each protocol once), and each grasp says what it held under."""
+    import planner.taking as taking_module
+
+    verdict, calls = _counting_verdicts(lambda p, n: p == "strict" or n == 2)
+    monkeypatch.setattr(taking_module, "verification", verdict)
+    options = PlanOptions(
+        candidates=64, refine=0, seed=1, verify="strict+dexgraspbench,dexgraspbench"
+    )
+    result = plan("sample:box", "three-finger", "lift_and_place", options)
+    summary = result.verification
+    assert calls == ["strict", "dexgraspbench"] * 3
+    assert summary["protocols"] == ["strict+dexgraspbench", "dexgraspbench"]
+    assert summary["protocol"] == "strict+dexgraspbench" and summary["chosen_rank"] == 0 + 2
+    assert summary["tried"] == 6 and summary["ranked"] >= 3 and result.found
+    chosen, above = result.top[0].taking, [g.taking for g in result.top[1:3]]
+    assert chosen["held_under"] == {"strict": True, "dexgraspbench": True}
+    assert all(t["held_under"] == {"strict": True, "dexgraspbench": False} for t in above)
+    assert all(not t["verification"]["success"] for t in above)  # the verdict that failed it
+    assert all("held_under" not in g.taking for g in result.top[3:])  # never simulated

@@ -34,6 +34,7 @@ __all__ = [
     "PROTOCOLS",
     "SQUEEZE_DURATION",
     "Protocol",
+    "preference",
     "protocol",
 ]
 
@@ -195,3 +196,37 @@ def protocol(name: str | Protocol) -> Protocol:
     except (KeyError, TypeError):
         allowed = ", ".join(repr(n) for n in PROTOCOLS)
         raise InputError(f"protocol: unknown {name!r}; allowed: {allowed}") from None
+
+
+def preference(value: str) -> tuple[tuple[str, ...], ...]:
+    """The protocols of a plan's ``verify`` option: tiers in order of preference, separated
+    by commas, each one protocol or several joined by ``+`` (a grasp passes a tier when it
+    holds under every protocol of it).
+
+    ``"dexgraspbench"``: one tier. ``"strict,dexgraspbench"``: a grasp that holds under
+    ``strict`` if one of the ranked grasps does, else one that holds under
+    ``dexgraspbench``. ``"strict+dexgraspbench,dexgraspbench"``: one that holds under both
+    if one does, else under ``dexgraspbench``. (Neither protocol implies the other: ``strict``
+    loads the object with its own weight, ``dexgraspbench`` with 0.1 kg, heavier than a
+    die.)
+
+    Raises
+    ------
+    InputError
+        An unknown name, a protocol named twice in a tier, a tier named twice
+        (``verify: ...``, listing the allowed names).
+    """
+    tiers = tuple(tuple(name.strip() for name in tier.split("+")) for tier in str(value).split(","))
+    allowed = ", ".join(PROTOCOLS)
+    for tier in tiers:
+        for name in tier:
+            if name not in PROTOCOLS:
+                raise InputError(
+                    f"verify: unknown protocol {name!r}; allowed: {allowed}; several joined "
+                    "by '+' (all must hold), tiers separated by ',' (in order of preference)"
+                )
+        if len(set(tier)) < len(tier):
+            raise InputError(f"verify: a protocol is named twice in {'+'.join(tier)!r}")
+    if len({frozenset(tier) for tier in tiers}) < len(tiers):
+        raise InputError(f"verify: a tier is named twice in {value!r}")
+    return tiers

@@ -407,6 +407,13 @@ def _string_option(spec: OptionSpec) -> Any:
     return check
 
 
+OPTION_EXAMPLES: dict[str, list[str]] = {
+    "verify": ["dexgraspbench", "strict", "strict+dexgraspbench,dexgraspbench"],
+    "fingers": ["all", "auto"],
+}
+"""Values of the free-text options shown in the schema (and offered by the web page)."""
+
+
 def _option_field(spec: OptionSpec) -> Any:
     """The pydantic ``Field`` of an option: its default, bounds (the service's maximum where
     it has one, :data:`SERVICE_MAXIMA`) and help text as the description."""
@@ -416,7 +423,8 @@ def _option_field(spec: OptionSpec) -> Any:
     maximum = SERVICE_MAXIMA.get(spec.name, spec.maximum)
     if maximum is not None:
         bounds["le"] = maximum
-    return Field(spec.default, description=spec.help, **bounds)
+    examples = OPTION_EXAMPLES.get(spec.name)
+    return Field(spec.default, description=spec.help, examples=examples, **bounds)
 
 
 def options_model(name: str, doc: str, leave_out: tuple[str, ...]) -> type[BaseModel]:

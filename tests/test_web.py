@@ -607,7 +607,16 @@ def test_the_page_offers_every_plan_option_of_the_api(browser, server):
 
     page.tab.route("**/v1/plans", refuse)
     chosen = {"contact_model": "soft", "mu_torsion": 0.004, "cone_edges": 6,
-              "clearance": 0.001, "mass": 0.4}  # fmt: skip
+              "clearance": 0.001, "mass": 0.4, "fingers": "thumb,finger1",
+              "verify": "strict+dexgraspbench,dexgraspbench"}  # fmt: skip
+    # the free-text options are text boxes offering the schema's examples
+    for name in ("verify", "fingers"):
+        selector = f"#option-{name}"
+        assert page.tab.eval_on_selector(selector, "e => e.type") == "text"
+        offered = page.tab.eval_on_selector_all(
+            f"#examples-{name} option", "os => os.map(o => o.value)"
+        )
+        assert offered == PlanOptionsModel.model_json_schema()["properties"][name]["examples"]
     page.choose(BOX_PLAN, {**FAST, **chosen})
     page.tab.click("#plan-button")
     page.tab.wait_for_function("document.getElementById('error').textContent === 'seen'")

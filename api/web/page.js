@@ -136,7 +136,8 @@ function ellipsoidsInWords(entry) {
   return lines.map((text) => Object.assign(document.createElement("p"), { textContent: text }));
 }
 
-// one field of the schema: {kind: enum|boolean|number|integer, nullable, enum, min, max}
+// one field of the schema: {kind: enum|boolean|number|integer|string, nullable, enum,
+// examples, min, max}
 function fieldOf(property) {
   const choices = property.anyOf || [property];
   const main = choices.find((c) => c.type !== "null");
@@ -144,6 +145,7 @@ function fieldOf(property) {
     kind: main.enum ? "enum" : main.type,
     nullable: choices.some((c) => c.type === "null"),
     enum: main.enum,
+    examples: property.examples || main.examples || [],
     min: main.minimum ?? main.exclusiveMinimum,
     max: main.maximum ?? main.exclusiveMaximum,
     value: property.default,
@@ -163,6 +165,17 @@ function inputOf(name, field) {
   if (field.kind === "boolean") {
     input.type = "checkbox";
     input.checked = Boolean(field.value);
+    return input;
+  }
+  if (field.kind === "string") {
+    // free text (verify's tiers, fingers' names), with the schema's examples offered
+    input.type = "text";
+    input.value = field.value ?? "";
+    input.placeholder = field.nullable ? "default" : "";
+    input.examples = document.createElement("datalist");
+    input.examples.id = `examples-${name}`;
+    fill(input.examples, field.examples.map((v) => [v, v]));
+    input.setAttribute("list", input.examples.id);
     return input;
   }
   input.type = "number";
@@ -185,7 +198,7 @@ async function loadOptions() {
     state.fields[name] = field;
     const label = document.createElement("label");
     label.title = field.description; // the option's help, as the CLI's --help gives it
-    label.append(name, input);
+    label.append(name, input, ...(input.examples ? [input.examples] : []));
     return label;
   });
   $("options").replaceChildren(...rows);
@@ -197,7 +210,7 @@ function options() {
     const input = $(`option-${name}`);
     if (field.kind === "boolean") out[name] = input.checked;
     else if (input.value === "") continue; // the API's default
-    else if (field.kind === "enum") out[name] = input.value;
+    else if (field.kind === "enum" || field.kind === "string") out[name] = input.value;
     else out[name] = field.kind === "integer" ? parseInt(input.value, 10) : Number(input.value);
   }
   return out;

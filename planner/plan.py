@@ -1110,7 +1110,7 @@ def plan(
     if problem.model is not None and not problem.planar:
         # the grasps the hand can take first (planner.taking): holdable, then those whose
         # approach and closing clear the object, each part by PM
-        top = [_with_taking(problem, g) for g in top]
+        top = _with_takings(problem, top)
         top.sort(key=_taken_first)
         t = _timed(timings, "taking", t)
         if options.verify is not None and top:
@@ -1212,7 +1212,7 @@ def _verified(
         if (rank, name) not in verdicts:
             report("verification", len(verdicts), bound)
             taken = ranked[rank].taking
-            assert taken is not None  # _with_taking gave every ranked grasp one
+            assert taken is not None  # _with_takings gave every ranked grasp one
             found = verification(
                 problem.hand, taken, ranked[rank].X_PO, model.mesh_O, model.body.mass,
                 problem.mu0, problem.mu_torsion0, protocol=name, pieces=pieces,
@@ -1254,19 +1254,18 @@ def _verified(
     return top, summary
 
 
-def _with_taking(problem: Problem, grasp: Grasp) -> Grasp:
-    """The grasp with its forces, squeeze, pre-grasp and approach (:mod:`planner.taking`)."""
-    from planner.taking import taking
+def _with_takings(problem: Problem, grasps: list[Grasp]) -> list[Grasp]:
+    """The grasps with their forces, squeeze, pre-grasp and approach
+    (:func:`planner.taking.takings`)."""
+    from planner.taking import takings
 
     model = problem.model
     assert model is not None  # only plans on a mesh take their grasps
-    return replace(
-        grasp,
-        taking=taking(
-            problem.hand, grasp, model.mesh_O, model.body.mass, problem.contact_model,
-            problem.mu_torsion0, problem.mu0,
-        ),
+    found = takings(
+        problem.hand, grasps, model.mesh_O, model.body.mass, problem.contact_model,
+        problem.mu_torsion0, problem.mu0,
     )  # fmt: skip
+    return [replace(g, taking=t) for g, t in zip(grasps, found, strict=True)]
 
 
 def _not_found_reason(
@@ -1297,7 +1296,7 @@ def _not_found_reason(
 
 def _taken_first(grasp: Grasp) -> tuple[bool, bool]:
     """The sort key of grasps with a taking: holdable ones first, then collision-free ones."""
-    assert grasp.taking is not None  # _with_taking gave it one
+    assert grasp.taking is not None  # _with_takings gave it one
     return not grasp.taking["holdable"], not grasp.taking["collision_free"]
 
 

@@ -44,6 +44,7 @@ __all__ = [
     "PREGRASP_CLEARANCES",
     "SAFETY",
     "taking",
+    "takings",
     "verification",
 ]
 
@@ -80,8 +81,8 @@ def _why_not_holdable(forces: GraspForces, within_effort: bool, within_limits: b
     return None
 
 
-def _pregrasp(hand: Hand, grasp: Any, mesh_O: Any) -> tuple[np.ndarray, float]:
-    """The pre-grasp posture and the clearance it opens.
+def _pregrasps(hand: Hand, grasps: list[Any], mesh_O: Any) -> list[tuple[np.ndarray, float]]:
+    """The pre-grasp posture of each grasp and the clearance it opens.
 
     First the exact back-off: the first of :data:`PREGRASP_CLEARANCES` by which inverse
     kinematics moves every fingertip off its contact along the normal within the joint
@@ -89,67 +90,68 @@ def _pregrasp(hand: Hand, grasp: Any, mesh_O: Any) -> tuple[np.ndarray, float]:
     the limits that inverse kinematics found (largest target first) are taken if every
     fingertip clears the object by :data:`MIN_PREGRASP_CLEARANCE` or more and no link
     touches it, with the clearance measured (signed distances). Else the grasp posture
-    itself and 0.
+    itself and 0. One inverse-kinematics problem per grasp and clearance, all solved in one
+    batch (each problem on its own: the same postures as one by one).
     """
-    near = []
-    for clearance in PREGRASP_CLEARANCES:
-        points = grasp.points_O + clearance * grasp.normals_O
-        result = solve_ik(hand, grasp.X_PO, points, grasp.normals_O, q0=grasp.q, restarts=0)
-        if np.all(result.success):
-            return np.asarray(result.q), clearance
-        near.append(np.asarray(result.q))
-    if mesh_O is not None:
-        from planner.search import posture_clearances
-
-        q = np.stack(near)
-        X = np.broadcast_to(grasp.X_PO, (len(q), 4, 4))
-        far = np.full((len(q), *grasp.points_O.shape), 1e3)  # off the object: nothing exempt
-        links, _ = posture_clearances(hand, q, X, mesh_O, contacts_O=far)
-        tips = fingertip_clearances(hand, q, mesh_O, X).min(axis=-1)
-        for i in np.flatnonzero((tips >= MIN_PREGRASP_CLEARANCE) & (links >= 0.0)):
-            return q[i], float(tips[i])
-    return np.asarray(grasp.q, dtype=float).copy(), 0.0
-
-
-def _path_clearance(
-    hand: Hand, q_path: np.ndarray, X_path: np.ndarray, mesh_O: Any, points_O: np.ndarray
-) -> float:
     from planner.search import posture_clearances
 
+    c = np.asarray(PREGRASP_CLEARANCES)[None, :, None, None]
+    points = (
+        np.stack([g.points_O for g in grasps])[:, None]
+        + c * np.stack([g.normals_O for g in grasps])[:, None]
+    )  # (n, c, k, 3)
+    normals = np.broadcast_to(np.stack([g.normals_O for g in grasps])[:, None], points.shape)
+    X = np.stack([g.X_PO for g in grasps])[:, None]  # (n, 1, 4, 4)
+    q0 = np.broadcast_to(np.stack([g.q for g in grasps])[:, None], (*points.shape[:2], hand.dof))
+    result = solve_ik(hand, X, points, normals, q0=q0, restarts=0)
+    q_near, exact = np.asarray(result.q), np.asarray(result.success)  # (n, c, m), (n, c)
+    out = [
+        (q_near[i, j].copy(), float(PREGRASP_CLEARANCES[j])) if exact[i].any() else None
+        for i, j in enumerate(np.argmax(exact, axis=1))
+    ]
+    rest = [i for i, o in enumerate(out) if o is None]
+    if rest and mesh_O is not None:
+        q = q_near[rest].reshape(-1, hand.dof)  # every clearance of every grasp left
+        X_all = np.repeat(X[rest, 0], len(PREGRASP_CLEARANCES), axis=0)
+        far = np.full((len(q), *grasps[0].points_O.shape), 1e3)  # off the object: no exemption
+        links, _ = posture_clearances(hand, q, X_all, mesh_O, contacts_O=far)
+        tips = fingertip_clearances(hand, q, mesh_O, X_all).min(axis=-1)
+        fit = ((tips >= MIN_PREGRASP_CLEARANCE) & (links >= 0.0)).reshape(len(rest), -1)
+        for row, i in enumerate(rest):
+            if fit[row].any():
+                j = int(np.argmax(fit[row]))
+                out[i] = (q_near[i, j].copy(), float(tips.reshape(len(rest), -1)[row, j]))
+    return [
+        (np.asarray(g.q, dtype=float).copy(), 0.0) if o is None else o
+        for g, o in zip(grasps, out, strict=True)
+    ]
+
+
+def _path_clearances(
+    hand: Hand, q_path: np.ndarray, X_path: np.ndarray, mesh_O: Any, points_O: np.ndarray
+) -> np.ndarray:
+    """The least clearance (n,) along each of n paths of :data:`PATH_STEPS` postures: q_path
+    (n, s, m), X_path (n, s, 4, 4), contacts exempt points_O (n, k, 3); the fingertips at
+    the path's last posture (where they touch) are not counted."""
+    from planner.search import posture_clearances
+
+    n, steps = q_path.shape[:2]
+    contacts = np.broadcast_to(points_O[:, None], (n, steps, *points_O.shape[1:]))
     link, tip = posture_clearances(
         hand,
-        q_path,
-        X_path,
+        q_path.reshape(n * steps, -1),
+        X_path.reshape(n * steps, 4, 4),
         mesh_O,
-        contacts_O=np.broadcast_to(points_O, (len(q_path), *points_O.shape)),
+        contacts_O=contacts.reshape(n * steps, *points_O.shape[1:]),
     )
-    return float(min(link.min(), tip[:-1].min() if len(tip) > 1 else np.inf))
+    link, tip = link.reshape(n, steps), tip.reshape(n, steps)
+    return np.minimum(link.min(axis=1), tip[:, :-1].min(axis=1) if steps > 1 else np.inf)
 
 
-def taking(
-    hand: Hand,
-    grasp: Any,
-    mesh_O: Any,
-    mass: float,
-    contact_model: str,
-    mu_torsion0: float,
-    mu0: float,
+def _holding(
+    hand: Hand, grasp: Any, mass: float, contact_model: str, mu_torsion0: float, mu0: float
 ) -> dict[str, Any]:
-    """Forces, squeeze targets, pre-grasp posture and approach of one grasp (module
-    docstring), as a JSON-ready mapping.
-
-    Parameters
-    ----------
-    hand : Hand
-    grasp : planner.plan.Grasp
-    mesh_O : trimesh.Trimesh or None
-        The object in O (None: no path checks).
-    mass : float
-        The object's mass (kg).
-    contact_model : str
-    mu_torsion0, mu0 : float
-        Nominal coefficients; the torsional one is narrowed like mu_e (a-9).
-    """
+    """The forces and the squeeze of one grasp (items 1 and 2 of the module docstring)."""
     mu_t = np.asarray(grasp.mu_e) / mu0 * mu_torsion0 if mu0 > 0 else np.zeros(len(grasp.mu_e))
     loads = weight_loads(mass, GRAVITY, planar=hand.planar)
     forces = grasp_forces(grasp.G, grasp.J_h, grasp.mu_e, mu_t, contact_model, loads, safety=SAFETY)
@@ -169,7 +171,7 @@ def taking(
     within_limits = bool(
         np.all((q_squeeze >= lower - LIMIT_TOL) & (q_squeeze <= upper + LIMIT_TOL))
     )
-    out: dict[str, Any] = {
+    return {
         "forces": forces.to_dict(),
         "load": f"the object's weight ({mass:.4g} kg x {GRAVITY} m/s^2) along -x, +x, -y, +y, "
         "-z, +z of O",
@@ -181,33 +183,81 @@ def taking(
         "q_grasp": q,
         "q_squeeze": q_squeeze,
     }
-    if hand.planar or mesh_O is None:
+
+
+def takings(
+    hand: Hand,
+    grasps: list[Any],
+    mesh_O: Any,
+    mass: float,
+    contact_model: str,
+    mu_torsion0: float,
+    mu0: float,
+) -> list[dict[str, Any]]:
+    """Forces, squeeze targets, pre-grasp posture and approach of each grasp (module
+    docstring), as JSON-ready mappings; the inverse kinematics and the path checks of all
+    the grasps run in one batch each.
+
+    Parameters
+    ----------
+    hand : Hand
+    grasps : list of planner.plan.Grasp
+    mesh_O : trimesh.Trimesh or None
+        The object in O (None: no path checks).
+    mass : float
+        The object's mass (kg).
+    contact_model : str
+    mu_torsion0, mu0 : float
+        Nominal coefficients; the torsional one is narrowed like mu_e (a-9).
+    """
+    out = [_holding(hand, g, mass, contact_model, mu_torsion0, mu0) for g in grasps]
+    if hand.planar or mesh_O is None or not grasps:
         return out
-    q_pre, opened = _pregrasp(hand, grasp, mesh_O)
-    s = np.linspace(0.0, 1.0, PATH_STEPS)[:, None]
-    closing = (1 - s) * q_pre + s * q
-    closing_clear = _path_clearance(
-        hand, closing, np.broadcast_to(grasp.X_PO, (PATH_STEPS, 4, 4)), mesh_O, grasp.points_O
+    pre = _pregrasps(hand, grasps, mesh_O)
+    q_pre = np.stack([q for q, _ in pre])  # (n, m)
+    q = np.stack([t["q_grasp"] for t in out])
+    X = np.stack([g.X_PO for g in grasps])  # (n, 4, 4)
+    points = np.stack([g.points_O for g in grasps])
+    s = np.linspace(0.0, 1.0, PATH_STEPS)[None, :, None]
+    X_path = np.repeat(X[:, None], PATH_STEPS, axis=1)
+    closing = _path_clearances(
+        hand, (1 - s) * q_pre[:, None] + s * q[:, None], X_path, mesh_O, points
     )
-    X_path = np.broadcast_to(grasp.X_PO, (PATH_STEPS, 4, 4)).copy()
-    X_path[:, 2, 3] += (1 - s[:, 0]) * APPROACH_DISTANCE  # the object seen from a retreated palm
-    far = np.full_like(grasp.points_O, 1e3)  # no contact yet: nothing exempt
-    approach_clear = _path_clearance(
-        hand, np.broadcast_to(q_pre, (PATH_STEPS, len(q))), X_path, mesh_O, far
-    )
-    out |= {
-        "q_pregrasp": q_pre,
-        "pregrasp_clearance": opened,
-        "approach": {
-            "direction_P": [0.0, 0.0, 1.0],
-            "direction_O": np.linalg.inv(grasp.X_PO)[:3, :3] @ np.array([0.0, 0.0, 1.0]),
-            "distance": APPROACH_DISTANCE,
-        },
-        "closing_clearance": closing_clear,
-        "approach_clearance": approach_clear,
-        "collision_free": bool(opened > 0 and closing_clear >= 0.0 and approach_clear >= 0.0),
-    }
+    X_path[:, :, 2, 3] += (
+        1 - s[..., 0]
+    ) * APPROACH_DISTANCE  # the object seen from a retreated palm
+    far = np.full_like(points, 1e3)  # no contact yet: nothing exempt
+    q_still = np.repeat(q_pre[:, None], PATH_STEPS, axis=1)
+    approach = _path_clearances(hand, q_still, X_path, mesh_O, far)
+    up = np.array([0.0, 0.0, 1.0])
+    for t, g, (qp, opened), c_close, c_app in zip(out, grasps, pre, closing, approach, strict=True):
+        t |= {
+            "q_pregrasp": qp,
+            "pregrasp_clearance": opened,
+            "approach": {
+                "direction_P": up.tolist(),
+                "direction_O": np.linalg.inv(g.X_PO)[:3, :3] @ up,
+                "distance": APPROACH_DISTANCE,
+            },
+            "closing_clearance": float(c_close),
+            "approach_clearance": float(c_app),
+            "collision_free": bool(opened > 0 and c_close >= 0.0 and c_app >= 0.0),
+        }
     return out
+
+
+def taking(
+    hand: Hand,
+    grasp: Any,
+    mesh_O: Any,
+    mass: float,
+    contact_model: str,
+    mu_torsion0: float,
+    mu0: float,
+) -> dict[str, Any]:
+    """Forces, squeeze targets, pre-grasp posture and approach of one grasp
+    (:func:`takings` of ``[grasp]``)."""
+    return takings(hand, [grasp], mesh_O, mass, contact_model, mu_torsion0, mu0)[0]
 
 
 def verification(

@@ -171,3 +171,27 @@ def test_a_grasp_near_its_joint_limits_gets_the_nearest_open_posture_within_them
     assert t["pregrasp_clearance"] == pytest.approx(tips.min(), abs=1e-12)
     assert t["pregrasp_clearance"] >= MIN_PREGRASP_CLEARANCE
     assert t["collision_free"] and t["closing_clearance"] >= 0
+
+
+def test_takings_in_one_batch_are_the_takings_one_by_one():
+    """The batched inverse kinematics and path checks of :func:`planner.taking.takings` give
+    every grasp the taking it gets on its own (each problem of the batch is solved alone)."""
+    from planner.hands.description import load_hand
+    from planner.plan import PlanOptions, plan
+    from planner.taking import taking, takings
+
+    result = plan("sample:cylinder", "three-finger", "lift_and_place", PlanOptions(top_k=6))
+    hand = load_hand("three-finger")
+    args = (result.object_model.mesh_O, result.mass, result.contact_model, result.mu_torsion0,
+            result.mu0)  # fmt: skip
+    batch = takings(hand, result.top, *args)
+    assert len(batch) == len(result.top) >= 4
+    for g, together in zip(result.top, batch, strict=True):
+        alone = taking(hand, g, *args)
+        assert together.keys() == alone.keys()
+        for key in ("q_pregrasp", "q_squeeze", "pregrasp_clearance", "closing_clearance",
+                    "approach_clearance"):  # fmt: skip
+            np.testing.assert_allclose(together[key], alone[key], rtol=0, atol=1e-12)
+        assert together["collision_free"] == alone["collision_free"]
+        assert together["holdable"] == alone["holdable"]
+    assert takings(hand, [], *args) == []

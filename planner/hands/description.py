@@ -832,6 +832,13 @@ def builtin_hands() -> list[str]:
     return list(BUILTIN_HANDS)
 
 
+@cache
+def _builtin_hand(name: str) -> Hand:
+    """A built-in hand, parsed once per process (a Hand is immutable)."""
+    text = resources.files("planner.hands.builtin").joinpath(f"{name}.yaml").read_text()
+    return hand_from_dict(_parse_text(text, name, ".yaml"), f"builtin:{name}")
+
+
 def load_hand(ref: str | Path | Hand) -> Hand:
     """Load a hand: a built-in name (:func:`builtin_hands`), a vendor hand's name
     (:data:`planner.hands.catalogue.VENDOR_CATALOGUE`, once fetched) or a
@@ -846,8 +853,7 @@ def load_hand(ref: str | Path | Hand) -> Hand:
     if isinstance(ref, Hand):
         return ref
     if isinstance(ref, str) and ref in BUILTIN_HANDS:
-        text = resources.files("planner.hands.builtin").joinpath(f"{ref}.yaml").read_text()
-        return hand_from_dict(_parse_text(text, ref, ".yaml"), f"builtin:{ref}")
+        return _builtin_hand(ref)
     if isinstance(ref, str) and ref in VENDOR_CATALOGUE:
         return vendor_hand(ref)
     path = Path(ref)

@@ -147,16 +147,52 @@ def _rodrigues_terms(axis: bytes) -> tuple[np.ndarray, np.ndarray]:
     return K, KK
 
 
+@lru_cache(maxsize=4096)
+def _joint_terms(kind: str, origin: bytes, axis: bytes) -> tuple[np.ndarray, ...]:
+    r"""The joint's placement times its motion, :math:`O\,M(v)`, as constant (4, 4) terms:
+    ``(O, O D_1, O D_2)`` with :math:`M(v) = I + \sin v\, D_1 + (1 - \cos v) D_2` about a
+    revolute axis (Rodrigues: :math:`D_1 = S(a)`, :math:`D_2 = S(a)^2`, padded to 4 x 4) or
+    :math:`M(v) = I + v D_1` along a prismatic one (:math:`D_1` the axis in the translation
+    column), for the float64 bytes of ``origin`` (4, 4) and ``axis`` (3,): computed once
+    per joint, not at every evaluation of the chain."""
+    base = np.frombuffer(origin).reshape(4, 4).copy()
+    a = np.frombuffer(axis)
+    D1, D2 = np.zeros((4, 4)), np.zeros((4, 4))
+    if kind == "prismatic":
+        D1[:3, 3] = a
+    else:
+        D1[:3, :3] = skew(a)
+        D2[:3, :3] = D1[:3, :3] @ D1[:3, :3]
+    terms = (base, base @ D1, base @ D2)
+    for t in terms:
+        t.flags.writeable = False  # shared by every call
+    return terms
+
+
 def _moved(
-    X: np.ndarray, joint: Joint, column: tuple[int, float, float] | None, q_i: np.ndarray
+    X: np.ndarray | None, joint: Joint, column: tuple[int, float, float] | None, q_i: np.ndarray
 ) -> np.ndarray:
-    """The moving frame of ``joint`` placed on the parent frame ``X`` (..., 4, 4)."""
-    X = X @ joint.origin
+    """The moving frame of ``joint`` placed on the parent frame ``X`` (..., 4, 4) (None: the
+    palm, the identity)."""
+    base, OD1, OD2 = _joint_terms(
+        joint.type,
+        np.asarray(joint.origin, float).tobytes(),
+        np.asarray(joint.axis, float).tobytes(),
+    )
     if column is None:
-        return X
-    col, a, b = column
-    value = q_i[..., col] if (a, b) == (1.0, 0.0) else a * q_i[..., col] + b
-    return X @ _motion(joint.type, np.asarray(joint.axis, float), value)
+        T = np.broadcast_to(base, (*q_i.shape[:-1], 4, 4))
+    else:
+        col, a, b = column
+        value = q_i[..., col] if (a, b) == (1.0, 0.0) else a * q_i[..., col] + b
+        if joint.type == "prismatic":
+            T = base + value[..., None, None] * OD1
+        else:
+            T = (
+                base
+                + np.sin(value)[..., None, None] * OD1
+                + (1.0 - np.cos(value))[..., None, None] * OD2
+            )
+    return T if X is None else X @ T
 
 
 def _chain(finger: Finger, q_i: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
@@ -166,11 +202,13 @@ def _chain(finger: Finger, q_i: np.ndarray) -> tuple[list[np.ndarray], np.ndarra
     ``q_i`` (..., n_i), the finger's variables. Returns a list of (..., 4, 4) arrays, one
     per joint (fixed ones included), and ``X_PT`` (..., 4, 4).
     """
-    X = np.broadcast_to(np.eye(4), (*q_i.shape[:-1], 4, 4))
+    X = None
     frames = []
     for joint, column in zip(finger.joints, finger.joint_columns, strict=True):
         X = _moved(X, joint, column, q_i)
         frames.append(X)
+    if X is None:
+        X = np.broadcast_to(np.eye(4), (*q_i.shape[:-1], 4, 4))
     return frames, X @ finger.tip
 
 
@@ -178,30 +216,57 @@ def _all_frames(finger: Finger, q_i: np.ndarray) -> list[np.ndarray]:
     """The chain's frames (:func:`_chain`), then each branch joint's, placed on its parent's
     (the palm's for parent -1): one (..., 4, 4) per joint of ``finger.all_joints``."""
     frames = _chain(finger, q_i)[0]
-    palm = np.broadcast_to(np.eye(4), (*q_i.shape[:-1], 4, 4))
     columns = finger.all_columns[len(finger.joints) :]
     for joint, column in zip(finger.branches, columns, strict=True):
         parent = joint.parent
         assert parent is not None  # every branch joint names its parent (Finger checks it)
-        frames.append(_moved(palm if parent < 0 else frames[parent], joint, column, q_i))
+        frames.append(_moved(None if parent < 0 else frames[parent], joint, column, q_i))
     return frames
 
 
 def _palm_jacobian(finger: Finger, frames: list, p_tip: np.ndarray, n_i: int) -> np.ndarray:
     """Spatial Jacobian (..., 6, n_i) of the fingertip point, rows (v, omega) in the palm:
     joint j's column, plus ``multiplier`` times the column of each joint coupled to it."""
-    J = np.zeros((*p_tip.shape[:-1], 6, n_i))
-    for joint, X, column in zip(finger.joints, frames, finger.joint_columns, strict=True):
-        if column is None:
-            continue
-        col, a, _ = column
-        w = X[..., :3, :3] @ np.asarray(joint.axis, float)  # the axis in the palm
-        if joint.type == "prismatic":
-            J[..., :3, col] += a * w
-        else:
-            J[..., :3, col] += a * cross(w, p_tip - X[..., :3, 3])
-            J[..., 3:, col] += a * w
-    return J
+    moving, axes, revolute, select = _jacobian_terms(finger, n_i)
+    if not moving:
+        return np.zeros((*p_tip.shape[:-1], 6, n_i))
+    F = np.stack([frames[j] for j in moving], axis=-3)  # (..., n_j, 4, 4)
+    w = (F[..., :3, :3] @ axes[:, :, None])[..., 0]  # (..., n_j, 3): the axes in the palm
+    v = np.where(revolute[:, None], cross(w, p_tip[..., None, :] - F[..., :3, 3]), w)
+    rows = np.concatenate([v, w * revolute[:, None]], axis=-1)  # (..., n_j, 6)
+    return np.swapaxes(rows, -1, -2) @ select
+
+
+_JACOBIAN_TERMS: dict[int, tuple[Finger, int, tuple]] = {}
+"""id(finger) -> (the finger, n_i, its :func:`_jacobian_terms`); the finger is kept, so an id
+is never reused while its entry lives, and checked by identity."""
+
+
+def _jacobian_terms(
+    finger: Finger, n_i: int
+) -> tuple[tuple[int, ...], np.ndarray, np.ndarray, np.ndarray]:
+    """The chain joints with a variable, their axes (n_j, 3) in their own frames, whether
+    each is revolute (n_j,), and the multipliers (n_j, n_i) that put each joint's twist in
+    its variable's column (a coupled joint adds ``multiplier`` times its own); computed once
+    per finger."""
+    entry = _JACOBIAN_TERMS.get(id(finger))
+    if entry is not None and entry[0] is finger and entry[1] == n_i:
+        return entry[2]
+    columns = finger.joint_columns
+    moving = tuple(j for j, c in enumerate(columns) if c is not None)
+    select = np.zeros((len(moving), n_i))
+    for row, j in enumerate(moving):
+        col, a, _ = columns[j]
+        select[row, col] = a
+    axes = np.array([np.asarray(finger.joints[j].axis, float) for j in moving]).reshape(-1, 3)
+    revolute = np.array([finger.joints[j].type != "prismatic" for j in moving], dtype=bool)
+    for array in (axes, revolute, select):
+        array.flags.writeable = False
+    terms = (moving, axes, revolute, select)
+    if len(_JACOBIAN_TERMS) >= 4096:  # bounded: forget everything (rebuilt on demand)
+        _JACOBIAN_TERMS.clear()
+    _JACOBIAN_TERMS[id(finger)] = (finger, n_i, terms)
+    return terms
 
 
 def forward_kinematics(hand: Hand, q: Any) -> np.ndarray:

@@ -256,8 +256,9 @@ def _jacobian_terms(
     moving = tuple(j for j, c in enumerate(columns) if c is not None)
     select = np.zeros((len(moving), n_i))
     for row, j in enumerate(moving):
-        col, a, _ = columns[j]
-        select[row, col] = a
+        column = columns[j]
+        assert column is not None  # moving joints have a column
+        select[row, column[0]] = column[1]
     axes = np.array([np.asarray(finger.joints[j].axis, float) for j in moving]).reshape(-1, 3)
     revolute = np.array([finger.joints[j].type != "prismatic" for j in moving], dtype=bool)
     for array in (axes, revolute, select):

@@ -678,7 +678,13 @@ def _surviving(
     if problem.model is not None and len(q):
         clearance = problem.options.clearance
         link, tip = posture_clearances(
-            problem.hand, q, X_PO, problem.mesh_O, contacts_O=points, cutoff=clearance + 1e-3
+            problem.hand,
+            q,
+            X_PO,
+            problem.mesh_O,
+            contacts_O=points,
+            cutoff=clearance + 1e-3,
+            decided_below=clearance,
         )
         free = (link >= clearance) & (tip >= -TIP_TOLERANCE)
     else:

@@ -782,6 +782,7 @@ def posture_clearances(
     contacts_O: np.ndarray | None = None,
     fine: bool = False,
     cutoff: float | None = None,
+    decided_below: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The smallest link/palm clearance (B,) and the deepest fingertip clearance (B,), m.
 
@@ -790,13 +791,16 @@ def posture_clearances(
     :data:`planner.hands.shapes.SCREEN_SHAPE_SPACING` apart, exact below ``cutoff`` (see
     :func:`planner.hands.collision.link_clearances`) (``fine``: the defaults of
     :func:`planner.hands.collision.link_clearances`); the patches of ``contacts_O`` (B, k, 3)
-    are exempt; ``+inf`` for a hand without collision geometry.
+    are exempt; ``+inf`` for a hand without collision geometry. Only the least clearance is
+    wanted, so pieces that cannot hold it are spared (``least`` of
+    :func:`~planner.hands.collision.link_clearances`): the value is exact all the same;
+    with ``decided_below`` (a screening), a link clearance below it is not exact.
     """
     spacing = None if fine else min((c.radius for _, c in _capsules(hand)), default=None)
     shape_spacing = None if fine else SCREEN_SHAPE_SPACING
     links = link_clearances(
         hand, q, mesh_O, X_PO, contacts_O=contacts_O, spacing=spacing,
-        shape_spacing=shape_spacing, cutoff=cutoff,
+        shape_spacing=shape_spacing, cutoff=cutoff, least=True, decided_below=decided_below,
     )  # fmt: skip
     tips = fingertip_clearances(hand, q, mesh_O, X_PO)
     link_min = links.min(axis=-1) if links.shape[-1] else np.full(len(q), np.inf)

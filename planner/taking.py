@@ -114,7 +114,7 @@ def _pregrasps(hand: Hand, grasps: list[Any], mesh_O: Any) -> list[tuple[np.ndar
         q = q_near[rest].reshape(-1, hand.dof)  # every clearance of every grasp left
         X_all = np.repeat(X[rest, 0], len(PREGRASP_CLEARANCES), axis=0)
         far = np.full((len(q), *grasps[0].points_O.shape), 1e3)  # off the object: no exemption
-        links, _ = posture_clearances(hand, q, X_all, mesh_O, contacts_O=far)
+        links, _ = posture_clearances(hand, q, X_all, mesh_O, contacts_O=far, decided_below=0.0)
         tips = fingertip_clearances(hand, q, mesh_O, X_all).min(axis=-1)
         fit = ((tips >= MIN_PREGRASP_CLEARANCE) & (links >= 0.0)).reshape(len(rest), -1)
         for row, i in enumerate(rest):

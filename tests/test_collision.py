@@ -94,3 +94,52 @@ def test_object_mesh_is_accepted_and_bad_meshes_are_refused(hand, tmp_path):
     assert link_clearances(hand, np.zeros(9), obj, pose([0, 0, 0.3])).shape == (12,)
     with pytest.raises(TypeError, match=r"trimesh\.Trimesh or ObjectMesh"):
         link_clearances(hand, np.zeros(9), "box.stl", np.eye(4))
+
+
+@pytest.mark.parametrize("name", ["three-finger", "parallel-jaw"])
+def test_spared_queries_keep_the_least_clearance_exact_and_the_rest_bounded(name):
+    """``least`` spares the pieces whose Lipschitz lower bound exceeds another piece's
+    clearance, ``cutoff`` those that cannot come within it: the least clearance of every
+    posture is the exact one, the clearances below the cutoff are exact, and every spared
+    value is a lower bound of the exact one."""
+    from planner.hands.ik import joint_limits
+
+    hand = load_hand(name)
+    mesh = load_mesh("sample:mug")
+    rng = np.random.default_rng(3)
+    lower, upper = joint_limits(hand)
+    q = rng.uniform(lower, upper, size=(48, hand.dof))
+    X = np.broadcast_to(np.eye(4), (48, 4, 4)).copy()
+    X[:, :3, 3] = rng.normal(scale=0.03, size=(48, 3)) + np.array([0.0, 0.0, 0.08])
+    exact = link_clearances(hand, q, mesh, X)
+    least = link_clearances(hand, q, mesh, X, least=True)
+    np.testing.assert_array_equal(least.min(axis=1), exact.min(axis=1))
+    assert np.all(least <= exact)
+    assert np.any(least < exact), "some pieces were spared"
+    cut = link_clearances(hand, q, mesh, X, cutoff=0.01)
+    below = exact < 0.01
+    np.testing.assert_array_equal(cut[below], exact[below])
+    assert np.all(cut[~below] >= 0.01) and np.all(cut <= exact)
+    assert np.any(exact < 0) and np.any(exact > 0.01), "postures inside and clear of the mug"
+
+
+def test_a_screening_decides_every_posture_as_the_exact_clearances_do():
+    """``decided_below`` stops querying a posture once one representative sample clears the
+    object by less: every posture is on the same side of the threshold as with exact
+    clearances, and those above it keep their exact least clearance."""
+    from planner.hands.ik import joint_limits
+
+    hand = load_hand("three-finger")
+    mesh = load_mesh("sample:mug")
+    rng = np.random.default_rng(5)
+    lower, upper = joint_limits(hand)
+    q = rng.uniform(lower, upper, size=(64, hand.dof))
+    X = np.broadcast_to(np.eye(4), (64, 4, 4)).copy()
+    X[:, :3, 3] = rng.normal(scale=0.03, size=(64, 3)) + np.array([0.0, 0.0, 0.09])
+    exact = link_clearances(hand, q, mesh, X).min(axis=1)
+    for threshold in (0.0, 0.004):
+        screened = link_clearances(hand, q, mesh, X, decided_below=threshold).min(axis=1)
+        np.testing.assert_array_equal(screened < threshold, exact < threshold)
+        clear = exact >= threshold
+        np.testing.assert_array_equal(screened[clear], exact[clear])
+        assert 0 < clear.sum() < len(q), "postures on both sides of the threshold"

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -51,18 +52,23 @@ __all__ = [
 class _Samples:
     """Swept-sphere samples of every piece: ``local`` points (S, 3) in their joint's moving
     frame, ``radius`` (S,), ``owner`` piece index (S,), ``starts`` (n_pieces,) the first sample
-    of each piece, and per piece ``(finger, joint)`` (finger -1 for the palm)."""
+    of each piece, and per piece ``(finger, joint)`` (finger -1 for the palm); per piece also
+    its representative sample ``reps`` (the one nearest the piece's centroid) and ``spread``
+    (n_pieces,), the largest ``|s - rep| + rho_s`` over its samples: since a signed distance
+    is 1-Lipschitz, every clearance of the piece is at least ``sd(rep) - spread``."""
 
     local: np.ndarray
     radius: np.ndarray
     owner: np.ndarray
     starts: np.ndarray
     pieces: tuple[tuple[int, int], ...]
+    reps: np.ndarray
+    spread: np.ndarray
 
-    @property
+    @cached_property
     def finger(self) -> np.ndarray:
         """The finger of each sample (-1: palm), (S,)."""
-        return np.array([f for f, _ in self.pieces], dtype=int)[self.owner]
+        return np.array([f for f, _ in self.pieces], dtype=int).reshape(-1)[self.owner]
 
 
 def _all_capsules(hand: Hand) -> tuple[tuple[int, Capsule], ...]:
@@ -138,27 +144,41 @@ def _sampled(hand: Hand, spacing: float | None, shape_spacing: float | None) -> 
             radius.append(radii)
     if not pieces:  # a hand without collision geometry: nothing to sample
         empty = np.zeros(0, dtype=int)
-        return _Samples(np.zeros((0, 3)), np.zeros(0), empty, empty, ())
+        return _Samples(np.zeros((0, 3)), np.zeros(0), empty, empty, (), empty, np.zeros(0))
+    reps, spread = [], []
+    for start, points, radii in zip(starts, local, radius, strict=True):
+        rep = int(np.argmin(np.linalg.norm(points - points.mean(axis=0), axis=1)))
+        reps.append(start + rep)
+        spread.append(float(np.max(np.linalg.norm(points - points[rep], axis=1) + radii)))
     arrays = [
         np.concatenate(local),
         np.concatenate(radius),
         np.concatenate(owner),
         np.array(starts),
+        np.array(reps),
+        np.array(spread),
     ]
     for a in arrays:  # shared by every caller (:func:`_samples`)
         a.flags.writeable = False
-    return _Samples(arrays[0], arrays[1], arrays[2], arrays[3], tuple(pieces))
+    local_, radius_, owner_, starts_, reps_, spread_ = arrays
+    return _Samples(local_, radius_, owner_, starts_, tuple(pieces), reps_, spread_)
 
 
 def _sample_points(hand: Hand, q: np.ndarray, samples: _Samples) -> np.ndarray:
-    """Sample points in the palm frame, (..., S, 3)."""
+    """Sample points in the palm frame, (..., S, 3): each piece's local samples moved by its
+    frame (one batched matrix product per piece; a piece's samples are contiguous)."""
     frames = joint_frames(hand, q)
     batch = q.shape[:-1]
-    X = np.empty((*batch, len(samples.pieces), 4, 4))
-    for index, (finger, joint) in enumerate(samples.pieces):
-        X[..., index, :, :] = np.eye(4) if finger < 0 else frames[finger][..., joint, :, :]
-    X = X[..., samples.owner, :, :]
-    return np.einsum("...sij,sj->...si", X[..., :3, :3], samples.local) + X[..., :3, 3]
+    out = np.empty((*batch, len(samples.local), 3))
+    ends = [*samples.starts[1:], len(samples.local)]
+    for (finger, joint), start, end in zip(samples.pieces, samples.starts, ends, strict=True):
+        local = samples.local[start:end]
+        if finger < 0:  # the palm's samples are in the palm frame already
+            out[..., start:end, :] = local
+            continue
+        X = frames[finger][..., joint, :, :]
+        out[..., start:end, :] = local @ np.swapaxes(X[..., :3, :3], -1, -2) + X[..., None, :3, 3]
+    return out
 
 
 def _contacts_P(hand: Hand, q: np.ndarray, mesh: trimesh.Trimesh, X_PO: np.ndarray,
@@ -185,9 +205,10 @@ def _excluded(
     """Samples whose ball reaches into their finger's contact patch (module docstring),
     (..., S) bool."""
     finger = samples.finger
-    patch = np.array([hand.fingers[f].fingertip.patch_radius if f >= 0 else 0.0 for f in finger])
-    near = np.linalg.norm(points - contacts_P[..., np.maximum(finger, 0), :], axis=-1)
-    return (near < samples.radius + patch) & (finger >= 0)
+    patches = np.array([f.fingertip.patch_radius for f in hand.fingers])
+    reach = np.where(finger >= 0, samples.radius + patches[np.maximum(finger, 0)], -1.0)
+    gap = points - contacts_P[..., np.maximum(finger, 0), :]
+    return np.einsum("...i,...i->...", gap, gap) < reach * np.abs(reach)  # reach < 0: never
 
 
 def _trimesh(mesh: Any) -> trimesh.Trimesh:
@@ -208,6 +229,8 @@ def link_clearances(
     spacing: float | None = None,
     shape_spacing: float | None = None,
     cutoff: float | None = None,
+    least: bool = False,
+    decided_below: float | None = None,
 ) -> np.ndarray:
     """Clearance (m) of every collision piece of the links and the palm from the object.
 
@@ -228,9 +251,20 @@ def link_clearances(
         :data:`planner.hands.shapes.DEFAULT_SHAPE_SPACING`.
     cutoff : float, optional
         When given, samples whose distance to the object's bounding box already exceeds
-        their radius plus ``cutoff`` are not queried: their clearance is reported as that
-        lower bound (still >= cutoff). For screening: which pieces come closer than
-        ``cutoff`` is unchanged, and so is every clearance below it.
+        their radius plus ``cutoff``, and pieces whose lower bound (:class:`_Samples`) does,
+        are not queried: their clearance is reported as a lower bound, at least ``cutoff``.
+        For screening: which pieces come closer than ``cutoff`` is unchanged, and so is
+        every clearance below it.
+    least : bool
+        Only the least clearance over the pieces is wanted (per posture): a piece whose
+        lower bound exceeds the clearance of another piece's representative sample cannot
+        hold it, so it is not queried and reports its lower bound. The least clearance is
+        exact; the others are exact or lower bounds above it.
+    decided_below : float, optional
+        Only whether the least clearance is below this value matters (a screening): a
+        posture where some piece's representative sample clears the object by less is
+        decided and not queried further: its reported least clearance is then below
+        ``decided_below`` but not exact. Other postures as without it.
 
     Returns
     -------
@@ -247,27 +281,62 @@ def link_clearances(
         return np.zeros((*batch, 0))
     points_P = _sample_points(hand, q, samples)
     X_OP = np.broadcast_to(se3_inverse(X_PO), (*batch, 4, 4))
-    points_O = np.einsum("...ij,...sj->...si", X_OP[..., :3, :3], points_P) + X_OP[..., None, :3, 3]
-    flat = points_O.reshape(-1, 3)
+    points_O = points_P @ np.swapaxes(X_OP[..., :3, :3], -1, -2) + X_OP[..., None, :3, 3]
     tri = _trimesh(mesh)
-    outside = _box_distance(tri, flat)
-    if cutoff is None:
-        near = np.ones(len(flat), dtype=bool)
-    else:
-        near = outside - np.broadcast_to(samples.radius, points_O.shape[:-1]).ravel() < cutoff
-    outside[near] = signed_distance(tri, flat[near])
-    per_sample = outside.reshape(points_O.shape[:-1]) - samples.radius
     contacts_P = _contacts_P(hand, q, tri, X_PO, contacts_O)
-    per_sample = np.where(_excluded(hand, points_P, contacts_P, samples), np.inf, per_sample)
-    return np.minimum.reduceat(per_sample, samples.starts, axis=-1)
+    exempt = _excluded(hand, points_P, contacts_P, samples).reshape(-1, len(samples.local))
+    flat = points_O.reshape(-1, 3)
+    per_sample = _sample_clearances(tri, flat, exempt, samples, cutoff, least, decided_below)
+    return np.minimum.reduceat(per_sample, samples.starts, axis=-1).reshape(*batch, -1)
 
 
-def _box_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
-    """Distance (N,) from points to the mesh's axis-aligned bounding box, a lower bound of
-    the distance to the mesh (0 inside the box)."""
-    lo, hi = mesh.bounds
-    gap = np.maximum(np.maximum(lo - points, points - hi), 0.0)
-    return np.linalg.norm(gap, axis=1)
+def _sample_clearances(
+    mesh: trimesh.Trimesh,
+    flat: np.ndarray,
+    exempt: np.ndarray,
+    samples: _Samples,
+    cutoff: float | None,
+    least: bool,
+    decided_below: float | None = None,
+) -> np.ndarray:
+    """Each sample's clearance (n, S) for n postures' sample points ``flat`` (n S, 3): exact
+    where queried, a lower bound where :func:`link_clearances`'s ``cutoff`` or ``least``
+    spared the query, ``+inf`` where ``exempt`` (n, S). With ``decided_below``, a posture
+    one of whose pieces' representative samples clears the object by less is not queried
+    further."""
+    n, count = exempt.shape
+    radius = samples.radius
+    need = ~exempt
+    bound = np.full((n, count), -np.inf)
+    if cutoff is not None:  # the bounding box: farther than cutoff + rho_s spares a sample
+        lo, hi = mesh.bounds
+        gap = np.maximum(np.maximum(lo - flat, flat - hi), 0.0)
+        reach = cutoff + radius
+        spared = (reach >= 0) & (np.einsum("ij,ij->i", gap, gap).reshape(n, count) >= reach**2)
+        need &= ~spared
+        bound[spared] = cutoff  # a lower bound: the box distance minus rho_s is at least it
+    if cutoff is not None or least or decided_below is not None:
+        reps = samples.reps
+        rep_distance = signed_distance(mesh, flat.reshape(n, count, 3)[:, reps])
+        # (n, P); less a nanometre, so that rounding never lifts a bound above its value
+        piece_bound = rep_distance - samples.spread - 1e-9
+        skip = np.zeros_like(piece_bound, dtype=bool)
+        if cutoff is not None:
+            skip |= piece_bound >= cutoff
+        rep_clearance = np.where(exempt[:, reps], np.inf, rep_distance - radius[reps])
+        upper = rep_clearance.min(axis=1)  # (n,): the least clearance is at most this
+        if least:
+            skip |= piece_bound > upper[:, None]
+        need &= ~skip[:, samples.owner]
+        bound = np.maximum(bound, piece_bound[:, samples.owner])
+        bound[:, reps] = rep_clearance  # queried already: exact
+        need[:, reps] = False
+        if decided_below is not None:  # these postures' least clearance is below it already
+            need[upper < decided_below] = False
+    out = np.where(exempt, np.inf, bound)
+    rows, cols = np.nonzero(need)
+    out[rows, cols] = signed_distance(mesh, flat.reshape(n, count, 3)[rows, cols]) - radius[cols]
+    return out
 
 
 def fingertip_clearances(hand: Hand, q: Any, mesh: Any, X_PO: Any) -> np.ndarray:

@@ -542,7 +542,28 @@ class Scene:
     @property
     def hand_geom_names(self) -> tuple[str, ...]:
         """Names of ``hand_geoms``."""
-        return _names(self.model, mujoco.mjtObj.mjOBJ_GEOM, self.hand_geoms)
+        if "geom names" not in self._pairs:
+            self._pairs["geom names"] = _names(
+                self.model, mujoco.mjtObj.mjOBJ_GEOM, self.hand_geoms
+            )
+        return self._pairs["geom names"]
+
+    def hand_bodies(self) -> tuple[np.ndarray, list[int], tuple[str, ...]]:
+        """The body of each hand geom (G,), the hand's bodies carrying geoms (in geom order)
+        and their names."""
+        if "bodies" not in self._pairs:
+            body_ids = self.model.geom_bodyid[self.hand_geoms]
+            bodies = list(dict.fromkeys(int(b) for b in body_ids))
+            names = _names(self.model, mujoco.mjtObj.mjOBJ_BODY, bodies)
+            self._pairs["bodies"] = (body_ids, bodies, names)
+        return self._pairs["bodies"]
+
+    def self_pair_names(self) -> tuple[tuple[str, str], ...]:
+        """Geom names of :meth:`self_pairs`."""
+        if "self names" not in self._pairs:
+            name = lambda g: mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, int(g))  # noqa: E731
+            self._pairs["self names"] = tuple((name(a), name(b)) for a, b in self.self_pairs())
+        return self._pairs["self names"]
 
     def set_posture(self, q: np.ndarray, X_PO: np.ndarray | None = None) -> None:
         """Put the hand at joint values ``q`` (m,) and the object at ``X_PO`` (4, 4), zero
@@ -819,7 +840,6 @@ def penetrations(
             f"q: expected {hand.dof} finite joint values for hand {hand.name!r}, got {q.shape}"
         )
     scene.set_posture(q, None if X_PO is None else np.asarray(X_PO, dtype=float))
-    model = scene.model
     G = len(scene.hand_geoms)
     pairs = scene.hand_object_pairs()
     if len(pairs):
@@ -827,16 +847,14 @@ def penetrations(
         geom_distance = d.min(axis=1)
     else:
         geom_distance = np.full(G, float(distmax))
-    body_ids = model.geom_bodyid[scene.hand_geoms]
-    bodies = list(dict.fromkeys(int(b) for b in body_ids))
+    body_ids, bodies, body_names = scene.hand_bodies()
     body_distance = np.array([geom_distance[body_ids == b].min() for b in bodies])
     spairs = scene.self_pairs()
-    geom_name = lambda g: mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(g))  # noqa: E731
     return Penetrations(
         geoms=scene.hand_geom_names,
         geom_distance=geom_distance,
-        bodies=_names(model, mujoco.mjtObj.mjOBJ_BODY, bodies),
+        bodies=body_names,
         body_distance=body_distance,
-        self_pairs=tuple((geom_name(a), geom_name(b)) for a, b in spairs),
+        self_pairs=scene.self_pair_names(),
         self_distance=_distances(scene, spairs, distmax),
     )

@@ -43,10 +43,10 @@ import numpy as np
 
 from planner.errors import InputError
 from planner.hands.kinematics import (
-    _finger_body_jacobian,
     finger_columns,
     finger_slices,
     forward_kinematics,
+    tip_palm_jacobian,
     tip_point_jacobian,
 )
 from planner.hands.model import Finger, Hand, Joint
@@ -588,6 +588,7 @@ def _pad_rows(
     hand: Hand,
     pads: list[tuple[int, np.ndarray, float]],
     s: dict,
+    tips: list[tuple[np.ndarray, np.ndarray]],
     slices: Sequence[slice | np.ndarray],
     m: int,
     twist: list[int],
@@ -597,18 +598,18 @@ def _pad_rows(
     """Fill the pad rows (after the 3k position rows) of ``e`` and ``J`` in place: for finger
     i, ``PAD_WEIGHT (t_i - u_i)`` while the angle between the pad direction
     :math:`t_i = R_{PT_i} d_i` and the direction to the contact :math:`u_i = -R_{PO} n_i` is
-    wider than the goal cone, else 0 (the row then asks nothing)."""
+    wider than the goal cone, else 0 (the row then asks nothing). ``tips`` has each
+    finger's :func:`~planner.hands.kinematics.tip_palm_jacobian`."""
     R_PO, k = s["X"][:, :3, :3], len(hand.fingers)
     for j, (i, d, cos_goal) in enumerate(pads):
         rows = slice(3 * k + 3 * j, 3 * k + 3 * j + 3)
-        J_bar, X_PT = _finger_body_jacobian(hand.fingers[i], s["q"][:, slices[i]])
-        R_PT = X_PT[:, :3, :3]
-        t = R_PT @ d
+        X_PT, J_palm = tips[i]
+        t = X_PT[:, :3, :3] @ d
         n = s["n"][:, i]
         u = -np.einsum("bij,bj->bi", R_PO, n)
         off = (np.einsum("bi,bi->b", t, u) < cos_goal)[:, None]
         e[:, rows] = PAD_WEIGHT * (t - u) * off
-        J_w = R_PT @ J_bar[:, 3:, :]  # angular velocity of the fingertip, palm coordinates
+        J_w = J_palm[:, 3:, :]  # angular velocity of the fingertip, palm coordinates
         J[:, rows, slices[i]] = PAD_WEIGHT * (-skew(t) @ J_w) * off[..., None]
         dU = np.concatenate([np.zeros((len(n), 3, 3)), R_PO @ skew(n)], axis=-1)  # du / d xi
         J[:, rows, m:] = -PAD_WEIGHT * dU[..., twist] * off[..., None]
@@ -625,14 +626,19 @@ def _palm_free_functions(hand: Hand, with_pads: bool = False) -> tuple[Residual,
         b = len(R)
         J = np.zeros((b, 3 * k + 3 * len(pads), m + len(twist)))
         e = np.zeros((b, 3 * k + 3 * len(pads)))
+        tips = [
+            tip_palm_jacobian(hand.fingers[i], s["q"][:, cols]) for i, cols in enumerate(slices)
+        ]
         for i, cols in enumerate(slices):
-            p, J_p = tip_point_jacobian(hand.fingers[i], s["q"][:, cols])
-            e[:, 3 * i : 3 * i + 3] = np.einsum("bij,bj->bi", R, c[:, i]) + s["X"][:, :3, 3] - p
-            J[:, 3 * i : 3 * i + 3, cols] = -J_p
+            X_PT, J_palm = tips[i]
+            e[:, 3 * i : 3 * i + 3] = (
+                np.einsum("bij,bj->bi", R, c[:, i]) + s["X"][:, :3, 3] - X_PT[:, :3, 3]
+            )
+            J[:, 3 * i : 3 * i + 3, cols] = -J_palm[:, :3, :]
             dT = np.concatenate([R, -R @ skew(c[:, i])], axis=-1)  # d target / d xi (3, 6)
             J[:, 3 * i : 3 * i + 3, m:] = dT[..., twist]
         if pads:
-            _pad_rows(hand, pads, s, slices, m, twist, e, J)
+            _pad_rows(hand, pads, s, tips, slices, m, twist, e, J)
         return e, J
 
     def update(s: dict, dz: np.ndarray) -> dict:

@@ -46,6 +46,7 @@ __all__ = [
     "joint_frames",
     "joint_values",
     "tip_jacobian",
+    "tip_palm_jacobian",
     "tip_point_jacobian",
 ]
 
@@ -323,9 +324,28 @@ def tip_point_jacobian(finger: Finger, q_i: Any) -> tuple[np.ndarray, np.ndarray
         :math:`\partial p_{PT} / \partial \theta_i`; equal to ``R_PT`` times the v rows of
         :math:`\bar J_i` (2.2-6).
     """
+    X_PT, J = tip_palm_jacobian(finger, q_i)
+    return X_PT[..., :3, 3], J[..., :3, :]
+
+
+def tip_palm_jacobian(finger: Finger, q_i: Any) -> tuple[np.ndarray, np.ndarray]:
+    r"""The fingertip frame and its spatial Jacobian in palm coordinates, for one finger.
+
+    Parameters
+    ----------
+    finger : Finger
+    q_i : array_like, shape (..., n_i)
+
+    Returns
+    -------
+    X_PT : ndarray, shape (..., 4, 4)
+    J : ndarray, shape (..., 6, n_i)
+        Rows :math:`\partial p_{PT} / \partial \theta_i` (the fingertip centre's velocity)
+        and the fingertip's angular velocity, both in palm coordinates: ``R_PT`` times the
+        v and omega rows of :math:`\bar J_i` (2.2-6).
+    """
     frames, X_PT = _chain(finger, np.asarray(q_i, dtype=float))
-    p_tip = X_PT[..., :3, 3]
-    return p_tip, _palm_jacobian(finger, frames, p_tip, len(finger.variables))[..., :3, :]
+    return X_PT, _palm_jacobian(finger, frames, X_PT[..., :3, 3], len(finger.variables))
 
 
 def _finger_body_jacobian(finger: Finger, q_i: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

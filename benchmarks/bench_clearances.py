@@ -98,8 +98,10 @@ def main() -> None:
             for label in modes:
                 print(f"  {label:6s} {best[label]:.4f} s  exact / {label} "
                       f"{best['exact'] / best[label]:.2f}x")  # fmt: skip
-            print(f"  least clearance of 'least' equals the exact one: {same_least}; "
-                  f"'screen' decides every posture as the exact one: {same_decisions}")
+            print(
+                f"  least clearance of 'least' equals the exact one: {same_least}; "
+                f"'screen' decides every posture as the exact one: {same_decisions}"
+            )
 
 
 if __name__ == "__main__":

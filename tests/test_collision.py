@@ -102,15 +102,9 @@ def test_spared_queries_keep_the_least_clearance_exact_and_the_rest_bounded(name
     clearance, ``cutoff`` those that cannot come within it: the least clearance of every
     posture is the exact one, the clearances below the cutoff are exact, and every spared
     value is a lower bound of the exact one."""
-    from planner.hands.ik import joint_limits
-
     hand = load_hand(name)
     mesh = load_mesh("sample:mug")
-    rng = np.random.default_rng(3)
-    lower, upper = joint_limits(hand)
-    q = rng.uniform(lower, upper, size=(48, hand.dof))
-    X = np.broadcast_to(np.eye(4), (48, 4, 4)).copy()
-    X[:, :3, 3] = rng.normal(scale=0.03, size=(48, 3)) + np.array([0.0, 0.0, 0.08])
+    q, X = _random_postures(hand, 48, seed=3, height=0.08)
     exact = link_clearances(hand, q, mesh, X)
     least = link_clearances(hand, q, mesh, X, least=True)
     np.testing.assert_array_equal(least.min(axis=1), exact.min(axis=1))
@@ -127,15 +121,9 @@ def test_a_screening_decides_every_posture_as_the_exact_clearances_do():
     """``decided_below`` stops querying a posture once one representative sample clears the
     object by less: every posture is on the same side of the threshold as with exact
     clearances, and those above it keep their exact least clearance."""
-    from planner.hands.ik import joint_limits
-
     hand = load_hand("three-finger")
     mesh = load_mesh("sample:mug")
-    rng = np.random.default_rng(5)
-    lower, upper = joint_limits(hand)
-    q = rng.uniform(lower, upper, size=(64, hand.dof))
-    X = np.broadcast_to(np.eye(4), (64, 4, 4)).copy()
-    X[:, :3, 3] = rng.normal(scale=0.03, size=(64, 3)) + np.array([0.0, 0.0, 0.09])
+    q, X = _random_postures(hand, 64, seed=5, height=0.09)
     exact = link_clearances(hand, q, mesh, X).min(axis=1)
     for threshold in (0.0, 0.004):
         screened = link_clearances(hand, q, mesh, X, decided_below=threshold).min(axis=1)
@@ -143,3 +131,16 @@ def test_a_screening_decides_every_posture_as_the_exact_clearances_do():
         clear = exact >= threshold
         np.testing.assert_array_equal(screened[clear], exact[clear])
         assert 0 < clear.sum() < len(q), "postures on both sides of the threshold"
+
+
+def _random_postures(hand, count: int, seed: int, height: float):
+    """Random postures within the limits and object poses scattered 3 cm around ``height``
+    along the palm's z: some postures inside the object, some clear of it."""
+    from planner.hands.ik import joint_limits
+
+    rng = np.random.default_rng(seed)
+    lower, upper = joint_limits(hand)
+    q = rng.uniform(lower, upper, size=(count, hand.dof))
+    X = np.broadcast_to(np.eye(4), (count, 4, 4)).copy()
+    X[:, :3, 3] = rng.normal(scale=0.03, size=(count, 3)) + np.array([0.0, 0.0, height])
+    return q, X

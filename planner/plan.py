@@ -1243,9 +1243,8 @@ def _verified(
         if chosen is not None:
             break
     report("verification", len(verdicts), len(verdicts))
-    simulated = [g for i, g in enumerate(listed) if any(r == i for r, _ in verdicts)]
-    if chosen is None:
-        top = simulated[:top_k]
+    if chosen is None:  # the last tier simulated every ranked grasp
+        top = listed[:top_k]
     else:
         top = [listed[chosen], *(listed[:chosen] + listed[chosen + 1 :])[: top_k - 1]]
     summary = {

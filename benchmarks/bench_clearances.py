@@ -9,8 +9,11 @@ alternating rounds (best of ``--rounds``):
 2. **least**: ``least=True``, the pieces whose Lipschitz lower bound exceeds another piece's
    representative clearance spared (what the taking's path checks and the result's clearance
    ask for: only the least clearance);
-3. **screen**: ``cutoff=clearance + 1 mm`` (the bounding-box and piece bounds) with
-   ``least`` and ``decided_below=clearance`` (stage 1's collision filter, clearance 0).
+3. **screen**: ``cutoff=clearance + 1 mm`` (the bounding-box and group bounds) with
+   ``least`` and ``decided_below=clearance`` (stage 1's collision filter, clearance 0);
+4. **least, pieces** and **screen, pieces**: the same with the pieces' bounds alone (the
+   sample hierarchy cut to its first level, ``GROUP_CELLS = ()``), as before the finer
+   levels.
 
 Printed per hand and placement: samples per posture, the seconds of each mode and their
 ratio to the exact one, and the checks that make the figures honest: the least clearance of
@@ -31,6 +34,7 @@ for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_name, "1")
 
 import argparse  # noqa: E402
+import copy  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
 
@@ -39,6 +43,7 @@ from machine import cpu_model  # noqa: E402  (benchmarks/machine.py, beside this
 
 from planner.geometry.body import body_frame, mesh_in_body_frame  # noqa: E402
 from planner.geometry.mesh import load_mesh  # noqa: E402
+from planner.hands import collision  # noqa: E402
 from planner.hands.collision import link_clearances  # noqa: E402
 from planner.hands.description import load_hand  # noqa: E402
 from planner.hands.ik import joint_limits  # noqa: E402
@@ -70,6 +75,7 @@ def main() -> None:
     rng = np.random.default_rng(0)
     for name in args.hands.split(","):
         hand = load_hand(name)
+        pieces_only = pieces_hand(hand)
         for offset in (0.0, 0.04):
             q, X_PO = postures(hand, mesh_O, 64, offset, rng)
             modes = {
@@ -81,12 +87,15 @@ def main() -> None:
                     "decided_below": CLEARANCE,
                 },
             }
+            modes["least, pieces"] = modes["least"]
+            modes["screen, pieces"] = modes["screen"]
             best = dict.fromkeys(modes, np.inf)
             values = {}
             for _ in range(args.rounds):
                 for label, options in modes.items():
+                    which = pieces_only if label.endswith("pieces") else hand
                     start = time.perf_counter()
-                    values[label] = link_clearances(hand, q, mesh_O, X_PO, **options)
+                    values[label] = link_clearances(which, q, mesh_O, X_PO, **options)
                     best[label] = min(best[label], time.perf_counter() - start)
             exact = values["exact"].min(axis=1)
             same_least = np.array_equal(values["least"].min(axis=1), exact)
@@ -96,12 +105,27 @@ def main() -> None:
             print(f"\n{name}, object {offset * 100:.0f} cm beyond the fingertips' centroid "
                   f"({collided}/64 postures collide):")  # fmt: skip
             for label in modes:
-                print(f"  {label:6s} {best[label]:.4f} s  exact / {label} "
+                print(f"  {label:14s} {best[label]:.4f} s  exact / {label} "
                       f"{best['exact'] / best[label]:.2f}x")  # fmt: skip
+            for mode in ("least", "screen"):
+                print(f"  {mode}, pieces / {mode}: "
+                      f"{best[mode + ', pieces'] / best[mode]:.2f}x")  # fmt: skip
             print(
                 f"  least clearance of 'least' equals the exact one: {same_least}; "
                 f"'screen' decides every posture as the exact one: {same_decisions}"
             )
+
+
+def pieces_hand(hand):
+    """A copy of ``hand`` whose sample hierarchy (cached by the hand object) has the pieces
+    alone: built now, with ``GROUP_CELLS`` emptied for the moment."""
+    twin = copy.copy(hand)
+    cells, collision.GROUP_CELLS = collision.GROUP_CELLS, ()
+    try:
+        collision._samples(twin, None)  # built and cached for the twin
+    finally:
+        collision.GROUP_CELLS = cells
+    return twin
 
 
 if __name__ == "__main__":

@@ -144,3 +144,27 @@ def _random_postures(hand, count: int, seed: int, height: float):
     X = np.broadcast_to(np.eye(4), (count, 4, 4)).copy()
     X[:, :3, 3] = rng.normal(scale=0.03, size=(count, 3)) + np.array([0.0, 0.0, height])
     return q, X
+
+
+@pytest.mark.parametrize("name", ["three-finger", "parallel-jaw"])
+def test_the_sample_hierarchy_bounds_every_group(name):
+    """Each level of the hierarchy partitions the samples into groups within one piece, and
+    a group's spread bounds ``|s - rep| + rho_s`` over its samples (what makes
+    ``sd(rep) - spread`` a lower bound of its clearances); the finer levels have more,
+    tighter groups."""
+    from planner.hands.collision import GROUP_CELLS, _samples
+
+    samples = _samples(load_hand(name), None)
+    assert len(samples.levels) == 1 + len(GROUP_CELLS)
+    np.testing.assert_array_equal(samples.levels[0].group, samples.owner)
+    for level in samples.levels:
+        assert sorted(level.order) == list(range(len(samples.local)))
+        for g, rep in enumerate(level.reps):
+            members = np.flatnonzero(level.group == g)
+            assert rep in members and len(set(samples.owner[members])) == 1
+            reach = np.linalg.norm(samples.local[members] - samples.local[rep], axis=1)
+            assert np.all(reach + samples.radius[members] <= level.spread[g] + 1e-15)
+    sizes = [len(level.reps) for level in samples.levels]
+    assert sizes == sorted(sizes) and sizes[-1] > sizes[0]
+    spreads = [level.spread.max() for level in samples.levels]
+    assert spreads[-1] < spreads[0]

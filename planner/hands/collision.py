@@ -48,22 +48,45 @@ __all__ = [
 ]
 
 
+GROUP_CELLS = (0.048, 0.024, 0.012)
+"""Cell sizes (m) of the finer levels of the sample hierarchy (:class:`_Groups`), coarse to
+fine: a piece's samples are grouped by the cells of a grid in the piece's frame."""
+
+
+@dataclass(frozen=True)
+class _Groups:
+    """One level of the sample hierarchy: a partition of the samples into groups, each within
+    one piece. ``group`` (S,) is each sample's group; per group, ``reps`` (G,) its
+    representative sample (the one nearest the group's centroid) and ``spread`` (G,) the
+    largest ``|s - rep| + rho_s`` over its samples: since a signed distance is 1-Lipschitz,
+    every clearance of the group is at least ``sd(rep) - spread``. ``order`` (S,) lists the
+    samples group by group, group g from ``starts[g]``."""
+
+    group: np.ndarray
+    reps: np.ndarray
+    spread: np.ndarray
+    order: np.ndarray
+    starts: np.ndarray
+
+    def any(self, flags: np.ndarray) -> np.ndarray:
+        """Whether any sample of each group is flagged: (n, S) bool to (n, G) bool."""
+        return np.logical_or.reduceat(flags[:, self.order], self.starts, axis=1)
+
+
 @dataclass(frozen=True)
 class _Samples:
     """Swept-sphere samples of every piece: ``local`` points (S, 3) in their joint's moving
     frame, ``radius`` (S,), ``owner`` piece index (S,), ``starts`` (n_pieces,) the first sample
-    of each piece, and per piece ``(finger, joint)`` (finger -1 for the palm); per piece also
-    its representative sample ``reps`` (the one nearest the piece's centroid) and ``spread``
-    (n_pieces,), the largest ``|s - rep| + rho_s`` over its samples: since a signed distance
-    is 1-Lipschitz, every clearance of the piece is at least ``sd(rep) - spread``."""
+    of each piece, and per piece ``(finger, joint)`` (finger -1 for the palm). ``levels`` is
+    a hierarchy of groups (:class:`_Groups`), coarse to fine: the pieces themselves, then
+    the cells of :data:`GROUP_CELLS` within each piece."""
 
     local: np.ndarray
     radius: np.ndarray
     owner: np.ndarray
     starts: np.ndarray
     pieces: tuple[tuple[int, int], ...]
-    reps: np.ndarray
-    spread: np.ndarray
+    levels: tuple[_Groups, ...]
 
     @cached_property
     def finger(self) -> np.ndarray:
@@ -144,24 +167,33 @@ def _sampled(hand: Hand, spacing: float | None, shape_spacing: float | None) -> 
             radius.append(radii)
     if not pieces:  # a hand without collision geometry: nothing to sample
         empty = np.zeros(0, dtype=int)
-        return _Samples(np.zeros((0, 3)), np.zeros(0), empty, empty, (), empty, np.zeros(0))
-    reps, spread = [], []
-    for start, points, radii in zip(starts, local, radius, strict=True):
-        rep = int(np.argmin(np.linalg.norm(points - points.mean(axis=0), axis=1)))
-        reps.append(start + rep)
-        spread.append(float(np.max(np.linalg.norm(points - points[rep], axis=1) + radii)))
-    arrays = [
-        np.concatenate(local),
-        np.concatenate(radius),
-        np.concatenate(owner),
-        np.array(starts),
-        np.array(reps),
-        np.array(spread),
-    ]
+        return _Samples(np.zeros((0, 3)), np.zeros(0), empty, empty, (), ())
+    local_, radius_, owner_ = (np.concatenate(a) for a in (local, radius, owner))
+    levels = [_groups(local_, radius_, owner_)]
+    for cell in GROUP_CELLS:  # the cells of each piece, numbered piece after piece
+        cells = np.floor(local_ / cell).astype(np.int64)
+        keys = np.column_stack([owner_, cells])
+        _, group = np.unique(keys, axis=0, return_inverse=True)
+        levels.append(_groups(local_, radius_, group.ravel()))
+    arrays = [local_, radius_, owner_, np.array(starts)]
+    arrays += [a for level in levels for a in vars(level).values()]
     for a in arrays:  # shared by every caller (:func:`_samples`)
         a.flags.writeable = False
-    local_, radius_, owner_, starts_, reps_, spread_ = arrays
-    return _Samples(local_, radius_, owner_, starts_, tuple(pieces), reps_, spread_)
+    return _Samples(local_, radius_, owner_, np.array(starts), tuple(pieces), tuple(levels))
+
+
+def _groups(local: np.ndarray, radius: np.ndarray, group: np.ndarray) -> _Groups:
+    """The level of the hierarchy whose groups are given, ``group`` (S,) in 0..G-1 (points of
+    one group in one frame)."""
+    order = np.argsort(group, kind="stable")
+    starts = np.flatnonzero(np.r_[True, np.diff(group[order]) != 0])
+    reps, spread = [], []
+    for members in np.split(order, starts[1:]):
+        points = local[members]
+        rep = int(np.argmin(np.linalg.norm(points - points.mean(axis=0), axis=1)))
+        reps.append(members[rep])
+        spread.append(float(np.max(np.linalg.norm(points - points[rep], axis=1) + radius[members])))
+    return _Groups(group, np.array(reps), np.array(spread), order, starts)
 
 
 def _sample_points(hand: Hand, q: np.ndarray, samples: _Samples) -> np.ndarray:
@@ -301,13 +333,20 @@ def _sample_clearances(
 ) -> np.ndarray:
     """Each sample's clearance (n, S) for n postures' sample points ``flat`` (n S, 3): exact
     where queried, a lower bound where :func:`link_clearances`'s ``cutoff`` or ``least``
-    spared the query, ``+inf`` where ``exempt`` (n, S). With ``decided_below``, a posture
-    one of whose pieces' representative samples clears the object by less is not queried
-    further."""
+    spared the query, ``+inf`` where ``exempt`` (n, S).
+
+    The spared queries go down the hierarchy of :attr:`_Samples.levels`: at each level, the
+    representative of every group with a sample still to decide is queried, which bounds the
+    whole group (:class:`_Groups`); a group whose bound reaches ``cutoff``, or (``least``)
+    exceeds the least clearance queried so far in its posture, is decided. With
+    ``decided_below``, a posture where a queried sample clears the object by less is not
+    queried further. The samples left are queried last."""
     n, count = exempt.shape
     radius = samples.radius
+    points = flat.reshape(n, count, 3)
     need = ~exempt
     bound = np.full((n, count), -np.inf)
+    distance = np.full((n, count), np.nan)  # the signed distances queried
     if cutoff is not None:  # the bounding box: farther than cutoff + rho_s spares a sample
         lo, hi = mesh.bounds
         gap = np.maximum(np.maximum(lo - flat, flat - hi), 0.0)
@@ -316,27 +355,34 @@ def _sample_clearances(
         need &= ~spared
         bound[spared] = cutoff  # a lower bound: the box distance minus rho_s is at least it
     if cutoff is not None or least or decided_below is not None:
-        reps = samples.reps
-        rep_distance = signed_distance(mesh, flat.reshape(n, count, 3)[:, reps])
-        # (n, P); less a nanometre, so that rounding never lifts a bound above its value
-        piece_bound = rep_distance - samples.spread - 1e-9
-        skip = np.zeros_like(piece_bound, dtype=bool)
-        if cutoff is not None:
-            skip |= piece_bound >= cutoff
-        rep_clearance = np.where(exempt[:, reps], np.inf, rep_distance - radius[reps])
-        upper = rep_clearance.min(axis=1)  # (n,): the least clearance is at most this
-        if least:
-            skip |= piece_bound > upper[:, None]
-        need &= ~skip[:, samples.owner]
-        bound = np.maximum(bound, piece_bound[:, samples.owner])
-        bound[:, reps] = rep_clearance  # queried already: exact
-        need[:, reps] = False
-        if decided_below is not None:  # these postures' least clearance is below it already
-            need[upper < decided_below] = False
-    out = np.where(exempt, np.inf, bound)
+        upper = np.full(n, np.inf)  # per posture, the least clearance is at most this
+        for level in samples.levels:
+            rows, group = np.nonzero(level.any(need))
+            reps = level.reps[group]
+            fresh = np.isnan(distance[rows, reps])
+            distance[rows[fresh], reps[fresh]] = signed_distance(
+                mesh, points[rows[fresh], reps[fresh]]
+            )
+            rep_distance = distance[rows, reps]
+            clear = np.where(exempt[rows, reps], np.inf, rep_distance - radius[reps])
+            np.minimum.at(upper, rows, clear)
+            # less a nanometre, so that rounding never lifts a bound above its value
+            group_bound = np.full((n, len(level.reps)), -np.inf)
+            group_bound[rows, group] = rep_distance - level.spread[group] - 1e-9
+            decided = np.zeros(group_bound.shape, dtype=bool)
+            if cutoff is not None:
+                decided |= group_bound >= cutoff
+            if least:
+                decided |= group_bound > upper[:, None]
+            bound = np.maximum(bound, group_bound[:, level.group])
+            need &= ~decided[:, level.group]
+            need &= np.isnan(distance)
+            if decided_below is not None:  # these postures' least clearance is below it
+                need[upper < decided_below] = False
     rows, cols = np.nonzero(need)
-    out[rows, cols] = signed_distance(mesh, flat.reshape(n, count, 3)[rows, cols]) - radius[cols]
-    return out
+    distance[rows, cols] = signed_distance(mesh, points[rows, cols])
+    out = np.where(np.isnan(distance), bound, distance - radius)
+    return np.where(exempt, np.inf, out)
 
 
 def fingertip_clearances(hand: Hand, q: Any, mesh: Any, X_PO: Any) -> np.ndarray:

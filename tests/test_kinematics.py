@@ -20,6 +20,8 @@ from planner.hands.kinematics import (
     hand_jacobian_from_object,
     joint_frames,
     tip_jacobian,
+    tip_palm_jacobian,
+    tip_palm_jacobians,
     tip_point_jacobian,
 )
 from planner.reproduce.figure11 import (
@@ -80,6 +82,27 @@ def test_batched_equals_one_posture_at_a_time(name, rng):
         for i, F in enumerate(frames):
             assert F.shape[-3] == len(hand.fingers[i].joints)
             assert np.allclose(F[n, 0], joint_frames(hand, q[n, 0])[i])
+
+
+@pytest.mark.parametrize("name", builtin_hands())
+def test_fingers_of_one_structure_stacked_equal_one_finger_at_a_time(name, rng):
+    """``tip_palm_jacobians`` and ``forward_kinematics`` evaluate the fingers of one
+    structure together: the same bits as each finger's own chain."""
+    from planner.hands.kinematics import _chain, _stacks
+
+    hand = load_hand(name)
+    q = random_postures(hand, rng, 10).reshape(2, 5, hand.dof)
+    stacked = tip_palm_jacobians(hand, q)
+    for i, (finger, cols) in enumerate(zip(hand.fingers, finger_columns(hand), strict=True)):
+        X_PT, J = tip_palm_jacobian(finger, q[..., cols])
+        np.testing.assert_array_equal(stacked[i][0], X_PT)
+        np.testing.assert_array_equal(stacked[i][1], J)
+        np.testing.assert_array_equal(forward_kinematics(hand, q)[..., i, :, :],
+                                      _chain(finger, q[..., cols])[1])  # fmt: skip
+    groups = [stack.fingers for stack in _stacks(hand)]
+    assert sorted(i for g in groups for i in g) == list(range(len(hand.fingers)))
+    if name in ("three-finger", "four-finger"):  # identical fingers: one stack
+        assert groups == [tuple(range(len(hand.fingers)))]
 
 
 def test_tip_point_jacobian_is_the_rotated_velocity_rows(rng):

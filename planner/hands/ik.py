@@ -46,7 +46,7 @@ from planner.hands.kinematics import (
     finger_columns,
     finger_slices,
     forward_kinematics,
-    tip_palm_jacobian,
+    tip_palm_jacobians,
     tip_point_jacobian,
 )
 from planner.hands.model import Finger, Hand, Joint
@@ -626,9 +626,7 @@ def _palm_free_functions(hand: Hand, with_pads: bool = False) -> tuple[Residual,
         b = len(R)
         J = np.zeros((b, 3 * k + 3 * len(pads), m + len(twist)))
         e = np.zeros((b, 3 * k + 3 * len(pads)))
-        tips = [
-            tip_palm_jacobian(hand.fingers[i], s["q"][:, cols]) for i, cols in enumerate(slices)
-        ]
+        tips = tip_palm_jacobians(hand, s["q"])
         for i, cols in enumerate(slices):
             X_PT, J_palm = tips[i]
             e[:, 3 * i : 3 * i + 3] = (

@@ -21,6 +21,7 @@ Conventions (docs/conventions.md#joint-order):
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
@@ -47,6 +48,7 @@ __all__ = [
     "joint_values",
     "tip_jacobian",
     "tip_palm_jacobian",
+    "tip_palm_jacobians",
     "tip_point_jacobian",
 ]
 
@@ -228,11 +230,19 @@ def _all_frames(finger: Finger, q_i: np.ndarray) -> list[np.ndarray]:
 def _palm_jacobian(finger: Finger, frames: list, p_tip: np.ndarray, n_i: int) -> np.ndarray:
     """Spatial Jacobian (..., 6, n_i) of the fingertip point, rows (v, omega) in the palm:
     joint j's column, plus ``multiplier`` times the column of each joint coupled to it."""
-    moving, axes, revolute, select = _jacobian_terms(finger, n_i)
+    return _jacobian_of(_jacobian_terms(finger, n_i), frames, p_tip)
+
+
+def _jacobian_of(terms: tuple, frames: list, p_tip: np.ndarray) -> np.ndarray:
+    """:func:`_palm_jacobian` from the chain's :func:`_jacobian_terms`, for one finger (axes
+    (n_j, 3), frames (..., 4, 4), ``p_tip`` (..., 3)) or a stack of g fingers of one
+    structure (:class:`_Stack`: axes (g, n_j, 3), frames (..., g, 4, 4), ``p_tip`` (..., g,
+    3))."""
+    moving, axes, revolute, select = terms
     if not moving:
-        return np.zeros((*p_tip.shape[:-1], 6, n_i))
+        return np.zeros((*p_tip.shape[:-1], 6, select.shape[-1]))
     F = np.stack([frames[j] for j in moving], axis=-3)  # (..., n_j, 4, 4)
-    w = (F[..., :3, :3] @ axes[:, :, None])[..., 0]  # (..., n_j, 3): the axes in the palm
+    w = (F[..., :3, :3] @ axes[..., None])[..., 0]  # (..., n_j, 3): the axes in the palm
     v = np.where(revolute[:, None], cross(w, p_tip[..., None, :] - F[..., :3, 3]), w)
     rows = np.concatenate([v, w * revolute[:, None]], axis=-1)  # (..., n_j, 6)
     return np.swapaxes(rows, -1, -2) @ select
@@ -285,9 +295,127 @@ def forward_kinematics(hand: Hand, q: Any) -> np.ndarray:
         Fingertip frames (the centre of each fingertip sphere or pad face) in the palm frame.
     """
     q = _checked_q(hand, q)
-    columns = finger_columns(hand)
-    tips = [_chain(f, q[..., s])[1] for f, s in zip(hand.fingers, columns, strict=True)]
+    tips: list[Any] = [None] * len(hand.fingers)
+    for stack in _stacks(hand):
+        X_PT = _stacked_chain(stack, _stacked_q(hand, stack, q))[1]
+        for j, i in enumerate(stack.fingers):
+            tips[i] = X_PT[..., j, :, :]
     return np.stack(tips, axis=-3)
+
+
+def tip_palm_jacobians(hand: Hand, q: Any) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`tip_palm_jacobian` of every finger at the hand's joint values ``q`` (..., m):
+    per finger ``(X_PT (..., 4, 4), J (..., 6, n_i))``. Fingers of one structure (the same
+    joint types and couplings, :class:`_Stack`) are evaluated together, in one pass over
+    their joints (equal, to the bit, to one finger at a time)."""
+    q = np.asarray(q, dtype=float)
+    out: list[Any] = [None] * len(hand.fingers)
+    for stack in _stacks(hand):
+        frames, X_PT = _stacked_chain(stack, _stacked_q(hand, stack, q))
+        J = _jacobian_of(stack.jacobian, frames, X_PT[..., :3, 3])
+        for j, i in enumerate(stack.fingers):
+            out[i] = (X_PT[..., j, :, :], J[..., j, :, :])
+    return out
+
+
+@dataclass(frozen=True)
+class _Stack:
+    """Fingers of one structure (``fingers``, indices into the hand's) with their chains'
+    constant terms stacked on a finger axis: per chain joint its type, its column
+    ``(variable, multiplier, offset)`` or None and :func:`_joint_terms` (g, 4, 4) each;
+    the tip offsets (g, 4, 4) and the :func:`_jacobian_terms` (axes (g, n_j, 3))."""
+
+    fingers: tuple[int, ...]
+    joints: tuple[tuple[str, tuple[int, float, float] | None, tuple[np.ndarray, ...]], ...]
+    tip: np.ndarray
+    jacobian: tuple
+
+
+def _structure(finger: Finger) -> tuple:
+    """What fingers must share to be stacked: the variables, the joint types and columns."""
+    kinds = tuple(j.type for j in finger.joints)
+    return len(finger.variables), kinds, tuple(finger.joint_columns)
+
+
+_STACKS: dict[int, tuple[Hand, tuple[_Stack, ...]]] = {}
+"""id(hand) -> (the hand, its stacks); the hand is kept, so an id is never reused while its
+entry lives, and checked by identity."""
+
+
+def _stacks(hand: Hand) -> tuple[_Stack, ...]:
+    """The hand's fingers grouped by :func:`_structure`, in order of their first finger;
+    computed once per hand."""
+    entry = _STACKS.get(id(hand))
+    if entry is not None and entry[0] is hand:
+        return entry[1]
+    groups: dict[tuple, list[int]] = {}
+    for i, finger in enumerate(hand.fingers):
+        groups.setdefault(_structure(finger), []).append(i)
+    stacks = tuple(_stack(hand, members) for members in groups.values())
+    if len(_STACKS) >= 1024:  # bounded: forget everything (rebuilt on demand)
+        _STACKS.clear()
+    _STACKS[id(hand)] = (hand, stacks)
+    return stacks
+
+
+def _stack(hand: Hand, members: list[int]) -> _Stack:
+    fingers = [hand.fingers[i] for i in members]
+    first = fingers[0]
+    joints = []
+    for position, (joint, column) in enumerate(zip(first.joints, first.joint_columns, strict=True)):
+        terms = [
+            _joint_terms(
+                f.joints[position].type,
+                np.asarray(f.joints[position].origin, float).tobytes(),
+                np.asarray(f.joints[position].axis, float).tobytes(),
+            )
+            for f in fingers
+        ]
+        stacked = tuple(_frozen(np.stack(t)) for t in zip(*terms, strict=True))
+        joints.append((joint.type, column, stacked))
+    n_i = len(first.variables)
+    per_finger = [_jacobian_terms(f, n_i) for f in fingers]
+    moving, _, revolute, select = per_finger[0]
+    axes = _frozen(np.stack([t[1] for t in per_finger]).reshape(len(fingers), -1, 3))
+    tip = _frozen(np.stack([np.asarray(f.tip, float) for f in fingers]))
+    return _Stack(tuple(members), tuple(joints), tip, (moving, axes, revolute, select))
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False  # shared by every call
+    return a
+
+
+def _stacked_q(hand: Hand, stack: _Stack, q: np.ndarray) -> np.ndarray:
+    """The stacked fingers' variables (..., g, n_i) from the hand's ``q`` (..., m)."""
+    columns = finger_columns(hand)
+    return np.stack([q[..., columns[i]] for i in stack.fingers], axis=-2)
+
+
+def _stacked_chain(stack: _Stack, q_g: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+    """:func:`_chain` of a stack: every chain joint's moving frame (..., g, 4, 4) and the
+    fingertip frames (..., g, 4, 4), for the stacked variables ``q_g`` (..., g, n_i)."""
+    X = None
+    frames = []
+    for kind, column, (base, OD1, OD2) in stack.joints:
+        if column is None:
+            T = np.broadcast_to(base, (*q_g.shape[:-1], 4, 4))
+        else:
+            col, a, b = column
+            value = q_g[..., col] if (a, b) == (1.0, 0.0) else a * q_g[..., col] + b
+            if kind == "prismatic":
+                T = base + value[..., None, None] * OD1
+            else:
+                T = (
+                    base
+                    + np.sin(value)[..., None, None] * OD1
+                    + (1.0 - np.cos(value))[..., None, None] * OD2
+                )
+        X = T if X is None else X @ T
+        frames.append(X)
+    if X is None:
+        X = np.broadcast_to(np.eye(4), (*q_g.shape[:-1], 4, 4))
+    return frames, X @ stack.tip
 
 
 def joint_frames(hand: Hand, q: Any) -> list[np.ndarray]:

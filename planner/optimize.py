@@ -343,14 +343,22 @@ def _no_penetration(
     closest, _, dist = closest_surface_points(mesh_O, points_O)
     radius = samples.radius
     active = np.flatnonzero(~excluded & (dist - radius < ACTIVE_DISTANCE) & (dist > 1e-9))
-    out = []
-    for s in active:
-        finger, joint = samples.pieces[samples.owner[s]]
+    normal = (points_O[active] - closest[active]) / dist[active, None]
+    offset = np.einsum("ij,ij->i", normal, closest[active]) + radius[active]
+    # n . (R_OP (R_X s + p_X) + p_OP) = (n s~^T) : M, with M = X_OP X (3 x 4), s~ = (s, 1):
+    # one product per frame, linear in M's 12 entries (column-major, as ca.vec)
+    local = np.hstack([samples.local[active], np.ones((len(active), 1))])
+    coefficients = (local[:, :, None] * normal[:, None, :]).reshape(len(active), 12)
+    frame_of = [samples.pieces[o] for o in samples.owner[active]]
+    out: list[Any] = [None] * len(active)
+    for frame in dict.fromkeys(frame_of):  # each frame once, in order of first use
+        rows = [r for r, f in enumerate(frame_of) if f == frame]
+        finger, joint = frame
         X = ca.SX.eye(4) if finger < 0 else frames_sym[finger][joint]
-        x_P = ca.mtimes(X[:3, :3], ca.DM(samples.local[s])) + X[:3, 3]
-        x_O = ca.mtimes(X_OP_sym[:3, :3], x_P) + X_OP_sym[:3, 3]
-        normal = (points_O[s] - closest[s]) / dist[s]
-        out.append(ca.dot(ca.DM(normal), x_O - ca.DM(closest[s])) - radius[s])
+        M = ca.vec(ca.mtimes(X_OP_sym[:3, :], X))
+        g = ca.mtimes(ca.DM(coefficients[rows]), M) - ca.DM(offset[rows])
+        for position, r in enumerate(rows):
+            out[r] = g[position]
     return out
 
 
@@ -377,10 +385,7 @@ def _self_clearance(
         part = np.r_[samples.owner, n_pieces + np.arange(k)]
     else:
         x, radius, finger, part = tips, tip_radius, np.arange(k), n_pieces + np.arange(k)
-    pairs = cKDTree(x).query_pairs(SELF_ACTIVE + 2 * float(radius.max()), output_type="ndarray")
-    a, b = pairs.T if len(pairs) else (np.zeros(0, dtype=int),) * 2
-    keep = (finger[a] != finger[b]) & (finger[a] >= 0) & (finger[b] >= 0)
-    a, b = a[keep], b[keep]
+    a, b = _finger_pairs(x, finger, k, SELF_ACTIVE + 2 * float(radius.max()))
     gap = np.linalg.norm(x[a] - x[b], axis=1) - radius[a] - radius[b]
     a, b, gap = a[gap < SELF_ACTIVE], b[gap < SELF_ACTIVE], gap[gap < SELF_ACTIVE]
     # one constraint per pair of parts: its closest spheres
@@ -394,6 +399,24 @@ def _self_clearance(
         out.append(ca.dot(ca.DM(n), x_i - x_j))
         lower.append(min(radius[i] + radius[j], float(n @ (x[i] - x[j]))))
     return out, np.array(lower)
+
+
+def _finger_pairs(
+    x: np.ndarray, finger: np.ndarray, k: int, reach: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs ``a < b`` (each (p,), sorted) of points ``x`` (n, 3) on two different fingers
+    (``finger`` (n,), the palm's -1 left out) nearer than ``reach``: one KD-tree per finger,
+    queried finger against finger (not every pair of the hand's points)."""
+    members = [np.flatnonzero(finger == i) for i in range(k)]
+    trees = [cKDTree(x[m]) for m in members]
+    found = [np.zeros((0, 2), dtype=np.int64)]
+    for i in range(k):
+        for j in range(i + 1, k):
+            near = trees[i].sparse_distance_matrix(trees[j], reach, output_type="ndarray")
+            found.append(np.column_stack([members[i][near["i"]], members[j][near["j"]]]))
+    pairs = np.sort(np.vstack(found), axis=1)
+    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+    return pairs[:, 0], pairs[:, 1]
 
 
 def _sphere_sx(

@@ -102,8 +102,11 @@ __all__ = [
     "score_grasps",
 ]
 
-IK_ITERATIONS = 60
-"""Levenberg-Marquardt iterations per stage-1 inverse kinematics problem."""
+IK_ITERATIONS = 30
+"""Levenberg-Marquardt iterations per stage-1 inverse kinematics problem (per phase: the
+pads, then the positions). A set not reached within them is tried from the next start
+posture; at 60, the first ten YCB objects with the three-finger hand and four with the
+Allegro gave the same grasps (PM to 1e-5) and stage 1 spent 25-40% more in the IK."""
 BATCH = 128
 """Contact sets per stage-1 batch (the time budget is checked between batches)."""
 START_POSTURES = tuple(

@@ -70,16 +70,10 @@ from planner.grasp import force_closure, grasp_map, primitive_contact_forces  # 
 from planner.hands.collision import in_collision  # noqa: E402
 from planner.hands.description import load_hand  # noqa: E402
 from planner.hands.ik import solve_ik_palm_free  # noqa: E402
-from planner.plan import (  # noqa: E402
-    IK_TOL,
-    TIP_TOLERANCE,
-    PlanOptions,
-    _problem,
-    is_valid,
-    make_grasp,
-    plan,
-)
+from planner.plan import PlanOptions, is_valid, make_grasp, plan  # noqa: E402
+from planner.problem import planning_problem  # noqa: E402
 from planner.search import effective_mu, prepare_object  # noqa: E402
+from planner.tolerances import IK_TOL, TIP_TOLERANCE  # noqa: E402
 
 HAND = "three-finger"
 
@@ -209,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
                 "budget_exhausted": result.budget_exhausted,
             }
             if not args.no_baseline:
-                problem = _problem(obj, hand, task, options)
+                problem = planning_problem(obj, hand, task, options)
                 rng = np.random.default_rng(1000 + n)
                 b_start = time.perf_counter()
                 base = baseline(problem, seconds, rng)

@@ -43,7 +43,8 @@ from machine import cpu_model  # noqa: E402  (benchmarks/machine.py, beside this
 
 from planner.geometry.ycb import ycb_ids  # noqa: E402
 from planner.optimize import refine_grasp  # noqa: E402
-from planner.plan import PlanOptions, _problem, plan  # noqa: E402
+from planner.plan import PlanOptions, plan  # noqa: E402
+from planner.problem import planning_problem  # noqa: E402
 
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 GAP_LIMIT = 1e-4
@@ -58,7 +59,7 @@ def _rows(objects: list[str], task: str, grasps: int) -> list[dict]:
     for name in objects:
         options = PlanOptions(seed=0, refine=0, top_k=grasps, time_budget=120.0)
         result = plan(f"ycb:{name}", "three-finger", task, options)
-        problem = _problem(f"ycb:{name}", "three-finger", task, options)
+        problem = planning_problem(f"ycb:{name}", "three-finger", task, options)
         for rank, grasp in enumerate(result.top[:grasps]):
             row = {"object": name, "rank": rank}
             for variant in VARIANTS:

@@ -143,7 +143,7 @@ class PlanOptions:
         Narrow the cones by the local curvature (Appendix A, mu_e = g(c_hat) mu_0).
     candidates : int
         Contact sets (or, with a constrained motion, object poses) sampled in stage 1; with a
-        mesh, up to :data:`planner.plan.STAGE1_ROUNDS` times as many while none survives.
+        mesh, up to :data:`planner.stage1.STAGE1_ROUNDS` times as many while none survives.
     refine : int
         Stage-1 grasps refined by the CasADi NLP (0: stage 1 only).
     time_budget : float

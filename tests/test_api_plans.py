@@ -805,12 +805,12 @@ def test_wait_true_equals_the_polled_plan(client):
 
 def _refusing_object(monkeypatch, error: Exception) -> None:
     """The planner fails while preparing the object (after every check of the request)."""
-    import planner.plan as plan_module
+    import planner.problem as problem_module
 
     def refuse(*args, **kwargs):
         raise error
 
-    monkeypatch.setattr(plan_module, "prepare_object", refuse)
+    monkeypatch.setattr(problem_module, "prepare_object", refuse)
 
 
 def test_a_plan_failing_in_the_planner_ends_failed_with_the_synchronous_problem(

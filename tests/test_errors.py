@@ -142,14 +142,14 @@ def test_a_planner_error_from_the_core_is_still_a_422_with_its_message(client, m
 
 
 def test_a_bug_in_a_background_plan_fails_it_with_a_logged_500(client, monkeypatch, caplog):
-    import planner.plan as plan_module
+    import planner.problem as problem_module
 
     bug = BUGS[0]
 
     def broken(*args, **kwargs):
         raise bug
 
-    monkeypatch.setattr(plan_module, "prepare_object", broken)
+    monkeypatch.setattr(problem_module, "prepare_object", broken)
     with caplog.at_level(logging.ERROR, logger="api"):
         plan_id = accept_plan(client, BOX_PLAN)["id"]
         failed, _ = poll_plan(client, plan_id)

@@ -26,7 +26,8 @@ from planner.limits import (
     check_grasp_size,
     check_number,
 )
-from planner.plan import PlanOptions, _check_options
+from planner.plan import PlanOptions
+from planner.problem import check_options
 from planner.serialize import jsonable
 from planner.tasks import get_task, task_from_dict
 
@@ -207,7 +208,7 @@ def test_any_number_of_a_hand_replaced_is_refused_or_representable(path, value):
 )
 def test_plan_options_out_of_range_are_refused(name, value):
     try:
-        _check_options(PlanOptions(**{name: value}))
+        check_options(PlanOptions(**{name: value}))
     except ValueError as error:
         assert str(error).startswith(f"{name}: ")
         return

@@ -30,7 +30,8 @@ from planner.batch import OPTION_FIELDS, ManifestError, load_manifest
 from planner.contacts import contact_model
 from planner.geometry.mesh import load_mesh
 from planner.options import PYTHON_ONLY, OptionSpec, PlanOptions, option, option_specs
-from planner.plan import _check_options, plan
+from planner.plan import plan
+from planner.problem import check_options
 from planner.search import prepare_object
 
 CLI_EXTRAS = {
@@ -133,7 +134,7 @@ def _planner_check(name: str, value) -> None:
     elif name == "pool_size":
         prepare_object(load_mesh("sample:box"), pool_size=value)
     else:
-        _check_options(PlanOptions(**{name: value}))
+        check_options(PlanOptions(**{name: value}))
 
 
 CHECKED_BY_THE_PLANNER = [s for s in SPECS if s.name != "seed"]

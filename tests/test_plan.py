@@ -553,7 +553,7 @@ def test_cli_plan_bad_budget_is_a_usage_error(capsys):
 
 @pytest.mark.slow  # 6 to 17 s with a cold cache: the README's suite stays near five minutes
 def test_stage_one_samples_more_rounds_only_while_nothing_survives():
-    from planner.plan import STAGE1_ROUNDS
+    from planner.stage1 import STAGE1_ROUNDS
 
     options = PlanOptions(candidates=64, refine=0, seed=0, time_budget=60)
     found = plan(load_mesh("sample:box"), "three-finger", "lift_and_place", options)

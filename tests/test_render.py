@@ -355,7 +355,7 @@ def test_plans_draw_in_the_mesh_files_frame_by_default(mug, tmp_path):
 
 
 def test_titles_name_the_file_and_cut_long_ids():
-    from planner.plan import plan_title
+    from planner.results import plan_title
 
     assert plan_title("three-finger", "/data/objects/mug.stl", "pour", 0.8537) == (
         "three-finger on mug.stl, task pour: PM = 0.8537"
@@ -586,7 +586,7 @@ def box_plan():
 def test_a_plans_grid_panels_carry_rank_pm_and_holdable(box_plan, tmp_path, monkeypatch):
     from matplotlib.figure import Figure
 
-    from planner.plan import grid_count
+    from planner.results import grid_count
 
     result = box_plan
     saved = []
@@ -608,7 +608,7 @@ def test_a_plans_grid_panels_carry_rank_pm_and_holdable(box_plan, tmp_path, monk
 
 
 def test_grid_captions_say_holdable_and_verified():
-    from planner.plan import grasp_caption
+    from planner.results import grasp_caption
 
     assert grasp_caption(0, 0.123456, None) == "rank 0: PM = 0.1235"
     taking = {"holdable": False, "verification": {"success": True}}

@@ -78,15 +78,7 @@ from planner.export import export
 from planner.geometry.body import body_frame, mesh_in_body_frame
 from planner.geometry.mesh import MeshError, ObjectMesh
 from planner.hands.model import Hand
-from planner.plan import (
-    PlanOptions,
-    Progress,
-    check_inputs,
-    grasp_caption,
-    grid_count,
-    plan,
-    plan_title,
-)
+from planner.plan import PlanOptions, Progress, check_inputs, plan
 from planner.render import (
     MAX_GRID_PANELS,
     grasp_scene,
@@ -95,6 +87,7 @@ from planner.render import (
     taking_overlays,
     write_scene,
 )
+from planner.results import grasp_caption, grid_count, plan_title
 from planner.serialize import jsonable
 from planner.tasks import Task
 

@@ -46,7 +46,7 @@ the min-max (3.1-4), (3.1-5), the volume measures of Section 3.1, and the classi
 Ferrari-Canny epsilon (then PM is epsilon_L1 itself)."""
 MIN_POOL_SIZE = 16
 """Surface samples of an object's candidate pool at least
-(:func:`planner.search.prepare_object`)."""
+(:func:`planner.object_model.prepare_object`)."""
 
 
 def option(

@@ -30,13 +30,12 @@ from planner.limits import (
     MAX_TORSION,
     check_number,
 )
+from planner.object_model import ObjectModel, prepare_object
 from planner.options import ObjectMotion, PlanOptions
 from planner.search import (
     MEASURES,
-    ObjectModel,
     TaskEllipsoids,
     contact_model_name,
-    prepare_object,
 )
 from planner.serialize import jsonable
 from planner.tasks import Task, get_task
@@ -316,7 +315,7 @@ def planning_problem(
 ) -> Problem:
     """The :class:`Problem` of :func:`planner.plan.plan`'s inputs: the hand, task and mesh
     loaded (by reference or as given), the inputs checked (:func:`check_inputs`), the
-    object prepared (:func:`planner.search.prepare_object`: body frame, candidate pool,
+    object prepared (:func:`planner.object_model.prepare_object`: body frame, candidate pool,
     conforming coefficients), the task ellipsoids in O, friction and the PM's gamma."""
     check_options(options)
     hand = load_hand(hand) if not isinstance(hand, Hand) else hand

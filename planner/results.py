@@ -10,8 +10,9 @@ import numpy as np
 
 from planner.errors import InputError
 from planner.hands.model import Hand
+from planner.object_model import ObjectModel
 from planner.problem import Grasp
-from planner.search import ObjectModel, StageCounts
+from planner.search import StageCounts
 from planner.serialize import jsonable
 
 __all__ = ["GRID_DEFAULT", "PlanResult", "grasp_caption", "grid_count", "plan_title"]

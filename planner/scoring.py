@@ -20,9 +20,9 @@ from planner.geometry.friction import (
 from planner.grasp import force_closure
 from planner.hands.kinematics import forward_kinematics
 from planner.hands.model import Hand
+from planner.object_model import surface_fingertip
 from planner.problem import Grasp, Problem
 from planner.search import (
-    _surface_fingertip,
     grasp_matrices,
     grasp_measures,
     off_pad,
@@ -54,7 +54,7 @@ def friction_at(
             c[i] = conforming_coefficient(
                 problem.model.mesh_O,
                 points_O[i : i + 1],
-                _surface_fingertip(tip.shape, tip.radius),
+                surface_fingertip(tip.shape, tip.radius),
                 tip.patch_radius,
                 face_index=None if faces is None else faces[i : i + 1],
             )[0]

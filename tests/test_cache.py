@@ -9,7 +9,7 @@ import numpy as np
 import trimesh
 
 from planner.cache import LRU, atomic_write, cache_root, mesh_key
-from planner.search import conforming_cache_path
+from planner.object_model import conforming_cache_path
 
 
 def test_the_lru_forgets_the_least_recently_used():

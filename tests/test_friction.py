@@ -429,7 +429,7 @@ def test_object_model_conforming_is_conforming_coefficient(tmp_path, monkeypatch
     """ObjectModel.conforming (stage 1's mu_e, (a-9)) equals conforming_coefficient at the
     pool, for two fingertips sharing the node curvatures, fresh and read back from disk."""
     from planner.geometry.mesh import load_mesh
-    from planner.search import ObjectModel, prepare_object
+    from planner.object_model import ObjectModel, prepare_object
 
     monkeypatch.setenv("GRASP_PLANNER_CACHE", str(tmp_path))
     model = prepare_object(load_mesh("sample:torus"), pool_size=64, seed=5)

@@ -29,10 +29,10 @@ from planner import cli
 from planner.batch import OPTION_FIELDS, ManifestError, load_manifest
 from planner.contacts import contact_model
 from planner.geometry.mesh import load_mesh
+from planner.object_model import prepare_object
 from planner.options import PYTHON_ONLY, OptionSpec, PlanOptions, option, option_specs
 from planner.plan import plan
 from planner.problem import check_options
-from planner.search import prepare_object
 
 CLI_EXTRAS = {
     "mesh",

@@ -143,10 +143,10 @@ def test_antipodal_sets_on_a_thin_plate_keep_the_fingertips_apart(tmp_path, monk
     all sets are ones the hand can take (69% then)."""
     from planner.geometry.mesh import load_mesh
     from planner.hands.description import load_hand
+    from planner.object_model import prepare_object
     from planner.search import (
         UNIFORM_FRACTION,
         hand_geometry,
-        prepare_object,
         reachable_distances,
         sample_contact_sets,
     )

@@ -177,25 +177,31 @@ def _moved(
 ) -> np.ndarray:
     """The moving frame of ``joint`` placed on the parent frame ``X`` (..., 4, 4) (None: the
     palm, the identity)."""
-    base, OD1, OD2 = _joint_terms(
+    terms = _joint_terms(
         joint.type,
         np.asarray(joint.origin, float).tobytes(),
         np.asarray(joint.axis, float).tobytes(),
     )
-    if column is None:
-        T = np.broadcast_to(base, (*q_i.shape[:-1], 4, 4))
-    else:
-        col, a, b = column
-        value = q_i[..., col] if (a, b) == (1.0, 0.0) else a * q_i[..., col] + b
-        if joint.type == "prismatic":
-            T = base + value[..., None, None] * OD1
-        else:
-            T = (
-                base
-                + np.sin(value)[..., None, None] * OD1
-                + (1.0 - np.cos(value))[..., None, None] * OD2
-            )
+    T = _placed_motion(joint.type, column, terms, q_i)
     return T if X is None else X @ T
+
+
+def _placed_motion(
+    kind: str, column: tuple[int, float, float] | None, terms: tuple, q: np.ndarray
+) -> np.ndarray:
+    r""":math:`O\,M(v)` (..., 4, 4) from a joint's :func:`_joint_terms` (4, 4) each, or a
+    stack's (g, 4, 4) each with ``q`` (..., g, n_i), at the value of its ``column`` of the
+    variables ``q`` (a fixed joint, column None: O)."""
+    base, OD1, OD2 = terms
+    if column is None:
+        return np.broadcast_to(base, (*q.shape[:-1], 4, 4))
+    col, a, b = column
+    value = q[..., col] if (a, b) == (1.0, 0.0) else a * q[..., col] + b
+    if kind == "prismatic":
+        return base + value[..., None, None] * OD1
+    return (
+        base + np.sin(value)[..., None, None] * OD1 + (1.0 - np.cos(value))[..., None, None] * OD2
+    )
 
 
 def _chain(finger: Finger, q_i: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
@@ -397,20 +403,8 @@ def _stacked_chain(stack: _Stack, q_g: np.ndarray) -> tuple[list[np.ndarray], np
     fingertip frames (..., g, 4, 4), for the stacked variables ``q_g`` (..., g, n_i)."""
     X = None
     frames = []
-    for kind, column, (base, OD1, OD2) in stack.joints:
-        if column is None:
-            T = np.broadcast_to(base, (*q_g.shape[:-1], 4, 4))
-        else:
-            col, a, b = column
-            value = q_g[..., col] if (a, b) == (1.0, 0.0) else a * q_g[..., col] + b
-            if kind == "prismatic":
-                T = base + value[..., None, None] * OD1
-            else:
-                T = (
-                    base
-                    + np.sin(value)[..., None, None] * OD1
-                    + (1.0 - np.cos(value))[..., None, None] * OD2
-                )
+    for kind, column, terms in stack.joints:
+        T = _placed_motion(kind, column, terms, q_g)
         X = T if X is None else X @ T
         frames.append(X)
     if X is None:

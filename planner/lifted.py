@@ -160,7 +160,7 @@ def hand_jacobian_sx(
     ----------
     hand : Hand
     joint_frames : list of k lists of SX (4, 4)
-        Each joint's moving frame in the palm (``planner.optimize._finger_frames``).
+        Each joint's moving frame in the palm (``planner.nlp_terms.finger_frames``).
     points_P : list of k SX (3,), contact points in the palm frame
     frames_P : list of k SX (3, 3), contact frames in the palm frame
     model : {"frictionless", "pcwf", "soft"}

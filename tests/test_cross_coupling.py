@@ -36,7 +36,7 @@ from planner.hands.kinematics import (
     tip_jacobian,
 )
 from planner.lifted import hand_jacobian_sx
-from planner.optimize import _finger_frames
+from planner.nlp_terms import finger_frames
 from planner.physics.scene import build_scene
 from planner.transforms import se3_inverse, unskew
 
@@ -250,7 +250,7 @@ def test_ik_with_the_palm_free_reaches_postures_of_the_coupled_hand(hand, rng):
 def test_the_casadi_frames_and_hand_jacobian_equal_the_numpy_ones(hand, rng):
     q = _postures(hand, rng, 1)[0]
     frames = [
-        _finger_frames(f, ca.DM(q[cols]))[0]
+        finger_frames(f, ca.DM(q[cols]))[0]
         for f, cols in zip(hand.fingers, finger_columns(hand), strict=True)
     ]
     for F, F_np in zip(frames, joint_frames(hand, q), strict=True):

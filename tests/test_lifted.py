@@ -18,7 +18,7 @@ from planner.grasp import grasp_map
 from planner.hands.description import load_hand
 from planner.hands.kinematics import finger_slices, hand_jacobian_from_object
 from planner.lifted import grasp_map_sx, hand_jacobian_sx, lifted_pm, row_blocks
-from planner.optimize import _finger_frames, _matrices_sx
+from planner.nlp_terms import finger_frames, matrices_sx
 from planner.search import TaskEllipsoids, grasp_measures
 
 
@@ -50,7 +50,7 @@ def _symbolic(hand, q, X_PO, points_O, normals_O, model="pcwf"):
     """G and J_h as CasADi expressions of a symbolic q (the geometry fixed)."""
     q_sym = ca.SX.sym("q", hand.dof)
     frames = [
-        _finger_frames(f, q_sym[cols])[0]
+        finger_frames(f, q_sym[cols])[0]
         for f, cols in zip(hand.fingers, finger_slices(hand), strict=True)
     ]
     axes = np.eye(3)[np.argmin(np.abs(normals_O), axis=1)]
@@ -300,12 +300,12 @@ def test_the_frames_of_the_refinement_are_those_of_the_numpy_code(hand):
     rng = np.random.default_rng(8)
     q, X_PO, p, n = _grasp(rng, hand)
     frames = [
-        _finger_frames(f, ca.DM(q[cols]))[0]
+        finger_frames(f, ca.DM(q[cols]))[0]
         for f, cols in zip(hand.fingers, finger_slices(hand), strict=True)
     ]
     problem = SimpleNamespace(contact_model="pcwf", hand=hand)
     grasp = SimpleNamespace(normals_O=n)
-    G, J = _matrices_sx(problem, grasp, ca.DM(X_PO), frames,
+    G, J = matrices_sx(problem, grasp, ca.DM(X_PO), frames,
                         [ca.DM(x) for x in p], [ca.DM(x) for x in n])  # fmt: skip
     np.testing.assert_allclose(np.asarray(ca.evalf(G)), grasp_map(
         p, contact_frames(n, inward=False), "pcwf"), atol=1e-12)  # fmt: skip

@@ -1,4 +1,4 @@
-"""The refinement's finger-against-finger clearances (planner.optimize._self_clearance): at
+"""The refinement's finger-against-finger clearances (planner.nlp_terms.self_clearance): at
 the start posture each constraint is the distance of its two closest spheres' centres, its
 bound is their radii's sum (or the start's value, below it), its gradient is the numpy
 distance's, and fingers far apart get none."""
@@ -14,7 +14,7 @@ import pytest
 from planner.hands.collision import _sample_points, _samples
 from planner.hands.description import load_hand
 from planner.hands.kinematics import finger_columns, forward_kinematics
-from planner.optimize import SELF_ACTIVE, _finger_frames, _self_clearance
+from planner.nlp_terms import SELF_ACTIVE, finger_frames, self_clearance
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +44,7 @@ def _symbolic(hand):
     q = ca.SX.sym("q", hand.dof)
     frames, tips = [], []
     for finger, cols in zip(hand.fingers, finger_columns(hand), strict=True):
-        f, tip = _finger_frames(finger, q[cols])
+        f, tip = finger_frames(finger, q[cols])
         frames.append(f)
         tips.append(tip[:3, 3])
     return q, frames, tips
@@ -64,7 +64,7 @@ def test_each_constraint_is_the_distance_of_its_closest_spheres(hand):
     rng = np.random.default_rng(0)
     q0 = _posture_with_fingers_close(hand, rng)
     q_sym, frames, tips = _symbolic(hand)
-    g, lower = _self_clearance(SimpleNamespace(hand=hand), SimpleNamespace(q=q0), frames, tips)
+    g, lower = self_clearance(SimpleNamespace(hand=hand), SimpleNamespace(q=q0), frames, tips)
     assert len(g) >= 1
     values = np.asarray(ca.Function("g", [q_sym], [ca.vertcat(*g)])(q0)).ravel()
     x, r, f = _spheres(hand, q0)
@@ -87,7 +87,7 @@ def test_the_gradient_is_that_of_the_numpy_distance_along_the_start_direction(ha
     rng = np.random.default_rng(1)
     q0 = _posture_with_fingers_close(hand, rng)
     q_sym, frames, tips = _symbolic(hand)
-    g, _ = _self_clearance(SimpleNamespace(hand=hand), SimpleNamespace(q=q0), frames, tips)
+    g, _ = self_clearance(SimpleNamespace(hand=hand), SimpleNamespace(q=q0), frames, tips)
     jac = ca.Function("J", [q_sym], [ca.jacobian(ca.vertcat(*g), q_sym)])
     J = np.asarray(jac(q0))
     # central differences of the distance of the pair the first constraint holds: the
@@ -109,5 +109,5 @@ def test_fingers_far_apart_get_no_constraint(hand):
     q0 = np.zeros(hand.dof)  # fingers straight and spread
     assert _closest_gap(hand, q0) > SELF_ACTIVE
     _, frames, tips = _symbolic(hand)
-    g, lower = _self_clearance(SimpleNamespace(hand=hand), SimpleNamespace(q=q0), frames, tips)
+    g, lower = self_clearance(SimpleNamespace(hand=hand), SimpleNamespace(q=q0), frames, tips)
     assert g == [] and lower.size == 0

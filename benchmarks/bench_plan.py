@@ -5,7 +5,7 @@ For each object (the first ``--objects`` of the 78, in id order) and each task o
 1. **Ours**: ``plan(obj, "three-finger", task, PlanOptions(seed=0))``, default options (time
    budget 5 s, 512 candidates, one CasADi refinement), with a WARM object cache: the object's
    pool and its friction are prepared untimed before (``planner.object_model.prepare_object`` and
-   ``planner.search.effective_mu``), and one untimed plan warms the imports. Reported: wall
+   ``planner.grasp_scores.effective_mu``), and one untimed plan warms the imports. Reported: wall
    time per plan (median and 95th percentile), the found rate, and for the plans where a
    refinement ran the ratio refined PM / best sampled PM (``grasp.pm / best_sampled_pm``:
    mean and worst; >= 1 by construction, since the result is never worse than the best
@@ -67,13 +67,13 @@ from planner.geometry.curvature import outward_face_normals  # noqa: E402
 from planner.geometry.friction import disc_quadrature  # noqa: E402
 from planner.geometry.mesh import load_mesh  # noqa: E402
 from planner.grasp import force_closure, grasp_map, primitive_contact_forces  # noqa: E402
+from planner.grasp_scores import effective_mu  # noqa: E402
 from planner.hands.collision import in_collision  # noqa: E402
 from planner.hands.description import load_hand  # noqa: E402
 from planner.hands.ik import solve_ik_palm_free  # noqa: E402
 from planner.object_model import prepare_object  # noqa: E402
 from planner.plan import PlanOptions, is_valid, make_grasp, plan  # noqa: E402
 from planner.problem import planning_problem  # noqa: E402
-from planner.search import effective_mu  # noqa: E402
 from planner.tolerances import IK_TOL, TIP_TOLERANCE  # noqa: E402
 
 HAND = "three-finger"

@@ -84,8 +84,8 @@ from planner.contacts import wrench_basis
 from planner.errors import InputError
 
 if TYPE_CHECKING:
+    from planner.grasp_scores import TaskEllipsoids
     from planner.hands.model import Hand
-    from planner.search import TaskEllipsoids
 
 __all__ = [
     "LIFTED_MEASURES", "LiftedMeasure", "grasp_map_sx", "hand_jacobian_sx", "lifted_pm",

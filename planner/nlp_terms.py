@@ -297,7 +297,7 @@ def initial_internal_force(problem: Problem, grasp: Grasp) -> np.ndarray:
     """The stage-1 grasp's deepest internal force (the force-closure LP's), in the object
     frame, scaled to unit total normal force: (3k,)."""
     from planner.grasp import force_closure
-    from planner.search import primitive_forces
+    from planner.grasp_scores import primitive_forces
 
     k = len(problem.hand.fingers)
     mu = grasp.mu_e[None]

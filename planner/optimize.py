@@ -32,7 +32,7 @@ Objective
     exact gradients and Hessians of everything.
     Where PM has no lifted form (the ``epsilon`` measure, planar hands, J_h not onto, a
     degenerate start) and with ``derivatives="finite differences"``, the numpy PM of stage 1
-    (:func:`planner.search.grasp_measures`) sits inside a :class:`casadi.Callback`, its
+    (:func:`planner.grasp_scores.grasp_measures`) sits inside a :class:`casadi.Callback`, its
     gradient by batched central differences, with a limited-memory Hessian. IPOPT stops on its
     iteration count (:data:`MAX_ITER_EXACT`, :data:`MAX_ITER`), never on the clock, so that the
     same grasp refines to the same grasp however busy the machine is. With exact derivatives
@@ -59,6 +59,7 @@ import numpy as np
 from planner.contacts import wrench_basis
 from planner.geometry.curvature import outward_face_normals
 from planner.geometry.distance import closest_surface_points
+from planner.grasp_scores import grasp_matrices, grasp_measures
 from planner.hands.ik import joint_limits, solve_ik, solve_ik_palm_free
 from planner.hands.kinematics import finger_columns
 from planner.lifted import (
@@ -79,7 +80,6 @@ from planner.nlp_terms import (
 )
 from planner.problem import Grasp, Problem, check_motion
 from planner.scoring import is_valid, make_grasp
-from planner.search import grasp_matrices, grasp_measures
 
 __all__ = ["refine_grasp"]
 

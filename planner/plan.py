@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from planner.geometry.mesh import ObjectMesh, load_mesh
+from planner.grasp_scores import effective_mu
 from planner.hands.description import load_hand
 from planner.hands.kinematics import coupling_table
 from planner.hands.model import Hand
@@ -51,11 +52,7 @@ from planner.options import FixedContacts, ObjectMotion, PlanOptions
 from planner.problem import Grasp, Problem, check_inputs, planning_problem
 from planner.results import PlanResult
 from planner.scoring import is_valid, make_grasp, score_grasps
-from planner.search import (
-    StageCounts,
-    contact_model_name,
-    effective_mu,
-)
+from planner.search import StageCounts, contact_model_name
 from planner.stage1 import VERIFY_POOL, Candidates, stage1_fixed, stage1_mesh, timed
 from planner.tasks import Task
 

@@ -19,6 +19,7 @@ import trimesh
 
 from planner.errors import InputError
 from planner.geometry.mesh import ObjectMesh, load_mesh
+from planner.grasp_scores import TaskEllipsoids
 from planner.hands.description import load_hand
 from planner.hands.model import Hand
 from planner.hands.subset import parse_fingers
@@ -32,11 +33,7 @@ from planner.limits import (
 )
 from planner.object_model import ObjectModel, prepare_object
 from planner.options import ObjectMotion, PlanOptions
-from planner.search import (
-    MEASURES,
-    TaskEllipsoids,
-    contact_model_name,
-)
+from planner.search import MEASURES, contact_model_name
 from planner.serialize import jsonable
 from planner.tasks import Task, get_task
 
@@ -111,7 +108,7 @@ class Grasp:
         Grasp map (d, n) (2.2-4) and hand Jacobian (n, m) (2.2-10), contact coordinates in the
         frames ``frames_O``.
     measures : dict of float
-        Every measure of :func:`planner.search.grasp_measures` plus ``force_closure_margin``
+        Every measure of :func:`planner.grasp_scores.grasp_measures` plus ``force_closure_margin``
         (of :func:`planner.grasp.force_closure` with mu_e), ``link_clearance`` and
         ``tip_clearance`` (m), ``ik_residual`` (m).
     pm : float

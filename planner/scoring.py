@@ -18,17 +18,12 @@ from planner.geometry.friction import (
     normalized_conforming_coefficient,
 )
 from planner.grasp import force_closure
+from planner.grasp_scores import grasp_matrices, grasp_measures, primitive_forces
 from planner.hands.kinematics import forward_kinematics
 from planner.hands.model import Hand
 from planner.object_model import surface_fingertip
 from planner.problem import Grasp, Problem
-from planner.search import (
-    grasp_matrices,
-    grasp_measures,
-    off_pad,
-    posture_clearances,
-    primitive_forces,
-)
+from planner.search import off_pad, posture_clearances
 from planner.tolerances import IK_TOL, SELF_TOLERANCE, TIP_TOLERANCE
 
 __all__ = [

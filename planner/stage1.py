@@ -17,6 +17,7 @@ import numpy as np
 import scipy.linalg
 
 from planner.errors import InputError
+from planner.grasp_scores import closure_epsilon, effective_mu
 from planner.hands.ik import joint_limits, solve_ik, solve_ik_palm_free
 from planner.hands.kinematics import forward_kinematics
 from planner.limits import MAX_LENGTH, check_array, check_grasp_size
@@ -26,8 +27,6 @@ from planner.scoring import friction_at, score_grasps, self_penetration
 from planner.search import (
     StageCounts,
     approach_poses,
-    closure_epsilon,
-    effective_mu,
     hand_geometry,
     off_pad,
     posture_clearances,

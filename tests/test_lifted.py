@@ -15,11 +15,11 @@ import pytest
 from planner.contacts import contact_frames
 from planner.errors import InputError
 from planner.grasp import grasp_map
+from planner.grasp_scores import TaskEllipsoids, grasp_measures
 from planner.hands.description import load_hand
 from planner.hands.kinematics import finger_slices, hand_jacobian_from_object
 from planner.lifted import grasp_map_sx, hand_jacobian_sx, lifted_pm, row_blocks
 from planner.nlp_terms import finger_frames, matrices_sx
-from planner.search import TaskEllipsoids, grasp_measures
 
 
 @pytest.fixture(scope="module")

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from planner.evaluate import evaluate_grasp
+from planner.grasp_scores import primitive_wrenches
 from planner.hands.description import HandError, hand_from_dict, hand_to_dict, load_hand
 from planner.hands.ik import joint_limits
 from planner.hands.kinematics import coupled_values, forward_kinematics, tip_jacobian
 from planner.hands.model import Mimic
 from planner.physics.scene import build_scene
 from planner.plan import PlanOptions, plan
-from planner.search import primitive_wrenches
 
 HALF_WIDTH = 0.03
 MU, PATCH = 0.5, 0.01

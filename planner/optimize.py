@@ -36,7 +36,8 @@ Objective
     gradient by batched central differences, with a limited-memory Hessian. IPOPT stops on its
     iteration count (:data:`MAX_ITER_EXACT`, :data:`MAX_ITER`), never on the clock, so that the
     same grasp refines to the same grasp however busy the machine is. With exact derivatives
-    a kept step is refined again from the kept grasp, re-anchored there (:data:`ROUNDS`).
+    a kept step is refined again from the kept grasp, re-anchored there, and a step no better on
+    the mesh is tried again in a smaller trust region (:data:`ROUNDS`).
     Variables are of order 1: the translation in units of its largest step, (u, v) in patch
     radii.
 
@@ -97,13 +98,23 @@ MAX_ITER = 20
 """IPOPT iterations per refinement with finite differences (the only bound on its work)."""
 MAX_ITER_EXACT = 300
 """IPOPT iterations per round of a refinement with exact derivatives."""
-ROUNDS = 3
+SHRINK = 0.5
+"""Factor of the trust region after a round whose step, back on the mesh, was no better at
+any length of :data:`BACKTRACK`."""
+MIN_REGION = 0.25
+"""Smallest trust region, relative to the full one (so at most two shrinks)."""
+ROUNDS = 4
 """NLP rounds of a refinement with exact derivatives, at most. The NLP linearises the
 clearances and anchors the surface patches and the lifted forms at its start, and its trust
 region is small (:data:`POSE_STEP`, :data:`PATCH_FACTOR`): a kept step is followed by a
-second round from the kept grasp, and a third only when the second stopped at its iteration
-limit (maximising PM tends to points where the start's lifted forms are nearly degenerate;
-the next round's are rebuilt there)."""
+second round from the kept grasp, and later ones only while the last kept round stopped at
+its iteration limit (maximising PM tends to points where the start's lifted forms are nearly
+degenerate; the next round's are rebuilt there). A round whose step was no better on the
+mesh (the NLP's model, quadric patches, stage-1 mu_e and linearised clearances, wrong that
+far out) is followed by one from the same grasp in a trust region :data:`SHRINK` times as
+large, down to :data:`MIN_REGION`, as a trust-region method shrinks its radius when the
+model's prediction fails. On the 75 YCB refinements of ``benchmarks/bench_refine.py`` this
+took IPOPT's converged rounds among the returned grasps from 65 to 70 (BENCHMARKS.md)."""
 BACKTRACK = (1.0, 0.5, 0.25, 0.125, 0.0625)
 """Fractions of the NLP's step tried, in turn, until one is valid and better."""
 POSE_STEP = (0.02, 0.2)
@@ -281,41 +292,49 @@ def refine_grasp(
             grasp, "skipped", reason="planar hands refine only along a constrained motion"
         )
     kept, out = _refine_round(problem, grasp, derivatives)
-    rounds = 1
-    # a step kept: again from the kept grasp, the surface patches, linearised clearances and
-    # lifted program re-anchored there; after the second round only while the last one
-    # stopped at its iteration limit
-    while (
-        kept is not None
-        and rounds < ROUNDS
-        and out["derivatives"] == "exact"
-        and (rounds == 1 or out["status"] == "Maximum_Iterations_Exceeded")
-    ):
-        again, second = _refine_round(problem, kept, derivatives)
-        rounds += 1
-        iterations = out["iterations"] + second["iterations"]
-        if again is None:  # nothing better: the earlier round's grasp and report stand
+    stepped, rounds, region = kept is not None, 1, 1.0
+    while out["derivatives"] == "exact" and rounds < ROUNDS:
+        if stepped:
+            # a step kept: again from the kept grasp, the surface patches, linearised
+            # clearances and lifted program re-anchored there; after the second round only
+            # while the last one stopped at its iteration limit
+            if rounds > 1 and out["status"] != "Maximum_Iterations_Exceeded":
+                break
+        else:
+            # the last round's step, back on the mesh, was no better at any length: the
+            # NLP's model (quadric patches, stage-1 mu_e, linearised clearances) was wrong
+            # that far out, so the trust region shrinks, as in a trust-region method
+            region *= SHRINK
+            if region < MIN_REGION:
+                break
+        again, last = _refine_round(problem, grasp if kept is None else kept, derivatives, region)
+        rounds, stepped = rounds + 1, again is not None
+        iterations = out["iterations"] + last["iterations"]
+        if stepped:
+            kept, out = again, last | {"iterations": iterations, "pm_before": grasp.pm}
+        elif kept is None:  # nothing kept yet: the last round's report, of all the work
+            out = last | {"iterations": iterations}
+        else:  # the earlier round's grasp and report stand
             out = out | {"iterations": iterations}
-            break
-        kept, out = again, second | {"iterations": iterations, "pm_before": grasp.pm}
     return kept, out | {"rounds": rounds}
 
 
 def _refine_round(
-    problem: Problem, grasp: Grasp, derivatives: str
+    problem: Problem, grasp: Grasp, derivatives: str, region: float = 1.0
 ) -> tuple[Grasp | None, dict[str, Any]]:
-    """One NLP round of :func:`refine_grasp` from ``grasp``: the refined grasp (or None) and
+    """One NLP round of :func:`refine_grasp` from ``grasp``, within ``region`` times the full
+    trust region (:data:`POSE_STEP`, :data:`PATCH_FACTOR`): the refined grasp (or None) and
     its report (without ``rounds``)."""
 
     hand, opts = problem.hand, problem.options
     k, m = len(hand.fingers), hand.dof
     fixed = opts.contacts is not None
     # ---- decision variables: pose, joints, contact coordinates, internal force --------------
-    s, X_PO, pose_lo, pose_hi, pose0 = _pose_variables(opts.motion, grasp)
+    s, X_PO, pose_lo, pose_hi, pose0 = _pose_variables(opts.motion, grasp, region)
     q = ca.SX.sym("theta", m)
     lo_q, hi_q = joint_limits(hand)
     uv = ca.SX.sym("uv", 0 if fixed else 2 * k)
-    points, normals, bounds_uv = _surface_contacts(problem, grasp, uv)
+    points, normals, bounds_uv = _surface_contacts(problem, grasp, uv, region)
     f = ca.SX.sym("f", 0 if fixed or problem.contact_model == "frictionless" else 3 * k)
     frames, g, lbg, ubg = _constraints(problem, grasp, q, X_PO, points, normals, f)
 
@@ -432,11 +451,12 @@ def _solve(
 
 
 def _pose_variables(
-    motion: Any, grasp: Grasp
+    motion: Any, grasp: Grasp, region: float = 1.0
 ) -> tuple[ca.SX, ca.SX, np.ndarray, np.ndarray, np.ndarray]:
     """The object pose's decision variables and X_PO (SX 4 x 4) of them, with their bounds
     and start: a constrained motion's coordinates s, or a palm-frame twist from the stage-1
-    pose (the translation in units of its largest step: variables of order 1)."""
+    pose (the translation in units of its largest step: variables of order 1), within
+    ``region`` times :data:`POSE_STEP`."""
     if motion is not None:
         xi_dirs, lo_s, hi_s = check_motion(motion)
         s = ca.SX.sym("s", len(lo_s))
@@ -446,15 +466,16 @@ def _pose_variables(
         return s, X_PO, lo_s, hi_s, s0
     s = ca.SX.sym("xi", 6)
     X_PO = ca.mtimes(se3_exp(ca.vertcat(POSE_STEP[0] * s[:3], s[3:])), ca.DM(grasp.X_PO))
-    step = np.r_[np.ones(3), np.full(3, POSE_STEP[1])]
+    step = region * np.r_[np.ones(3), np.full(3, POSE_STEP[1])]
     return s, X_PO, -step, step, np.zeros(6)
 
 
 def _surface_contacts(
-    problem: Problem, grasp: Grasp, uv: ca.SX
+    problem: Problem, grasp: Grasp, uv: ca.SX, region: float = 1.0
 ) -> tuple[list[Any], list[Any], list[float]]:
     """Each contact point and outward normal (SX (3,)) on its quadric patch, as functions of
-    (u, v) in patch radii, with the (u, v) bound (fixed contacts: the stage-1 ones)."""
+    (u, v) in patch radii, with the (u, v) bound, ``region`` times the patch's (fixed
+    contacts: the stage-1 ones)."""
     points: list[Any] = []
     normals: list[Any] = []
     bounds_uv: list[float] = []
@@ -469,7 +490,7 @@ def _surface_contacts(
         p, N = patch_point(p0, n0, t1, t2, coeffs, radius * uv[2 * i], radius * uv[2 * i + 1])
         points.append(p)
         normals.append(N)
-        bounds_uv.append(1 / np.sqrt(2))
+        bounds_uv.append(region / np.sqrt(2))
     return points, normals, bounds_uv
 
 

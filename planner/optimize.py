@@ -98,6 +98,8 @@ MAX_ITER = 20
 """IPOPT iterations per refinement with finite differences (the only bound on its work)."""
 MAX_ITER_EXACT = 300
 """IPOPT iterations per round of a refinement with exact derivatives."""
+CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+"""IPOPT's return statuses of a converged round."""
 SHRINK = 0.5
 """Factor of the trust region after a round whose step, back on the mesh, was no better at
 any length of :data:`BACKTRACK`."""
@@ -111,10 +113,11 @@ second round from the kept grasp, and later ones only while the last kept round 
 its iteration limit (maximising PM tends to points where the start's lifted forms are nearly
 degenerate; the next round's are rebuilt there). A round whose step was no better on the
 mesh (the NLP's model, quadric patches, stage-1 mu_e and linearised clearances, wrong that
-far out) is followed by one from the same grasp in a trust region :data:`SHRINK` times as
-large, down to :data:`MIN_REGION`, as a trust-region method shrinks its radius when the
-model's prediction fails. On the 75 YCB refinements of ``benchmarks/bench_refine.py`` this
-took IPOPT's converged rounds among the returned grasps from 65 to 70 (BENCHMARKS.md)."""
+far out) is followed, unless the grasp kept so far is a converged round's, by one from the
+same grasp in a trust region :data:`SHRINK` times as large, down to :data:`MIN_REGION`, as
+a trust-region method shrinks its radius when the model's prediction fails. On the 75 YCB
+refinements of ``benchmarks/bench_refine.py`` this took IPOPT's converged rounds among the
+returned grasps from 65 to 70 (BENCHMARKS.md)."""
 BACKTRACK = (1.0, 0.5, 0.25, 0.125, 0.0625)
 """Fractions of the NLP's step tried, in turn, until one is valid and better."""
 POSE_STEP = (0.02, 0.2)
@@ -303,9 +306,10 @@ def refine_grasp(
         else:
             # the last round's step, back on the mesh, was no better at any length: the
             # NLP's model (quadric patches, stage-1 mu_e, linearised clearances) was wrong
-            # that far out, so the trust region shrinks, as in a trust-region method
+            # that far out, so the trust region shrinks, as in a trust-region method; unless
+            # the grasp kept is a converged round's already
             region *= SHRINK
-            if region < MIN_REGION:
+            if region < MIN_REGION or (kept is not None and out["status"] in CONVERGED):
                 break
         again, last = _refine_round(problem, grasp if kept is None else kept, derivatives, region)
         rounds, stepped = rounds + 1, again is not None

@@ -94,3 +94,11 @@ def test_the_pose_bounds_scale_with_the_trust_region(region):
     np.testing.assert_array_equal(hi, region * full)
     np.testing.assert_array_equal(lo, -region * full)
     np.testing.assert_array_equal(start, np.zeros(6))
+
+
+def test_no_smaller_region_once_a_converged_round_is_kept(monkeypatch):
+    calls = _scripted(monkeypatch, [(True, SOLVED, 80), (False, LIMIT, 300), (True, SOLVED, 9)])
+    kept, report = optimize.refine_grasp(PROBLEM, START)
+    assert calls == [("start", 1.0), ("round 1", 1.0)]
+    assert kept.name == "round 1" and report["status"] == SOLVED
+    assert report["iterations"] == 380 and report["rounds"] == 2

@@ -18,7 +18,8 @@ This is Section 3.1's procedure (1)-(3) on a real mesh
    antipode's :data:`NEIGHBOURS` nearest pool points, or its :data:`WIDE_NEIGHBOURS` nearest
    where those lie too close together, as on thin objects). A fraction
    :data:`UNIFORM_FRACTION` of the sets is drawn without the antipodal bias. Each set is
-   tried in two finger orders (the hand's chirality).
+   tried in two finger orders (the hand's chirality). The other source of sets places the
+   hand first (:mod:`planner.posture_sampling`).
 2. **Cheap rejections.** The fingertip centres :math:`p_i + r_i n_i` must be at distances
    that the hand's fingertips can take at all (bounds from forward kinematics of random
    postures); the set must be in force closure with the effective friction
@@ -68,6 +69,7 @@ __all__ = [
     "kabsch_poses",
     "off_pad",
     "sample_contact_sets",
+    "weighted_choice",
 ]
 
 UNIFORM_FRACTION = 0.25
@@ -219,7 +221,9 @@ def approach_poses(geometry: HandGeometry, centres_O: np.ndarray, angles: np.nda
 # --------------------------------------------------------------------------------------------
 
 
-def _weighted_choice(rng: np.random.Generator, weights: np.ndarray, size: int) -> np.ndarray:
+def weighted_choice(rng: np.random.Generator, weights: np.ndarray, size: int) -> np.ndarray:
+    """``size`` pool indices drawn with replacement, with probability proportional to
+    ``weights`` (N,)."""
     p = weights / weights.sum()
     return rng.choice(len(weights), size=size, p=p)
 
@@ -256,7 +260,7 @@ def sample_contact_sets(
     n_anti = count - n_uniform
     out = []
     if n_anti > 0:
-        first = _weighted_choice(rng, weights, n_anti)
+        first = weighted_choice(rng, weights, n_anti)
         anchor = model.partner[first]
         has = anchor >= 0
         first, anchor = first[has], anchor[has]
@@ -284,7 +288,7 @@ def sample_contact_sets(
         sets[:, 1, others] = chosen[:, ::-1]
         out.append(sets)
     if n_uniform > 0:
-        idx = np.stack([_weighted_choice(rng, weights, n_uniform) for _ in range(k)], axis=1)
+        idx = np.stack([weighted_choice(rng, weights, n_uniform) for _ in range(k)], axis=1)
         distinct = np.all(np.diff(np.sort(idx, axis=1), axis=1) > 0, axis=1) if k > 1 else None
         if distinct is not None:
             idx = idx[distinct]

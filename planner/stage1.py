@@ -22,9 +22,11 @@ from planner.hands.ik import joint_limits, solve_ik, solve_ik_palm_free
 from planner.hands.kinematics import forward_kinematics
 from planner.limits import MAX_LENGTH, check_array, check_grasp_size
 from planner.options import ObjectMotion
+from planner.posture_sampling import posture_contact_sets
 from planner.problem import Problem, check_motion
 from planner.scoring import friction_at, score_grasps, self_penetration
 from planner.search import (
+    HandGeometry,
     StageCounts,
     approach_poses,
     hand_geometry,
@@ -40,6 +42,7 @@ __all__ = [
     "ENOUGH_SURVIVORS",
     "IK_ITERATIONS",
     "OUTCOMES",
+    "POSTURE_SHARE",
     "STAGE1_ROUNDS",
     "START_POSTURES",
     "VERIFY_POOL",
@@ -77,6 +80,9 @@ lower)`` and the palm turned by ``angle`` about the opposition axis
 straighter ones the four-finger hand (measured on YCB objects)."""
 ENOUGH_SURVIVORS = 64
 """With this many scored grasps, only the first four start postures are tried."""
+POSTURE_SHARE = (0.0625, 0.9375)
+"""Least and largest share of a stage-1 batch drawn by the posture-first sampler
+(:meth:`_Batcher.posture_share`); the first batch is split evenly."""
 VERIFY_POOL = 12
 """With ``verify``: the best ranked grasps tried in MuJoCo, at most, before the plan says
 that none holds."""
@@ -213,6 +219,55 @@ def _surviving(
     return kept, outcome
 
 
+@dataclass
+class _Batcher:
+    """What every stage-1 batch on a mesh shares: the sampler's hand geometry and weights,
+    the start postures, and per sampler (contact-first, posture-first) the IK problems tried
+    and the survivors they gave (:meth:`posture_share`)."""
+
+    problem: Problem
+    geometry: HandGeometry
+    weights: np.ndarray
+    start_postures: dict[float, tuple[np.ndarray, np.ndarray]]
+    same_tips: bool
+    tried: list[int] = field(default_factory=lambda: [0, 0])
+    survived: list[int] = field(default_factory=lambda: [0, 0])
+
+    @classmethod
+    def of(cls, problem: Problem) -> _Batcher:
+        hand, model, opts = problem.hand, problem.model, problem.options
+        assert model is not None  # stage 1 on a mesh
+        k = len(hand.fingers)
+        _, g_pool = effective_mu(
+            model, hand, np.arange(len(model))[:, None].repeat(k, 1), 1.0, True
+        )
+        weights = g_pool.mean(axis=1) if opts.curvature else np.ones(len(model))
+        lo, hi = joint_limits(hand)
+        start_postures = {}
+        for curl, _ in START_POSTURES:
+            q0 = lo + curl * (hi - lo)
+            start_postures[curl] = (q0, forward_kinematics(hand, q0)[:, :3, 3])
+        same_tips = len({f.fingertip for f in hand.fingers}) == 1
+        return cls(
+            problem, hand_geometry(hand), np.maximum(weights, 1e-6), start_postures, same_tips
+        )
+
+    def posture_share(self, size: int) -> int:
+        """How many of a batch of ``size`` sets the posture-first sampler draws: in proportion
+        to each sampler's survivors per IK problem so far (one more survivor in eight more
+        problems than seen, so that a sampler with none yet still gets a share), within
+        :data:`POSTURE_SHARE`; none for planar hands or a single finger."""
+        if self.problem.planar or len(self.problem.hand.fingers) < 2:
+            return 0
+        rate = [(s + 1) / (t + 8) for s, t in zip(self.survived, self.tried, strict=True)]
+        share = float(np.clip(rate[1] / (rate[0] + rate[1]), *POSTURE_SHARE))
+        return round(share * size)
+
+    def tally(self, sampler: int, tried: int, survived: int) -> None:
+        self.tried[sampler] += tried
+        self.survived[sampler] += survived
+
+
 def stage1_mesh(
     problem: Problem,
     deadline: float,
@@ -222,21 +277,14 @@ def stage1_mesh(
     report: Callable[[str, int, int], None],
 ) -> tuple[Candidates, str | None]:
     """Stage 1 with sampled contacts and the palm free; ``report`` is told the contact sets
-    sampled of those planned after each batch."""
+    sampled of those planned after each batch. Each batch's sets come from the contact-first
+    sampler (:func:`planner.search.sample_contact_sets`, IK from :data:`START_POSTURES`) and
+    the posture-first one (:func:`planner.posture_sampling.posture_contact_sets`, IK from
+    the posture that made the set), shared by :meth:`_Batcher.posture_share`."""
     hand, model, opts = problem.hand, problem.model, problem.options
     assert model is not None  # stage 1 on a mesh
-    geometry = hand_geometry(hand)
-    k = len(hand.fingers)
-    _, g_pool = effective_mu(model, hand, np.arange(len(model))[:, None].repeat(k, 1), 1.0, True)
-    weights = g_pool.mean(axis=1) if opts.curvature else np.ones(len(model))
-    weights = np.maximum(weights, 1e-6)
-    found = Candidates.empty(k, hand.dof, 3)
-    lo, hi = joint_limits(hand)
-    start_postures = {}
-    for curl, _ in START_POSTURES:
-        q0 = lo + curl * (hi - lo)
-        start_postures[curl] = (q0, forward_kinematics(hand, q0)[:, :3, 3])
-    same_tips = len({f.fingertip for f in hand.fingers}) == 1
+    batcher = _Batcher.of(problem)
+    found = Candidates.empty(len(hand.fingers), hand.dof, 3)
     cut = None
     remaining, rounds = opts.candidates, 1
     enough = VERIFY_POOL if opts.verify else 1  # survivors that end the rounds
@@ -253,89 +301,167 @@ def stage1_mesh(
                 f"of at most {STAGE1_ROUNDS} ({remaining} of its {opts.candidates} not sampled)"
             )
             break
-        t = time.perf_counter()
         size = min(BATCH, remaining)
         remaining -= size
-        sets = sample_contact_sets(model, geometry, size, weights, rng)
-        counts.sampled += len(sets)
-        unique = np.ones(sets.shape[:2], dtype=bool)
-        unique[:, 1] = np.any(sets[:, 0] != sets[:, 1], axis=-1)
-        idx = sets[unique]
-        counts.tried += len(idx)
-        points, normals = model.points[idx], model.normals[idx]
-        reach = reachable_distances(geometry, points, normals)
-        counts.unreachable += int((~reach).sum())
-        idx, points, normals = idx[reach], points[reach], normals[reach]
-        t = timed(timings, "sample", t)
-        mu, g = effective_mu(model, hand, idx, problem.mu0, opts.curvature)
-        mu_t = g * problem.mu_torsion0
-        # with identical fingertips a set's closure does not depend on the finger order
-        key = np.sort(idx, axis=1) if same_tips else idx
-        _, first, back = np.unique(key, axis=0, return_index=True, return_inverse=True)
-        eps = closure_epsilon(
-            points[first],
-            normals[first],
-            problem.contact_model,
-            mu[first],
-            mu_t[first],
-            opts.cone_edges,
-            problem.torque_scale,
-        )[back.ravel()]
-        closed = eps > 0
-        counts.not_closure += int((~closed).sum())
-        keep = (idx, points, normals, mu, mu_t, eps)
-        idx, points, normals, mu, mu_t, eps = (a[closed] for a in keep)
-        t = timed(timings, "closure", t)
-        if len(idx) == 0:
-            continue
-        centres = points + geometry.radii[:, None] * normals
-        open_sets = np.arange(len(idx))
-        # each assignment counted once, by the furthest check any start posture reached
-        furthest = np.zeros(len(idx), dtype=int)  # 0: no start posture's IK succeeded
-        for a, (curl, angle) in enumerate(START_POSTURES):
-            if open_sets.size == 0 or (a >= 4 and len(found.pm) >= ENOUGH_SURVIVORS):
-                break
-            q0, rest = start_postures[curl]
-            X0 = approach_poses(
-                replace(geometry, rest_tips=rest), centres[open_sets], np.array([angle])
-            )
-            t = time.perf_counter()
-            ik = solve_ik_palm_free(
-                hand,
-                points[open_sets],
-                normals[open_sets],
-                X_PO0=X0[:, 0],
-                q0=q0,
-                tol=IK_TOL,
-                max_iter=IK_ITERATIONS,
-                restarts=0,
-                seed=opts.seed + batch_index,
-            )
-            ok = ik.success
-            rows = open_sets[ok]
-            t = timed(timings, "ik", t)
-            survivors, outcome = _surviving(
-                problem,
-                points[rows],
-                normals[rows],
-                idx[rows],
-                ik.q[ok],
-                ik.X_PO[ok],
-                mu[rows],
-                mu_t[rows],
-                eps[rows],
-                timings,
-            )
-            furthest[rows] = np.maximum(furthest[rows], outcome)
-            found = found.extend(survivors)
-            done = np.zeros(len(idx), dtype=bool)
-            done[rows[survivors.kept]] = True
-            open_sets = open_sets[~done[open_sets]]
-        _count_outcomes(counts, furthest)
+        placed = batcher.posture_share(size)
+        found = _posture_batch(batcher, placed, found, counts, timings, rng)
+        found = _contact_batch(batcher, size - placed, found, counts, timings, rng, batch_index)
         batch_index += 1
     if found.faces is not None and len(found.faces):
         found.faces = model.faces[found.faces]
     return found, cut
+
+
+def _closed(
+    batcher: _Batcher, idx: np.ndarray, counts: StageCounts, timings: dict[str, float]
+) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """The contact sets ``idx`` (S, k) that the fingertips can reach and that are in force
+    closure with mu_e: their rows, and (idx, points, normals, mu, mu_t, eps) of those."""
+    problem, model, geometry = batcher.problem, batcher.problem.model, batcher.geometry
+    assert model is not None  # stage 1 on a mesh
+    t = time.perf_counter()
+    counts.tried += len(idx)
+    points, normals = model.points[idx], model.normals[idx]
+    reach = reachable_distances(geometry, points, normals)
+    counts.unreachable += int((~reach).sum())
+    rows = np.flatnonzero(reach)
+    idx, points, normals = idx[rows], points[rows], normals[rows]
+    t = timed(timings, "sample", t)
+    mu, g = effective_mu(model, problem.hand, idx, problem.mu0, problem.options.curvature)
+    mu_t = g * problem.mu_torsion0
+    # with identical fingertips a set's closure does not depend on the finger order
+    key = np.sort(idx, axis=1) if batcher.same_tips else idx
+    _, first, back = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    eps = closure_epsilon(
+        points[first],
+        normals[first],
+        problem.contact_model,
+        mu[first],
+        mu_t[first],
+        problem.options.cone_edges,
+        problem.torque_scale,
+    )[back.ravel()]
+    closed = eps > 0
+    counts.not_closure += int((~closed).sum())
+    timed(timings, "closure", t)
+    return rows[closed], tuple(a[closed] for a in (idx, points, normals, mu, mu_t, eps))
+
+
+def _posture_batch(
+    batcher: _Batcher,
+    size: int,
+    found: Candidates,
+    counts: StageCounts,
+    timings: dict[str, float],
+    rng: np.random.Generator,
+) -> Candidates:
+    """``size`` posture-first sets, each tried once, from the posture that made it."""
+    if size == 0:
+        return found
+    problem, model = batcher.problem, batcher.problem.model
+    assert model is not None  # stage 1 on a mesh
+    t = time.perf_counter()
+    sets, q0, X0 = posture_contact_sets(model, problem.hand, batcher.geometry, size,
+                                        batcher.weights, rng)  # fmt: skip
+    counts.sampled += len(sets)
+    timed(timings, "sample", t)
+    rows, (idx, points, normals, mu, mu_t, eps) = _closed(batcher, sets, counts, timings)
+    if len(idx) == 0:
+        return found
+    t = time.perf_counter()
+    ik = solve_ik_palm_free(
+        problem.hand,
+        points,
+        normals,
+        X_PO0=X0[rows],
+        q0=q0[rows],
+        tol=IK_TOL,
+        max_iter=IK_ITERATIONS,
+        restarts=0,
+    )
+    ok = ik.success
+    timed(timings, "ik", t)
+    survivors, outcome = _surviving(
+        problem, points[ok], normals[ok], idx[ok], ik.q[ok], ik.X_PO[ok], mu[ok], mu_t[ok],
+        eps[ok], timings,
+    )  # fmt: skip
+    furthest = np.zeros(len(idx), dtype=int)  # 0: the IK did not succeed
+    furthest[ok] = outcome
+    _count_outcomes(counts, furthest)
+    batcher.tally(1, len(idx), len(survivors.pm))
+    return found.extend(survivors)
+
+
+def _contact_batch(
+    batcher: _Batcher,
+    size: int,
+    found: Candidates,
+    counts: StageCounts,
+    timings: dict[str, float],
+    rng: np.random.Generator,
+    batch_index: int,
+) -> Candidates:
+    """``size`` contact-first sets, each tried from the start postures in turn until one
+    survives."""
+    if size == 0:
+        return found
+    problem, model, geometry = batcher.problem, batcher.problem.model, batcher.geometry
+    assert model is not None  # stage 1 on a mesh
+    t = time.perf_counter()
+    sets = sample_contact_sets(model, geometry, size, batcher.weights, rng)
+    counts.sampled += len(sets)
+    unique = np.ones(sets.shape[:2], dtype=bool)
+    unique[:, 1] = np.any(sets[:, 0] != sets[:, 1], axis=-1)
+    timed(timings, "sample", t)
+    _, (idx, points, normals, mu, mu_t, eps) = _closed(batcher, sets[unique], counts, timings)
+    if len(idx) == 0:
+        return found
+    centres = points + geometry.radii[:, None] * normals
+    open_sets = np.arange(len(idx))
+    # each assignment counted once, by the furthest check any start posture reached
+    furthest = np.zeros(len(idx), dtype=int)  # 0: no start posture's IK succeeded
+    for a, (curl, angle) in enumerate(START_POSTURES):
+        if open_sets.size == 0 or (a >= 4 and len(found.pm) >= ENOUGH_SURVIVORS):
+            break
+        q0, rest = batcher.start_postures[curl]
+        X0 = approach_poses(
+            replace(geometry, rest_tips=rest), centres[open_sets], np.array([angle])
+        )
+        t = time.perf_counter()
+        ik = solve_ik_palm_free(
+            problem.hand,
+            points[open_sets],
+            normals[open_sets],
+            X_PO0=X0[:, 0],
+            q0=q0,
+            tol=IK_TOL,
+            max_iter=IK_ITERATIONS,
+            restarts=0,
+            seed=problem.options.seed + batch_index,
+        )
+        ok = ik.success
+        rows = open_sets[ok]
+        t = timed(timings, "ik", t)
+        survivors, outcome = _surviving(
+            problem,
+            points[rows],
+            normals[rows],
+            idx[rows],
+            ik.q[ok],
+            ik.X_PO[ok],
+            mu[rows],
+            mu_t[rows],
+            eps[rows],
+            timings,
+        )
+        furthest[rows] = np.maximum(furthest[rows], outcome)
+        batcher.tally(0, len(open_sets), len(survivors.pm))
+        found = found.extend(survivors)
+        done = np.zeros(len(idx), dtype=bool)
+        done[rows[survivors.kept]] = True
+        open_sets = open_sets[~done[open_sets]]
+    _count_outcomes(counts, furthest)
+    return found
 
 
 def _motion_poses(motion: ObjectMotion, s: np.ndarray) -> np.ndarray:

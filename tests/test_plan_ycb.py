@@ -288,3 +288,24 @@ def test_other_hands_plan_on_ycb_subset(ycb_meshes, request, which):
     hand = load_hand(which) if which != "allegro" else request.getfixturevalue("allegro")
     rows = run_plans(ycb_meshes, SUBSET, hand, ("lift_and_place",))
     check_rows(rows, ycb_meshes, hand, OTHER_HANDS_FOUND)
+
+
+def test_allegro_postures_placed_first_survive_far_more_often(ycb_meshes, allegro):
+    """With the Allegro's long fingers, contact sets drawn first are reached by postures that
+    touch with a fingertip's back or push a link into the object; hands placed first
+    (planner.posture_sampling) keep many more of their IK solutions (apple: about 1 in 5
+    against 1 in 100 when measured)."""
+    from planner import stage1
+    from planner.problem import planning_problem
+    from planner.search import StageCounts
+
+    problem = planning_problem(
+        ycb_meshes["013_apple"], allegro, "lift_and_place", PlanOptions(seed=0)
+    )
+    batcher = stage1._Batcher.of(problem)
+    found = stage1.Candidates.empty(len(allegro.fingers), allegro.dof, 3)
+    rng = np.random.default_rng(0)
+    found = stage1._posture_batch(batcher, 256, found, StageCounts(), {}, rng)
+    stage1._contact_batch(batcher, 128, found, StageCounts(), {}, rng, 0)
+    contact_rate, posture_rate = np.array(batcher.survived) / np.array(batcher.tried)
+    assert batcher.survived[1] >= 10 and posture_rate > 5 * contact_rate

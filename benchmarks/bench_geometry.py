@@ -40,8 +40,7 @@ import scipy
 import trimesh
 from machine import cpu_model  # benchmarks/machine.py, beside this script
 
-from planner.geometry import curvature as curvature_module
-from planner.geometry import ycb
+from planner.geometry import clouds, shape_field, ycb
 from planner.geometry.body import body_frame
 from planner.geometry.curvature import surface_curvature
 from planner.geometry.friction import (
@@ -121,8 +120,8 @@ def meshes() -> list[tuple[str, trimesh.Trimesh]]:
 
 
 def clear_caches() -> None:
-    curvature_module._CLOUD_CACHE.clear()
-    curvature_module._FIELD_CACHE.clear()
+    clouds._CLOUD_CACHE.clear()
+    shape_field._FIELD_CACHE.clear()
 
 
 def timed(fn, *args, **kwargs):
@@ -165,7 +164,7 @@ def bench_mesh(name: str, mesh: trimesh.Trimesh, n: int, a: float, repeats: int)
     row["c_mu_cold_s"], (mu_e, _) = timed(c_and_mu, sphere)
     row["c_mu_warm_sphere_s"] = best_of(repeats, c_and_mu, sphere)
     row["c_mu_warm_general_s"] = best_of(repeats, c_and_mu, general)
-    field = curvature_module._FIELD_CACHE.values()[-1]  # the one just used
+    field = shape_field._FIELD_CACHE.values()[-1]  # the one just used
     row["field_sites"] = len(field)
     row["field_voxels"] = field.evaluated_voxels
     row["mu_e_over_mu0_mean"] = float(np.mean(mu_e) / 0.5)

@@ -63,9 +63,9 @@ from machine import cpu_model  # noqa: E402  (benchmarks/machine.py, beside this
 from planner.cache import mesh_key  # noqa: E402
 from planner.contacts import contact_frames  # noqa: E402
 from planner.geometry import ycb  # noqa: E402
-from planner.geometry.curvature import outward_face_normals  # noqa: E402
 from planner.geometry.friction import disc_quadrature  # noqa: E402
 from planner.geometry.mesh import load_mesh  # noqa: E402
+from planner.geometry.surface import outward_face_normals  # noqa: E402
 from planner.grasp import force_closure, grasp_map, primitive_contact_forces  # noqa: E402
 from planner.grasp_scores import effective_mu  # noqa: E402
 from planner.hands.collision import in_collision  # noqa: E402
@@ -280,7 +280,7 @@ def report(rows: list[dict], with_baseline: bool) -> None:
 
 def cold_one(ycb_id: str, task: str, before: str | None = None) -> dict:
     """Cold plan, warm plan and the two preparations of one object (in a fresh process)."""
-    from planner.geometry import curvature
+    from planner.geometry import clouds, shape_field
     from planner.geometry.friction import isotropic_conforming_coefficient
 
     hand = load_hand(HAND)
@@ -297,24 +297,24 @@ def cold_one(ycb_id: str, task: str, before: str | None = None) -> dict:
     model = prepare_object(obj, pool_size=options.pool_size, seed=options.seed)
     tip = hand.fingers[0].fingertip
     a = tip.patch_radius
-    field = curvature._FIELD_CACHE.get((mesh_key(model.mesh_O), a / 3))
+    field = shape_field._FIELD_CACHE.get((mesh_key(model.mesh_O), a / 3))
     sites, voxels = field.evaluated_sites, field.evaluated_voxels
-    curvature._FIELD_CACHE.clear()
-    curvature._CLOUD_CACHE.clear()
+    shape_field._FIELD_CACHE.clear()
+    clouds._CLOUD_CACHE.clear()
     start = time.perf_counter()
-    curvature._surface_cloud(model.mesh_O, a / 3, curvature.SITES_PER_DISC, curvature.FIELD_SEED)
-    curvature._surface_cloud(model.mesh_O, a / 3)
+    clouds.surface_cloud(model.mesh_O, a / 3, shape_field.SITES_PER_DISC, shape_field.FIELD_SEED)
+    clouds.surface_cloud(model.mesh_O, a / 3)
     clouds_s = time.perf_counter() - start
     k_new = _Fresh(model).node_curvatures_from_field(a)
     new_s = time.perf_counter() - start
-    curvature._CLOUD_CACHE.clear()
+    clouds._CLOUD_CACHE.clear()
     start = time.perf_counter()
-    field = curvature.ShapeOperatorField(model.mesh_O, a / 3, reference=True)
+    field = shape_field.ShapeOperatorField(model.mesh_O, a / 3, reference=True)
     field.evaluate_all()
-    curvature._FIELD_CACHE.put((mesh_key(model.mesh_O), a / 3), field)
+    shape_field._FIELD_CACHE.put((mesh_key(model.mesh_O), a / 3), field)
     k_old = _Fresh(model).node_curvatures_from_field(a)
     old_s = time.perf_counter() - start
-    curvature._FIELD_CACHE.clear()
+    shape_field._FIELD_CACHE.clear()
     if before:
         row_before = before_and_now(model, a, before)
     c_new = isotropic_conforming_coefficient(k_new, 1 / tip.radius, a)
@@ -357,11 +357,24 @@ def _module_at(rev: str, path: str, name: str):
 def before_and_now(model, a: float, rev: str, repeats: int = 2) -> dict:
     """CPU seconds (best of ``repeats``, alternating) of the pool's node curvatures from a
     fresh field (its clouds included) with planner/geometry/curvature.py at git ``rev`` and
-    with the code now, on the same nodes, and whether the two give the same bits."""
-    from planner.geometry import curvature
+    with the code now, on the same nodes, and whether the two give the same bits.
+
+    ``rev`` must be older than the split of curvature.py (issue 16): from then on the field
+    and its caches live in planner/geometry/shape_field.py and clouds.py, and the file alone
+    no longer holds them."""
+    from types import SimpleNamespace
+
+    from planner.geometry import clouds, shape_field
+    from planner.geometry.surface import tangent_basis
 
     old = _module_at(rev, "planner/geometry/curvature.py", "curvature_before")
-    t1, t2 = curvature.tangent_basis(model.normals)
+    now = SimpleNamespace(  # the names the loop below takes from the module of before
+        ShapeOperatorField=shape_field.ShapeOperatorField,
+        _FIELD_CACHE=shape_field._FIELD_CACHE,
+        _CLOUD_CACHE=clouds._CLOUD_CACHE,
+        _CORNER_NORMALS=clouds._CORNER_NORMALS,
+    )
+    t1, t2 = tangent_basis(model.normals)
     nodes, _ = disc_quadrature()
     X = (
         model.points[:, None, :]
@@ -371,7 +384,7 @@ def before_and_now(model, a: float, rev: str, repeats: int = 2) -> dict:
     seconds = {"before": [], "now": []}
     values = {}
     for _ in range(repeats):
-        for name, module in (("before", old), ("now", curvature)):
+        for name, module in (("before", old), ("now", now)):
             for cache in (module._FIELD_CACHE, module._CLOUD_CACHE, module._CORNER_NORMALS):
                 cache.clear()
             start = time.process_time()

@@ -57,8 +57,8 @@ import casadi as ca
 import numpy as np
 
 from planner.contacts import wrench_basis
-from planner.geometry.curvature import outward_face_normals
 from planner.geometry.distance import closest_surface_points
+from planner.geometry.surface import outward_face_normals
 from planner.grasp_scores import grasp_matrices, grasp_measures
 from planner.hands.ik import joint_limits, solve_ik, solve_ik_palm_free
 from planner.hands.kinematics import finger_columns

@@ -2,8 +2,8 @@
 import it from here (and some re-export it under the name they documented).
 
 Plain literals that are not tolerances (step sizes, margins, iteration counts, physical
-constants) stay with their code; so does ``planner.geometry.mesh.MERGE_TOL``, which is trimesh's
-own merge tolerance.
+constants) stay with their code; so does ``planner.geometry.mesh_repair.MERGE_TOL``, which is
+trimesh's own merge tolerance.
 """
 
 # --- linear algebra ----------------------------------------------------------------------------

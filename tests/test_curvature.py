@@ -10,13 +10,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from planner.geometry.curvature import (
-    outward_face_normals,
-    shape_operator_field,
-    surface_curvature,
-    tangent_basis,
-    weingarten_map,
-)
+from planner.geometry.curvature import surface_curvature
+from planner.geometry.quadric import weingarten_map
+from planner.geometry.shape_field import shape_operator_field
+from planner.geometry.surface import outward_face_normals, tangent_basis
 from tests.conftest import random_rotation
 
 # --------------------------------------------------------------------------------------------
@@ -334,8 +331,9 @@ def test_cholesky_fits_equal_the_eigendecomposition_fits():
     """The trimmed Cholesky fits of quadric_shape_operator give the eigendecomposition
     (least-norm) fits of before to 1e-12 of the largest curvature, with the same degenerate
     flags, on a sphere, a box (edges, corners) and a thin plate."""
-    from planner.geometry.curvature import outward_face_normals, quadric_shape_operator
+    from planner.geometry.quadric import quadric_shape_operator
     from planner.geometry.sampling import sample_surface_contacts
+    from planner.geometry.surface import outward_face_normals
 
     meshes = [
         trimesh.creation.icosphere(3, radius=1.0),
@@ -354,7 +352,7 @@ def test_cholesky_fits_equal_the_eigendecomposition_fits():
 def test_solve_fit_is_the_least_norm_solution():
     """_solve_fit equals _least_norm on well-conditioned systems, hands ill-conditioned and
     singular ones to it (flagging the singular ones degenerate)."""
-    from planner.geometry.curvature import _least_norm, _solve_fit
+    from planner.geometry.quadric import _least_norm, _solve_fit
 
     rng = np.random.default_rng(0)
     Q = np.linalg.qr(rng.normal(size=(60, 6, 6)))[0]
@@ -375,7 +373,7 @@ def test_a_fit_does_not_depend_on_the_batch_it_is_computed_in(name):
     """Bit for bit: a site fitted alone, in a batch, or in the batch's reverse gives the same
     dN (a cold disk cache, which fits the pool in one batch, and a warm one, which fits a
     contact alone, once differed in the last bit of c, and so of mu_e)."""
-    from planner.geometry.curvature import quadric_shape_operator
+    from planner.geometry.quadric import quadric_shape_operator
     from planner.geometry.samples import sample_mesh
 
     mesh = sample_mesh(name)
@@ -393,19 +391,19 @@ def test_a_fit_does_not_depend_on_the_chunk_it_is_solved_in():
     """Bit for bit: the 6 x 6 systems are solved and turned into dN for a whole chunk at once
     (only the normal equations are summed per width block): fits spread over several chunks
     and width blocks equal the same sites fitted alone or in another order."""
-    from planner.geometry import curvature
+    from planner.geometry import quadric
     from planner.geometry.samples import sample_mesh
 
     mesh = sample_mesh("mug")
-    points, faces = trimesh.sample.sample_surface(mesh, curvature.CHUNK + 500, seed=11)
+    points, faces = trimesh.sample.sample_surface(mesh, quadric.CHUNK + 500, seed=11)
     normals = outward_face_normals(mesh)[faces]
-    together, deg = curvature.quadric_shape_operator(mesh, points, normals, 0.004)
+    together, deg = quadric.quadric_shape_operator(mesh, points, normals, 0.004)
     order = np.random.default_rng(0).permutation(len(points))
-    shuffled, deg_s = curvature.quadric_shape_operator(mesh, points[order], normals[order], 0.004)
+    shuffled, deg_s = quadric.quadric_shape_operator(mesh, points[order], normals[order], 0.004)
     np.testing.assert_array_equal(shuffled, together[order])
     np.testing.assert_array_equal(deg_s, deg[order])
-    for i in (0, curvature.CHUNK - 1, curvature.CHUNK + 499):
-        alone, _ = curvature.quadric_shape_operator(
+    for i in (0, quadric.CHUNK - 1, quadric.CHUNK + 499):
+        alone, _ = quadric.quadric_shape_operator(
             mesh, points[i : i + 1], normals[i : i + 1], 0.004
         )
         np.testing.assert_array_equal(alone[0], together[i])
@@ -413,7 +411,7 @@ def test_a_fit_does_not_depend_on_the_chunk_it_is_solved_in():
 
 def _einsum_phong_points(mesh, face, bary):
     """The Phong blend as it was written before (three-operand einsum, fancy indexing)."""
-    from planner.geometry.curvature import PHONG_ALPHA, corner_normals
+    from planner.geometry.clouds import PHONG_ALPHA, corner_normals
 
     cn = corner_normals(mesh)
     tri = np.asarray(mesh.triangles)[face]
@@ -429,7 +427,7 @@ def test_phong_points_equal_the_einsum_blend(name):
     """The sample clouds' Phong points (:func:`_phong_points`) equal the einsum form of
     before bit for bit, on a smooth tessellation and on a box (where the blend is the flat
     point), so every cloud, fit and c is unchanged by the faster sum."""
-    from planner.geometry.curvature import _phong_points
+    from planner.geometry.clouds import _phong_points
     from planner.geometry.samples import sample_mesh
 
     mesh = sample_mesh(name)
@@ -470,11 +468,11 @@ def test_the_cloud_tree_finds_the_neighbours_of_scipys_default_tree():
     the fits (k = 96 within the patch radius) and of the field's voxels (4 nearest)."""
     from scipy.spatial import cKDTree
 
-    from planner.geometry.curvature import _cloud_tree, _surface_cloud
+    from planner.geometry.clouds import _cloud_tree, surface_cloud
     from planner.geometry.samples import sample_mesh
 
     mesh = sample_mesh("mug")
-    cloud = _surface_cloud(mesh, 0.002)
+    cloud = surface_cloud(mesh, 0.002)
     queries = cloud.points[::97] + np.random.default_rng(2).normal(scale=5e-4, size=(1, 3))
     ours, scipys = _cloud_tree(cloud.points), cKDTree(cloud.points)
     for kwargs in ({"k": 96, "distance_upper_bound": 0.002}, {"k": 4}):

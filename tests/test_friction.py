@@ -368,7 +368,7 @@ def scan_like_mesh(seed: int = 0) -> trimesh.Trimesh:
 
 
 def _nodes(points, normals, a):
-    from planner.geometry.curvature import tangent_basis
+    from planner.geometry.surface import tangent_basis
 
     t1, t2 = tangent_basis(normals)
     nodes, _ = disc_quadrature()
@@ -381,17 +381,14 @@ def test_pool_only_field_equals_full_field(source):
     """c (a-7) at the pool from a field evaluated only where the pool's nodes reach, with the
     Cholesky fits, equals c from the full field (every site, the eigendecomposition fits of
     before) to 1e-12; and the pool path of the planner gives exactly conforming_coefficient."""
-    from planner.geometry.curvature import (
-        ShapeOperatorField,
-        outward_face_normals,
-        shape_operator_field,
-    )
     from planner.geometry.friction import (
         isotropic_conforming_coefficient,
         node_principal_curvatures,
     )
     from planner.geometry.mesh import load_mesh
     from planner.geometry.sampling import sample_surface_contacts
+    from planner.geometry.shape_field import ShapeOperatorField, shape_operator_field
+    from planner.geometry.surface import outward_face_normals
 
     mesh = scan_like_mesh() if source == "scan" else load_mesh(source).mesh
     a = 0.008

@@ -14,13 +14,8 @@ import pytest
 import trimesh
 
 from planner.geometry.body import body_frame
-from planner.geometry.mesh import (
-    DEFAULT_MAX_FACES,
-    FILE_TYPES,
-    MeshError,
-    edge_balance,
-    load_mesh,
-)
+from planner.geometry.mesh import DEFAULT_MAX_FACES, FILE_TYPES, MeshError, load_mesh
+from planner.geometry.mesh_repair import edge_balance
 from planner.geometry.samples import SAMPLES, sample_mesh, stl_bytes
 from planner.geometry.summary import mesh_summary
 

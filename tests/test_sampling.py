@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from planner.geometry.curvature import outward_face_normals
 from planner.geometry.sampling import sample_surface_contacts
+from planner.geometry.surface import outward_face_normals
 
 EXTENTS = np.array([0.3, 0.2, 0.1])
 

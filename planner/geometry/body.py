@@ -35,7 +35,8 @@ import numpy as np
 import trimesh
 
 from planner.errors import InputError
-from planner.geometry.mesh import MeshError, ObjectMesh, edge_balance
+from planner.geometry.mesh import MeshError, ObjectMesh
+from planner.geometry.mesh_repair import edge_balance
 from planner.tolerances import DEGENERATE_MOMENT_RTOL, FLATNESS_RTOL
 
 __all__ = [

@@ -5,7 +5,7 @@ Conventions (docs/measures.md#conforming-coefficient-and-friction-law)
 --------------------------------------------------------------------
 * Each surface's shape operator dN is taken with respect to its **own outward normal** and
   expressed in the common tangent plane at the contact, in the object's tangent basis
-  (t1, t2) of :func:`planner.geometry.curvature.tangent_basis` ((t1, t2, n) right-handed, n
+  (t1, t2) of :func:`planner.geometry.surface.tangent_basis` ((t1, t2, n) right-handed, n
   the object's outward normal). So a convex object has positive curvatures (a sphere of
   radius R: :math:`dN^o = I / R`); a hemispherical fingertip of radius r has
   :math:`dN^f = I / r`; a cup of radius R has :math:`dN^f = -I / R` and matches a sphere of
@@ -56,7 +56,7 @@ wide enough that no edge crossing the disc slips between the nodes, and coarse e
 a stable fit (the fits see the Phong-lifted surface, so facet creases under 30 degrees of
 a tessellated smooth surface do not count as edges, even when facets are larger than a/3).
 dN^o is looked up in a cached
-:class:`~planner.geometry.curvature.ShapeOperatorField` (a voxel grid of side a/9 over
+:class:`~planner.geometry.shape_field.ShapeOperatorField` (a voxel grid of side a/9 over
 quadric fits at surface sites spaced about a/7, evaluated lazily) and carried to the
 contact's tangent plane by the minimal rotation between the normals; for a sphere, cup or
 pad the norm needs only the principal curvatures of dN^o, which the rotation preserves.
@@ -76,16 +76,16 @@ import numpy as np
 import trimesh
 
 from planner.errors import InputError
-from planner.geometry.curvature import (
-    _check_face_index,
-    _check_mesh,
-    _check_points,
-    _check_positive,
-    _rotate_between,
+from planner.geometry.curvature import surface_curvature
+from planner.geometry.quadric import _rotate_between
+from planner.geometry.shape_field import shape_operator_field
+from planner.geometry.surface import (
+    check_face_index,
+    check_mesh,
+    check_points,
+    check_positive,
     closest_surface_points,
     outward_face_normals,
-    shape_operator_field,
-    surface_curvature,
     tangent_basis,
 )
 
@@ -178,13 +178,13 @@ class Fingertip:
     @classmethod
     def sphere(cls, radius: float) -> Fingertip:
         """A hemispherical fingertip of radius r: dN^f = I / r."""
-        r = _check_positive(radius, "fingertip radius")
+        r = check_positive(radius, "fingertip radius")
         return cls("sphere", 1.0 / r, 1.0 / r, 0.0, r)
 
     @classmethod
     def cup(cls, radius: float) -> Fingertip:
         """A concave spherical cup of radius R: dN^f = -I / R (matches a sphere of radius R)."""
-        r = _check_positive(radius, "fingertip radius")
+        r = check_positive(radius, "fingertip radius")
         return cls("cup", -1.0 / r, -1.0 / r, 0.0, r)
 
     @classmethod
@@ -346,11 +346,11 @@ def _surface_contacts(
     mesh: trimesh.Trimesh, points: Any, face_index: Any
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Validated contact points on the surface, their faces and outward normals."""
-    points = _check_points(points)
+    points = check_points(points)
     if face_index is None:
         points, face = closest_surface_points(mesh, points)
     else:
-        face = _check_face_index(face_index, len(points), len(mesh.faces))
+        face = check_face_index(face_index, len(points), len(mesh.faces))
     return points, face, outward_face_normals(mesh)[face]
 
 
@@ -397,10 +397,10 @@ def conforming_coefficient(
     -------
     c : ndarray, shape (N,)
     """
-    mesh = _check_mesh(mesh)
+    mesh = check_mesh(mesh)
     tip = Fingertip.parse(fingertip)
-    a = _check_positive(patch_radius, "patch_radius")
-    node_scale = _check_positive(node_scale, "node_scale")
+    a = check_positive(patch_radius, "patch_radius")
+    node_scale = check_positive(node_scale, "node_scale")
     points, _, normals = _surface_contacts(mesh, points, face_index)
     n = len(points)
     t1, t2 = tangent_basis(normals)
@@ -446,9 +446,9 @@ def node_principal_curvatures(
     radius a = ``patch_radius``, exactly as :func:`conforming_coefficient` does (which calls
     both). Parameters as in :func:`conforming_coefficient`.
     """
-    mesh = _check_mesh(mesh)
-    a = _check_positive(patch_radius, "patch_radius")
-    node_scale = _check_positive(node_scale, "node_scale")
+    mesh = check_mesh(mesh)
+    a = check_positive(patch_radius, "patch_radius")
+    node_scale = check_positive(node_scale, "node_scale")
     points, _, normals = _surface_contacts(mesh, points, face_index)
     t1, t2 = tangent_basis(normals)
     nodes, _ = disc_quadrature(rings)
@@ -481,7 +481,7 @@ def isotropic_conforming_coefficient(
 def normalized_conforming_coefficient(c: Any, patch_radius: float) -> np.ndarray:
     r""":math:`\hat c = c / (\pi a)`, dimensionless (module docstring); a hemisphere of
     radius r on a plane has :math:`\hat c = a / r`."""
-    a = _check_positive(patch_radius, "patch_radius")
+    a = check_positive(patch_radius, "patch_radius")
     c = np.asarray(c, dtype=float)
     if np.any(~np.isfinite(c)) or np.any(c < 0):
         raise InputError("c: must be finite and >= 0")
@@ -510,8 +510,8 @@ def friction_law(
     exponent : float
         p > 0.
     """
-    c0 = _check_positive(c0, "c0")
-    exponent = _check_positive(exponent, "exponent")
+    c0 = check_positive(c0, "c0")
+    exponent = check_positive(exponent, "exponent")
     c_hat = np.asarray(c_hat, dtype=float)
     if np.any(np.isnan(c_hat)) or np.any(c_hat < 0):
         raise InputError("c_hat: must be >= 0 (not NaN)")
@@ -666,9 +666,9 @@ def contact_geometry(
     c0, exponent, node_scale, rings
         See :func:`friction_law` and :func:`conforming_coefficient`.
     """
-    mesh = _check_mesh(mesh)
+    mesh = check_mesh(mesh)
     tip = Fingertip.parse(fingertip)
-    a = _check_positive(patch_radius, "patch_radius")
+    a = check_positive(patch_radius, "patch_radius")
     mu0 = _nonnegative(mu0, "mu0")
     mu_torsion0 = _nonnegative(mu_torsion0, "mu_torsion0")
     points, face, _ = _surface_contacts(mesh, points, face_index)

@@ -5,6 +5,11 @@ meshes (``"sample:<name>"``) or from the fetched YCB objects (``"ycb:<id>"``), c
 what can be repaired, and returns an :class:`ObjectMesh`: the mesh in metres, in the file's own
 frame, and a :class:`MeshReport` saying what was found and what was changed.
 
+The work is done in two modules: :mod:`planner.geometry.mesh_files` checks the data before
+parsing, parses it and scales it; :mod:`planner.geometry.mesh_repair` applies the repairs
+below and counts the edges (:func:`~planner.geometry.mesh_repair.edge_balance`). This module
+holds the entry point, the source resolution, the usable-surface check and the report.
+
 What is repaired, in this order (each repair that changes something is listed in
 ``MeshReport.repairs``; a clean mesh reports none):
 
@@ -47,24 +52,26 @@ watertight.)
 from __future__ import annotations
 
 import difflib
-import io
-import json
 import math
 import numbers
 import os
 import re
-import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import trimesh
-from scipy import sparse
-from scipy.sparse import csgraph
 
 from planner.errors import MeshError
-from planner.limits import MAX_LENGTH
+from planner.geometry.mesh_files import (
+    SNIFF_BYTES,
+    check_content,
+    check_raw_arrays,
+    parsed_arrays,
+    scaled,
+)
+from planner.geometry.mesh_repair import count, repaired, signed_volumes
 from planner.tolerances import FLATNESS_RTOL
 
 __all__ = [
@@ -73,24 +80,13 @@ __all__ = [
     "MeshError",
     "MeshReport",
     "ObjectMesh",
-    "edge_balance",
     "load_mesh",
-    "signed_volume",
 ]
 
 DEFAULT_MAX_FACES = 2_000_000
 """Default largest number of triangles :func:`load_mesh` accepts (``max_faces``)."""
 FILE_TYPES = ("stl", "obj", "ply", "off", "glb")
 """Mesh formats :func:`load_mesh` reads."""
-MERGE_TOL = trimesh.tol.merge
-"""Vertices closer than this (m, after scaling) are merged; faces thinner than this are
-degenerate."""
-MAX_COORDINATE = MAX_LENGTH
-"""Largest accepted coordinate magnitude after scaling, m (a larger one means wrong units;
-:mod:`planner.limits`)."""
-
-_FORMAT_NAMES = {"stl": "STL", "obj": "OBJ", "ply": "PLY", "off": "OFF", "glb": "GLB"}
-_SNIFF_BYTES = 65536
 
 
 @dataclass(frozen=True)
@@ -287,13 +283,11 @@ def mesh_from_bytes(
 def _object_mesh(
     data: bytes, file_type: str, label: str, origin: str, scale: float, max_faces: int
 ) -> ObjectMesh:
-    _check_content(data, file_type, label, origin, max_faces)
-    vertices, faces = _parsed_arrays(data, file_type, label)
-    _check_raw_arrays(vertices, faces, label, file_type, max_faces)
-    vertices = _scaled(vertices, scale, label)
-    vertices, faces, repairs, topology = _repaired(
-        vertices, faces, weld_silently=file_type == "stl"
-    )
+    check_content(data, file_type, label, origin, max_faces)
+    vertices, faces = parsed_arrays(data, file_type, label)
+    check_raw_arrays(vertices, faces, label, file_type, max_faces)
+    vertices = scaled(vertices, scale, label)
+    vertices, faces, repairs, topology = repaired(vertices, faces, weld_silently=file_type == "stl")
     _check_usable(vertices, faces, label, repairs)
     mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
     report = _report(mesh, label, file_type, scale, tuple(repairs), topology)
@@ -352,9 +346,9 @@ def _load_path(path: Path, declared: str | None, scale: float, max_faces: int) -
         file_type, origin = declared, "as given"
     try:
         with path.open("rb") as handle:
-            head = handle.read(_SNIFF_BYTES)
+            head = handle.read(SNIFF_BYTES)
             size = path.stat().st_size
-            _check_content(head, file_type, label, origin, max_faces, size=size)
+            check_content(head, file_type, label, origin, max_faces, size=size)
             data = head + handle.read()
     except OSError as exc:
         raise MeshError(f"{label}: cannot read the file: {exc.strerror or exc}") from None
@@ -400,655 +394,6 @@ def _did_you_mean(name: str, choices: Any) -> str:
 
 
 # --------------------------------------------------------------------------------------------
-# checking the content before parsing
-# --------------------------------------------------------------------------------------------
-
-
-def _check_content(
-    data: bytes,
-    file_type: str,
-    label: str,
-    origin: str,
-    max_faces: int,
-    size: int | None = None,
-) -> None:
-    """Refuse empty data, data of another format and declared face counts over the limit.
-
-    ``data`` may be only the head of a file of ``size`` bytes.
-    """
-    size = len(data) if size is None else size
-    if size == 0:
-        raise MeshError(f"{label}: empty file (0 bytes); expected {_FORMAT_NAMES[file_type]} data")
-    found = _sniffed_format(data, size)
-    if found is not None and found != file_type:
-        raise MeshError(
-            f"{label}: the data is {_FORMAT_NAMES[found]}, not {_FORMAT_NAMES[file_type]} "
-            f"(file type {file_type!r} {origin}); rename the file or pass file_type={found!r}"
-        )
-    claimed = _declared_face_count(data, file_type, label, size, max_faces)
-    if claimed is not None and claimed > max_faces:
-        raise MeshError(
-            f"{label}: {claimed:,} faces, more than max_faces={max_faces:,}; refused before "
-            "parsing; simplify the mesh or raise max_faces"
-        )
-
-
-def _sniffed_format(data: bytes, size: int) -> str | None:
-    """The format the data's own signature names, or None (OBJ, or unrecognised)."""
-    head = data[:1024].lstrip()
-    if data[:4] == b"glTF":
-        return "glb"
-    if head[:3] == b"ply" and head[3:4] in (b"\n", b"\r"):
-        return "ply"
-    if re.match(rb"[A-Z0-9]{0,5}OFF\b", head):
-        return "off"
-    if _binary_stl_count(data, size) is not None:
-        return "stl"
-    if head[:5].lower() == b"solid" and b"\x00" not in data[:1024]:
-        return "stl"
-    return None
-
-
-def _binary_stl_count(data: bytes, size: int) -> int | None:
-    """The face count of a binary STL whose size matches its header, else None."""
-    if size < 84 or len(data) < 84:
-        return None
-    (count,) = struct.unpack_from("<I", data, 80)
-    return count if size == 84 + 50 * count else None
-
-
-def _declared_face_count(
-    data: bytes, file_type: str, label: str, size: int, max_faces: int
-) -> int | None:
-    """The number of faces the file says it holds (None when it does not say)."""
-    if file_type == "stl":
-        return _stl_face_count(data, label, size, max_faces)
-    if file_type == "ply":
-        return _ply_face_count(data, label)
-    if file_type == "off":
-        return _off_face_count(data, label)
-    if file_type == "obj":
-        return _obj_face_count(data, label, size)
-    return _glb_face_count(data, label)
-
-
-def _stl_face_count(data: bytes, label: str, size: int, max_faces: int) -> int | None:
-    count = _binary_stl_count(data, size)
-    if count is not None:
-        return count
-    if data[:1024].lstrip()[:5].lower() == b"solid" and b"\x00" not in data[:1024]:
-        return data.count(b"endfacet") if len(data) == size else None
-    if size < 84:
-        raise MeshError(
-            f"{label}: not a valid STL file: {size} bytes is shorter than the 84-byte header of a "
-            "binary STL, and it does not start with 'solid' as an ASCII STL does"
-        )
-    (claimed,) = struct.unpack_from("<I", data, 80)
-    expected = 84 + 50 * claimed
-    if claimed > max_faces:
-        raise MeshError(
-            f"{label}: its binary STL header claims {claimed:,} faces, more than "
-            f"max_faces={max_faces:,}; refused before parsing (and the data, {size:,} bytes, is "
-            f"not the {expected:,} bytes such a file needs: not a valid binary STL)"
-        )
-    raise MeshError(
-        f"{label}: not a valid STL file: a binary STL with the {claimed:,} faces its header "
-        f"claims has {expected:,} bytes, this has {size:,}; and it does not start with 'solid' "
-        "as an ASCII STL does"
-    )
-
-
-def _ply_face_count(data: bytes, label: str) -> int | None:
-    head = data[:_SNIFF_BYTES].lstrip()
-    if not head.startswith(b"ply"):
-        raise MeshError(f"{label}: not a valid PLY file: PLY data starts with the word 'ply'")
-    end = head.find(b"end_header")
-    if end < 0:
-        raise MeshError(f"{label}: not a valid PLY file: no 'end_header' line in its header")
-    match = re.search(rb"element\s+face\s+(\d+)", head[:end])
-    return int(match.group(1)) if match else None
-
-
-def _off_face_count(data: bytes, label: str) -> int | None:
-    text = data[:_SNIFF_BYTES].decode("latin-1")
-    lines = [line.split("#", 1)[0].strip() for line in text.splitlines()]
-    tokens = " ".join(line for line in lines if line).split()
-    if not tokens or not re.fullmatch(r"[A-Z0-9]{0,5}OFF", tokens[0]):
-        raise MeshError(f"{label}: not a valid OFF file: OFF data starts with the keyword 'OFF'")
-    try:
-        return int(tokens[2])
-    except (IndexError, ValueError):
-        raise MeshError(
-            f"{label}: not a valid OFF file: the header must give the vertex and face counts"
-        ) from None
-
-
-def _obj_face_count(data: bytes, label: str, size: int) -> int | None:
-    if b"\x00" in data[:_SNIFF_BYTES]:
-        raise MeshError(
-            f"{label}: not a valid OBJ file: it holds binary data (NUL bytes); OBJ is a text format"
-        )
-    if len(data) < size:
-        return None
-    return data.count(b"\nf ") + data.count(b"\nf\t") + int(data[:2] in (b"f ", b"f\t"))
-
-
-def _glb_face_count(data: bytes, label: str) -> int | None:
-    if data[:4] != b"glTF" or len(data) < 20:
-        raise MeshError(f"{label}: not a valid GLB file: GLB data starts with the magic 'glTF'")
-    try:
-        (length, kind) = struct.unpack_from("<I4s", data, 12)
-        if kind != b"JSON":
-            return None
-        document = json.loads(data[20 : 20 + length])
-        accessors = document.get("accessors", [])
-        total = 0
-        for mesh in document.get("meshes", []):
-            for primitive in mesh.get("primitives", []):
-                index = primitive.get("indices", primitive.get("attributes", {}).get("POSITION"))
-                if index is not None and primitive.get("mode", 4) == 4:
-                    total += int(accessors[index]["count"]) // 3
-        return total
-    except (ValueError, KeyError, IndexError, TypeError, struct.error):
-        return None
-
-
-# --------------------------------------------------------------------------------------------
-# parsing
-# --------------------------------------------------------------------------------------------
-
-
-def _parsed_arrays(data: bytes, file_type: str, label: str) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (n, 3) float and triangles (m, 3) int of every mesh in the file, concatenated."""
-    if file_type in ("obj", "off"):
-        data = _utf8(data)
-    try:
-        with np.errstate(all="ignore"):
-            scene = trimesh.load_scene(io.BytesIO(data), file_type=file_type, process=False)
-            geometry = scene.dump()
-            parts = [g for g in geometry if isinstance(g, trimesh.Trimesh)]
-            if not parts:  # e.g. a point cloud: report its vertices, with no faces
-                points = [np.asarray(g.vertices) for g in geometry if hasattr(g, "vertices")]
-                vertices = np.concatenate(points) if points else np.zeros((0, 3))
-                return vertices.reshape(-1, 3), np.zeros((0, 3), dtype=np.int64)
-    except Exception as exc:  # trimesh raises many types for malformed input
-        if file_type == "obj":
-            _check_obj_indices(data, label)  # says which face line, if that is the cause
-        raise MeshError(
-            f"{label}: not a valid {_FORMAT_NAMES[file_type]} file: could not be read "
-            f"({type(exc).__name__}: {exc})"
-        ) from None
-    return _concatenated(parts)
-
-
-def _check_obj_indices(data: bytes, label: str) -> None:
-    """A MeshError naming the first ``f`` line of an OBJ file that refers to a vertex the file
-    does not define (indices count from 1 over all ``v`` lines; negative ones back from the
-    last ``v`` line before the face)."""
-    lines = [line.split() for line in data.decode("utf-8", "replace").splitlines()]
-    total = sum(1 for words in lines if words[:1] == ["v"])
-    before = 0
-    for number, words in enumerate(lines, start=1):
-        if words[:1] == ["v"]:
-            before += 1
-        if words[:1] != ["f"]:
-            continue
-        for word in words[1:]:
-            try:
-                index = int(word.split("/")[0])
-            except ValueError:
-                raise MeshError(
-                    f"{label}: line {number}: face entry {word!r} is not a vertex index "
-                    "(expected v, v/vt, v//vn or v/vt/vn with integers)"
-                ) from None
-            if not (1 <= index <= total or -before <= index <= -1):
-                raise MeshError(
-                    f"{label}: line {number}: a face refers to vertex {index}, but the file "
-                    f"defines {_count(total, 'vertex', 'vertices')} (OBJ indices count from 1; "
-                    "negative ones back from the last vertex before the face)"
-                )
-
-
-def _utf8(data: bytes) -> bytes:
-    """Text data as valid UTF-8 (a Latin-1 file is re-encoded; trimesh decodes UTF-8)."""
-    try:
-        data.decode("utf-8")
-        return data
-    except UnicodeDecodeError:
-        return data.decode("latin-1").encode("utf-8")
-
-
-def _concatenated(parts: list[trimesh.Trimesh]) -> tuple[np.ndarray, np.ndarray]:
-    vertices, faces, offset = [], [], 0
-    for part in parts:
-        v = np.asarray(part.vertices, dtype=float).reshape(-1, 3)
-        f = np.asarray(part.faces, dtype=np.int64).reshape(-1, 3)
-        vertices.append(v)
-        faces.append(f + offset)
-        offset += len(v)
-    if not parts:
-        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
-    return np.concatenate(vertices), np.concatenate(faces)
-
-
-def _check_raw_arrays(
-    vertices: np.ndarray, faces: np.ndarray, label: str, file_type: str, max_faces: int
-) -> None:
-    name = _FORMAT_NAMES[file_type]
-    if len(faces) == 0:
-        held = _count(len(vertices), "vertex", "vertices")
-        raise MeshError(
-            f"{label}: no faces: the {name} data holds {held} "
-            "and no triangles (a point cloud or an empty scene?); a mesh needs faces"
-        )
-    if len(faces) > max_faces:
-        raise MeshError(
-            f"{label}: {len(faces):,} faces, more than max_faces={max_faces:,}; simplify the "
-            "mesh or raise max_faces"
-        )
-    if faces.min() < 0 or faces.max() >= len(vertices):
-        raise MeshError(
-            f"{label}: faces refer to vertices that do not exist (indices {int(faces.min())} to "
-            f"{int(faces.max())}, with {len(vertices)} vertices)"
-        )
-    bad = ~np.isfinite(vertices).all(axis=1)
-    if bad.any():
-        raise MeshError(
-            f"{label}: {int(bad.sum())} of {len(vertices)} vertices have NaN or infinite "
-            "coordinates; every coordinate must be finite"
-        )
-
-
-def _scaled(vertices: np.ndarray, scale: float, label: str) -> np.ndarray:
-    with np.errstate(over="ignore"):
-        scaled = vertices * scale
-    largest = float(np.abs(scaled).max()) if scaled.size else 0.0
-    if not largest <= MAX_COORDINATE:
-        raise MeshError(
-            f"{label}: coordinates reach {largest:.3g} m after scaling by {scale!r}; at most "
-            f"{MAX_COORDINATE:g} m is accepted: are the units right?"
-        )
-    return scaled
-
-
-# --------------------------------------------------------------------------------------------
-# repairs
-# --------------------------------------------------------------------------------------------
-
-
-def _repaired(
-    vertices: np.ndarray, faces: np.ndarray, *, weld_silently: bool
-) -> tuple[np.ndarray, np.ndarray, list[str], dict[str, int]]:
-    """Apply the repairs of the module docstring.
-
-    Returns the vertices, the faces, what was done, and the topology of the result (the
-    counts of :func:`edge_balance` and ``bodies``).
-    """
-    repairs: list[str] = []
-    vertices, faces, merged = _welded(vertices, faces)
-    if merged and not weld_silently:
-        repairs.append(f"merged {_count(merged, 'duplicate vertex', 'duplicate vertices')}")
-    faces, removed, split = _without_degenerate_faces(vertices, faces)
-    if removed:
-        text = f"removed {_count(removed, 'degenerate face')}"
-        if split:
-            text += f" (split {_count(split, 'neighbouring face')} to close the T-junctions)"
-        repairs.append(text)
-    faces, removed = _without_duplicate_faces(faces)
-    if removed:
-        repairs.append(f"removed {_count(removed, 'duplicate face')}")
-    vertices, faces, removed = _without_unreferenced_vertices(vertices, faces)
-    if removed:
-        repairs.append(f"removed {_count(removed, 'unreferenced vertex', 'unreferenced vertices')}")
-    if len(faces) == 0:
-        return vertices, faces, repairs, {**edge_balance(faces), "bodies": 0}
-    table = _EdgeTable.of(faces)
-    faces, flipped = _consistently_wound(faces, table)
-    if flipped:
-        repairs.append(f"fixed winding of {_count(flipped, 'face')}")
-        table = _EdgeTable.of(faces)
-    pieces = _pieces(faces, len(vertices))
-    faces, text = _outward(vertices, faces, table, pieces)
-    if text:
-        repairs.append(text)
-    # flipping whole pieces changes no edge's count or |balance|: the table still describes faces
-    return vertices, faces, repairs, {**table.stats(), "bodies": int(pieces.max()) + 1}
-
-
-def _count(n: int, singular: str, plural: str | None = None) -> str:
-    """``"1 face"``, ``"3 faces"``."""
-    return f"{n} {singular if n == 1 else plural or singular + 's'}"
-
-
-def _welded(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """Merge vertices equal to within :data:`MERGE_TOL`; return the count merged."""
-    digits = trimesh.util.decimal_to_digits(MERGE_TOL)
-    unique, inverse = trimesh.grouping.unique_rows(vertices, digits=digits)
-    if len(unique) == len(vertices):
-        return vertices, faces, 0
-    return vertices[unique], inverse[faces], len(vertices) - len(unique)
-
-
-def _without_degenerate_faces(
-    vertices: np.ndarray, faces: np.ndarray
-) -> tuple[np.ndarray, int, int]:
-    """Drop faces with a repeated vertex or zero area, closing the T-junctions of slivers.
-
-    Returns the faces, how many were removed and how many neighbours were split.
-    """
-    good = _triangle_heights(vertices[faces]) > MERGE_TOL
-    repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2])
-    repeated |= faces[:, 0] == faces[:, 2]
-    good &= ~repeated
-    if good.all():
-        return faces, 0, 0
-    slivers = faces[~good & ~repeated]
-    kept = faces[good]
-    kept, split = _split_t_junctions(vertices, kept, slivers)
-    return kept, int((~good).sum()), split
-
-
-def _triangle_heights(triangles: np.ndarray) -> np.ndarray:
-    """Each triangle's smallest height (twice its area over its longest edge), shape (m,), m."""
-    edges = triangles[:, [1, 2, 0]] - triangles
-    double_area = np.linalg.norm(np.cross(edges[:, 0], edges[:, 1]), axis=1)
-    longest = np.linalg.norm(edges, axis=2).max(axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(longest > 0, double_area / longest, 0.0)
-
-
-def _split_t_junctions(
-    vertices: np.ndarray, faces: np.ndarray, slivers: np.ndarray
-) -> tuple[np.ndarray, int]:
-    """Split, at a sliver's middle vertex, the one face across the sliver's long edge.
-
-    A zero-area sliver (m, s, e) with m between s and e balances the edges of a closed surface
-    whose face across s-e has no vertex at m. When exactly one face traverses that edge as
-    e -> s (opposite to the sliver), that face (e, s, x) becomes (e, m, x) and (m, s, x), and the
-    surface stays closed without the sliver. Slivers in other configurations are just removed.
-    """
-    if len(slivers) == 0 or len(slivers) > 10_000:
-        return faces, 0
-    n = len(vertices)
-    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    keys = directed[:, 0] * n + directed[:, 1]
-    order = np.argsort(keys, kind="stable")
-    sorted_keys = keys[order]
-    used = np.zeros(len(faces), dtype=bool)
-    extra = []
-    for sliver in slivers.tolist():
-        i = sliver.index(_middle_corner(vertices, sliver))
-        middle, start, end = sliver[i], sliver[(i + 1) % 3], sliver[(i + 2) % 3]
-        lo, hi = np.searchsorted(sorted_keys, [end * n + start, end * n + start + 1])
-        if hi - lo != 1 or used[order[lo] // 3]:
-            continue
-        k = order[lo] // 3
-        f = faces[k].tolist()
-        x = f[(f.index(end) + 2) % 3]
-        used[k] = True
-        extra.extend([(end, middle, x), (middle, start, x)])
-    if not extra:
-        return faces, 0
-    kept = np.concatenate([faces[~used], np.array(extra, dtype=faces.dtype).reshape(-1, 3)])
-    return kept, int(used.sum())
-
-
-def _middle_corner(vertices: np.ndarray, face: list[int]) -> int:
-    """The vertex of a collinear triangle that lies between the other two."""
-    p = vertices[face]
-    lengths = np.linalg.norm(p[[1, 2, 0]] - p[[2, 0, 1]], axis=1)  # opposite each corner
-    return face[int(np.argmax(lengths))]
-
-
-def _without_duplicate_faces(faces: np.ndarray) -> tuple[np.ndarray, int]:
-    """Collapse faces on the same three vertices to their net orientation (zero or one face)."""
-    order = np.argsort(faces, axis=1)
-    _, group, counts = np.unique(
-        _row_keys(np.take_along_axis(faces, order, axis=1)), return_inverse=True, return_counts=True
-    )
-    group = group.reshape(-1)
-    if (counts == 1).all():
-        return faces, 0
-    sign = _permutation_sign(order)
-    net = np.sign(np.bincount(group, weights=sign, minlength=len(counts)))
-    candidates = np.nonzero(sign == net[group])[0]  # members with the net orientation
-    _, first = np.unique(group[candidates], return_index=True)
-    keep = np.zeros(len(faces), dtype=bool)
-    keep[candidates[first]] = True
-    return faces[keep], int((~keep).sum())
-
-
-def _permutation_sign(order: np.ndarray) -> np.ndarray:
-    """+1 for an even permutation of (0, 1, 2) in each row of ``order``, -1 for odd."""
-    even = (order == [0, 1, 2]).all(1) | (order == [1, 2, 0]).all(1) | (order == [2, 0, 1]).all(1)
-    return np.where(even, 1.0, -1.0)
-
-
-def _without_unreferenced_vertices(
-    vertices: np.ndarray, faces: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, int]:
-    used = np.zeros(len(vertices), dtype=bool)
-    used[faces] = True
-    if used.all():
-        return vertices, faces, 0
-    new_index = np.cumsum(used) - 1
-    return vertices[used], new_index[faces], int((~used).sum())
-
-
-def _consistently_wound(faces: np.ndarray, table: _EdgeTable) -> tuple[np.ndarray, int]:
-    """Flip faces so that faces sharing a manifold edge traverse it in opposite directions.
-
-    Propagates orientation over a spanning forest of the face adjacency (edges shared by
-    exactly two faces); in each connected piece the smaller of the two orientation classes is
-    flipped. Returns the faces and the number flipped.
-    """
-    if table.stats()["inconsistent"] == 0:
-        return faces, 0
-    pairs, parity = _adjacent_face_pairs(table)
-    if len(pairs) == 0 or not parity.any():
-        return faces, 0
-    flip = _flip_assignment(len(faces), pairs, parity)
-    if not flip.any():
-        return faces, 0
-    faces = faces.copy()
-    faces[flip] = faces[flip][:, ::-1]
-    return faces, int(flip.sum())
-
-
-def _adjacent_face_pairs(table: _EdgeTable) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs (k, 2) of faces sharing an edge used by exactly two faces, and whether the pair is
-    inconsistently wound (both traverse the edge the same way)."""
-    shared: np.ndarray = np.nonzero(table.counts[table.inverse] == 2)[0]
-    shared = shared[np.argsort(table.inverse[shared], kind="stable")].reshape(-1, 2)
-    pairs = shared // 3
-    parity = table.forward[shared[:, 0]] == table.forward[shared[:, 1]]
-    return pairs, parity
-
-
-def _flip_assignment(n_faces: int, pairs: np.ndarray, parity: np.ndarray) -> np.ndarray:
-    """Which faces to flip so that as many adjacent pairs as possible agree (bool, (n,))."""
-    n_pieces, labels = csgraph.connected_components(
-        sparse.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), (n_faces, n_faces)),
-        directed=False,
-    )
-    roots = np.full(n_pieces, n_faces)
-    np.minimum.at(roots, labels, np.arange(n_faces))
-    hub = n_faces  # a virtual node joined to each piece's root, so one BFS spans the forest
-    rows = np.concatenate([pairs[:, 0], pairs[:, 1], np.full(n_pieces, hub)])
-    cols = np.concatenate([pairs[:, 1], pairs[:, 0], roots])
-    weight = np.concatenate([parity, parity, np.zeros(n_pieces, dtype=bool)]) + 1.0
-    graph = sparse.csr_matrix((weight, (rows, cols)), (n_faces + 1, n_faces + 1))
-    _, predecessor = csgraph.breadth_first_order(graph, hub, directed=True)
-    parent = predecessor[:n_faces].copy()
-    parent[parent < 0] = hub
-    flip = (np.asarray(graph[np.arange(n_faces), parent]).ravel() - 1.0) > 0.5
-    flip = np.append(flip, False)
-    parent = np.append(parent, hub)
-    while (parent != hub).any():  # pointer jumping: accumulate parity up to the hub
-        flip = flip ^ flip[parent]
-        parent = parent[parent]
-    flip = flip[:n_faces]
-    flipped = np.bincount(labels, weights=flip, minlength=n_pieces)
-    size = np.bincount(labels, minlength=n_pieces)
-    return flip ^ (flipped > size / 2)[labels]
-
-
-def _outward(
-    vertices: np.ndarray, faces: np.ndarray, table: _EdgeTable, pieces: np.ndarray
-) -> tuple[np.ndarray, str]:
-    """Turn closed surfaces outward; return the faces and the repair done ("" if none).
-
-    A closed piece inside no other piece's bounding box is flipped when its volume is negative;
-    a piece inside another's box (perhaps a cavity, whose normals rightly point into it) is
-    flipped when a piece containing it is. With more than 1000 pieces, everything closed is
-    flipped when the total volume is negative.
-    """
-    volume = np.bincount(pieces, weights=_signed_volumes(vertices, faces))
-    closed = _closed_pieces(table, pieces)
-    if len(closed) > 1000:
-        flip = closed & (volume[closed].sum() < 0)
-    else:
-        flip = _pieces_to_flip(vertices, faces, pieces, closed, volume)
-    if not flip.any():
-        return faces, ""
-    chosen = flip[pieces]
-    faces = faces.copy()
-    faces[chosen] = faces[chosen][:, ::-1]
-    if chosen.all():
-        return faces, "flipped all normals outward (the mesh was inside out)"
-    pieces_text = _count(int(flip.sum()), "inside-out piece")
-    return faces, f"flipped {_count(int(chosen.sum()), 'face')} of {pieces_text} outward"
-
-
-def _pieces_to_flip(
-    vertices: np.ndarray,
-    faces: np.ndarray,
-    pieces: np.ndarray,
-    closed: np.ndarray,
-    volume: np.ndarray,
-) -> np.ndarray:
-    """Which closed pieces to flip (bool, one per piece); see :func:`_outward`."""
-    n = len(closed)
-    corners = vertices[faces]
-    low = np.full((n, 3), np.inf)
-    high = np.full((n, 3), -np.inf)
-    np.minimum.at(low, pieces, corners.min(axis=1))
-    np.maximum.at(high, pieces, corners.max(axis=1))
-    inside = (low[:, None] >= low[None]).all(axis=2) & (high[:, None] <= high[None]).all(axis=2)
-    inside = np.asarray(inside)  # (n, n): numpy's stub of .all(axis=) also allows a scalar
-    np.fill_diagonal(inside, False)  # inside[i, j]: piece i lies in piece j's box
-    outer = closed & ~(inside & closed[None]).any(axis=1)
-    flip = outer & (volume < 0)
-    nested = closed & ~outer
-    flip[nested] = (inside[nested] & flip[None]).any(axis=1)
-    return flip
-
-
-def _signed_volumes(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Each face's contribution det(v0, v1, v2) / 6 to the enclosed volume, shape (m,)."""
-    v = vertices[faces] - vertices.mean(axis=0)
-    return np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])) / 6.0
-
-
-def _pieces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
-    """The connected piece (through shared vertices) of each face, labels 0..k-1, shape (m,).
-
-    Every vertex must be referenced by a face.
-    """
-    rows, cols = faces.ravel(), faces[:, [1, 2, 0]].ravel()
-    graph = sparse.coo_matrix(
-        (np.ones(rows.size, dtype=np.float32), (rows, cols)), (n_vertices, n_vertices)
-    )
-    _, labels = csgraph.connected_components(graph, directed=False)
-    return labels[faces[:, 0]]
-
-
-def _closed_pieces(table: _EdgeTable, pieces: np.ndarray) -> np.ndarray:
-    """Whether each piece's edges are balanced (bool, one per piece)."""
-    unbalanced_face = np.zeros(len(pieces), dtype=bool)
-    unbalanced_face[np.nonzero(table.balance[table.inverse] != 0)[0] // 3] = True
-    return np.bincount(pieces, weights=unbalanced_face, minlength=pieces.max() + 1) == 0
-
-
-@dataclass(frozen=True)
-class _EdgeTable:
-    """The undirected edges of a triangle mesh.
-
-    ``inverse`` (3m,): the edge of each face side (side k of face f at 3 f + k, from corner k
-    to corner k + 1); ``forward`` (3m,): whether that side runs from the lower vertex index to
-    the higher; ``counts`` (E,): sides per edge; ``balance`` (E,): forward minus backward sides.
-    """
-
-    inverse: np.ndarray
-    forward: np.ndarray
-    counts: np.ndarray
-    balance: np.ndarray
-
-    @classmethod
-    def of(cls, faces: np.ndarray) -> _EdgeTable:
-        sides = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-        forward = sides[:, 0] < sides[:, 1]
-        _, inverse, counts = np.unique(
-            _row_keys(np.sort(sides, axis=1)), return_inverse=True, return_counts=True
-        )
-        inverse = inverse.reshape(-1)
-        balance = np.bincount(inverse, weights=np.where(forward, 1, -1), minlength=len(counts))
-        return cls(inverse=inverse, forward=forward, counts=counts, balance=balance)
-
-    def stats(self) -> dict[str, int]:
-        """The counts :func:`edge_balance` returns."""
-        return {
-            "edges": len(self.counts),
-            "unbalanced": int((self.balance != 0).sum()),
-            "boundary": int((self.counts == 1).sum()),
-            "nonmanifold": int((self.counts > 2).sum()),
-            "inconsistent": int(((self.counts == 2) & (self.balance != 0)).sum()),
-        }
-
-
-def _row_keys(rows: np.ndarray) -> np.ndarray:
-    """One sortable key per row of small non-negative ints, equal exactly for equal rows, (k,).
-
-    An int64 ``sum(row[i] * n**i)`` when that cannot overflow, else a byte view of the row.
-    """
-    rows = np.ascontiguousarray(rows, dtype=np.int64)
-    n = int(rows.max()) + 1 if rows.size else 1
-    width = rows.shape[1]
-    if n**width < 2**63:
-        keys = np.zeros(len(rows), dtype=np.int64)
-        for k in range(width):
-            keys = keys * n + rows[:, k]
-        return keys
-    return rows.view(np.dtype((np.void, 8 * width))).ravel()
-
-
-def edge_balance(faces: np.ndarray) -> dict[str, int]:
-    """Edge statistics of a triangle mesh.
-
-    Parameters
-    ----------
-    faces : array_like of int, shape (m, 3)
-
-    Returns
-    -------
-    dict
-        ``edges`` (unique undirected edges), ``unbalanced`` (edges not traversed equally often
-        in both directions: 0 for a closed surface), ``boundary`` (edges used by one face),
-        ``nonmanifold`` (edges used by more than two faces), ``inconsistent`` (edges used by two
-        faces in the same direction).
-    """
-    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    if len(faces) == 0:
-        return {"edges": 0, "unbalanced": 0, "boundary": 0, "nonmanifold": 0, "inconsistent": 0}
-    return _EdgeTable.of(faces).stats()
-
-
-def signed_volume(mesh: trimesh.Trimesh) -> float:
-    """The volume enclosed by a closed mesh, m^3 (negative when inside out), shape ()."""
-    return float(_signed_volumes(np.asarray(mesh.vertices), np.asarray(mesh.faces)).sum())
-
-
-# --------------------------------------------------------------------------------------------
 # the usable-surface check and the report
 # --------------------------------------------------------------------------------------------
 
@@ -1084,7 +429,7 @@ def _report(
     manifold = stats["nonmanifold"] == 0
     watertight = stats["boundary"] == 0 and manifold
     consistent = stats["inconsistent"] == 0
-    volume = float(_signed_volumes(vertices, faces).sum()) if closed else None
+    volume = float(signed_volumes(vertices, faces).sum()) if closed else None
     bodies = stats["bodies"]
     low, high = ((float(x), float(y), float(z)) for x, y, z in mesh.bounds)
     report = MeshReport(
@@ -1117,12 +462,12 @@ def _warnings(report: MeshReport) -> tuple[str, ...]:
     found = []
     if not report.closed:
         found.append(
-            f"open surface: {_count(report.boundary_edges, 'edge')} on holes; volume is None and "
+            f"open surface: {count(report.boundary_edges, 'edge')} on holes; volume is None and "
             "body_frame uses the convex hull's mass properties"
         )
     if not report.manifold:
         found.append(
-            f"not manifold: {_count(report.nonmanifold_edges, 'edge is', 'edges are')} shared "
+            f"not manifold: {count(report.nonmanifold_edges, 'edge is', 'edges are')} shared "
             "by more than two faces"
             + (
                 "; the surface is closed, so volume and inertia still come from it"

@@ -1,7 +1,7 @@
 r"""Candidate contacts on a mesh surface: area-uniform, friction-weighted or antipodal samples.
 
 Every sample is a point on a face, the exact outward normal of that face
-(:func:`planner.geometry.curvature.outward_face_normals`) and the face index. Randomness is an
+(:func:`planner.geometry.surface.outward_face_normals`) and the face index. Randomness is an
 argument (``seed``: an int or a :class:`numpy.random.Generator`); the same seed gives the same
 samples.
 
@@ -9,7 +9,7 @@ Weights
 -------
 ``"area"``
     Uniform by area: a face is drawn with probability proportional to its area, a point
-    inside it uniformly (:func:`planner.geometry.curvature.surface_samples`).
+    inside it uniformly (:func:`planner.geometry.clouds.surface_samples`).
 ``"mu_e"``
     Density proportional to :math:`\mu_e\,dA`, the effective friction (a-9) of the given
     fingertip and patch radius: area-uniform candidates are accepted with probability
@@ -36,13 +36,14 @@ import numpy as np
 import trimesh
 
 from planner.errors import InputError
-from planner.geometry.curvature import _check_mesh, outward_face_normals, surface_samples
+from planner.geometry.clouds import surface_samples
 from planner.geometry.friction import (
     Fingertip,
     conforming_coefficient,
     friction_law,
     normalized_conforming_coefficient,
 )
+from planner.geometry.surface import check_mesh, outward_face_normals
 
 __all__ = [
     "DEFAULT_ANTIPODAL_ANGLE",
@@ -150,7 +151,7 @@ def sample_surface_contacts(
     InputError
         Bad arguments, or no (or too few) antipodal pairs found.
     """
-    mesh = _check_mesh(mesh)
+    mesh = check_mesh(mesh)
     if isinstance(count, (bool, np.bool_)) or not isinstance(count, (int, np.integer)):
         raise InputError(f"count: expected an int >= 0, got {count!r}")
     count = int(count)

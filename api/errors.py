@@ -24,7 +24,7 @@ from planner.batch import ManifestError
 from planner.errors import PlannerError
 from planner.geometry.mesh import MeshError
 from planner.hands.description import HandError
-from planner.hands.urdf import HandImportError
+from planner.hands.importing import HandImportError
 from planner.tasks import TaskError
 
 __all__ = [

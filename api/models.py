@@ -291,7 +291,7 @@ class TaskList(BaseModel):
 
 
 class HandSummary(BaseModel):
-    """``planner.hands.description.hand_summary``."""
+    """``planner.hands.description_writer.hand_summary``."""
 
     model_config = ConfigDict(extra="allow")
 

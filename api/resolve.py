@@ -39,7 +39,8 @@ from planner.hands.catalogue import (
     hand_names,
     vendor_hand,
 )
-from planner.hands.description import HandError, hand_from_dict, hand_to_dict, load_hand
+from planner.hands.description import HandError, hand_from_dict, load_hand
+from planner.hands.description_writer import hand_to_dict
 from planner.hands.model import Hand
 from planner.options import option_specs
 from planner.serialize import jsonable

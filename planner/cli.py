@@ -193,7 +193,8 @@ def _meshes(args: argparse.Namespace) -> None:
 
 
 def _hands(args: argparse.Namespace) -> int | None:
-    from planner.hands.description import hand_summary, load_hand
+    from planner.hands.description import load_hand
+    from planner.hands.description_writer import hand_summary
 
     if args.action == "list":
         _list_hands(args.json)
@@ -264,7 +265,7 @@ def _fetch_hands(names: list[str], wheels_dir: str | None) -> int:
     names) and print where the named hands are; a failed download prints what failed and how
     to retry, and returns 1."""
     from planner.hands.catalogue import VENDOR_CATALOGUE
-    from planner.hands.urdf import HandImportError
+    from planner.hands.importing import HandImportError
     from planner.hands.vendor import VENDOR_WHEELS, fetch_vendor_models, vendor_dir
 
     for name in names:
@@ -322,7 +323,8 @@ def _local_wheels(folder: str, keys: list[str]) -> dict[str, Path]:
 def _import_hand(args: argparse.Namespace) -> None:
     import yaml
 
-    from planner.hands.description import hand_summary, load_hand
+    from planner.hands.description import load_hand
+    from planner.hands.description_writer import hand_summary
 
     if not args.palm or not args.tips or not args.out:
         raise UsageError(

@@ -15,7 +15,7 @@ The members:
   (re-exported by :mod:`planner.hands.description`), here so that the modules below those two
   (the YCB fetcher, the hand catalogue) raise them without an import circle;
 - the domain errors of their own modules, re-based onto the family:
-  :class:`planner.tasks.TaskError`, :class:`planner.hands.urdf.HandImportError`,
+  :class:`planner.tasks.TaskError`, :class:`planner.hands.importing.HandImportError`,
   :class:`planner.hands.model.CouplingError` and :class:`planner.batch.ManifestError`.
 
 Design choice: :class:`PlannerError` is also a ``ValueError``, so code and tests written

@@ -19,7 +19,8 @@ from api.app import create_app
 from api.routers.evaluations import jsonable
 from api.settings import Settings
 from planner.evaluate import DIMENSION_ALIAS, evaluate_grasp
-from planner.hands.description import hand_to_dict, load_hand
+from planner.hands.description import load_hand
+from planner.hands.description_writer import hand_to_dict
 from planner.tasks import task_library
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -484,7 +485,8 @@ def test_unknown_and_malformed_task_ids(client):
 
 
 def test_hands(client):
-    from planner.hands.description import builtin_hands, hand_summary, load_hand
+    from planner.hands.description import builtin_hands, load_hand
+    from planner.hands.description_writer import hand_summary
 
     listed = client.get("/v1/hands").json()["hands"]
     from planner.hands.catalogue import VENDOR_CATALOGUE

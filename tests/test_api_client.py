@@ -25,7 +25,8 @@ from api.app import create_app
 from api.routers.meshes import mesh_id
 from api.settings import Settings
 from planner.evaluate import evaluate_grasp
-from planner.hands.description import hand_summary, load_hand
+from planner.hands.description import load_hand
+from planner.hands.description_writer import hand_summary
 from planner.tasks import task_library
 from tests.test_api import as_served, close
 from tests.test_api_e2e import Server

@@ -18,7 +18,8 @@ pytest.importorskip("fastapi")
 pytest.importorskip("httpx")
 
 from planner.hands.catalogue import hand_names
-from planner.hands.description import builtin_hands, hand_summary, load_hand
+from planner.hands.description import builtin_hands, load_hand
+from planner.hands.description_writer import hand_summary
 from planner.hands.mjcf import hand_from_mjcf
 from planner.hands.urdf import hand_from_urdf
 from tests.test_api import assert_problem, close, make_client

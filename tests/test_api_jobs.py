@@ -25,7 +25,8 @@ from fastapi.testclient import TestClient  # noqa: E402
 from api.app import create_app  # noqa: E402
 from api.settings import Settings  # noqa: E402
 from planner.batch import load_manifest, run_item  # noqa: E402
-from planner.hands.description import hand_to_dict, load_hand  # noqa: E402
+from planner.hands.description import load_hand  # noqa: E402
+from planner.hands.description_writer import hand_to_dict  # noqa: E402
 from planner.serialize import jsonable  # noqa: E402
 from tests.test_api import BOX_STL, assert_problem  # noqa: E402
 from tests.test_api_e2e import wait_ready  # noqa: E402

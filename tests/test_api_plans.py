@@ -28,7 +28,8 @@ import trimesh
 from api.routers.meshes import mesh_id
 from api.store import MIGRATIONS, Store
 from planner.geometry.samples import sample_stl_bytes
-from planner.hands.description import hand_to_dict, load_hand
+from planner.hands.description import load_hand
+from planner.hands.description_writer import hand_to_dict
 from planner.plan import PlanOptions, plan
 from planner.serialize import jsonable
 from planner.tasks import get_task

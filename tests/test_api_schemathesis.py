@@ -96,7 +96,8 @@ def test_no_5xx_and_every_4xx_is_a_problem(tmp_path, mode):
 
 
 def three_finger() -> dict:
-    from planner.hands.description import hand_to_dict, load_hand
+    from planner.hands.description import load_hand
+    from planner.hands.description_writer import hand_to_dict
     from planner.serialize import jsonable
 
     return json.loads(json.dumps(jsonable(hand_to_dict(load_hand("three-finger")))))

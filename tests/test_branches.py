@@ -8,7 +8,8 @@ import pytest
 import trimesh
 
 from planner.hands.collision import link_clearances, piece_names
-from planner.hands.description import HandError, hand_from_dict, hand_to_dict
+from planner.hands.description import HandError, hand_from_dict
+from planner.hands.description_writer import hand_to_dict
 from planner.hands.kinematics import coupled_values, forward_kinematics, joint_frames
 from planner.hands.model import CouplingError, Finger, Fingertip, Hand, Joint, Mimic, Shape
 from planner.hands.shapes import covering_radius, shape_surface_points

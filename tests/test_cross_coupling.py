@@ -24,7 +24,8 @@ import pytest
 from planner.contacts import contact_frames
 from planner.control.dynamics import hand_dynamics
 from planner.grasp import wrench_basis
-from planner.hands.description import HandError, hand_from_dict, hand_to_dict
+from planner.hands.description import HandError, hand_from_dict
+from planner.hands.description_writer import hand_to_dict
 from planner.hands.ik import _groups, joint_limits, solve_ik, solve_ik_palm_free
 from planner.hands.kinematics import (
     coupled_values,
@@ -321,7 +322,7 @@ def test_a_coupling_to_a_coupled_joint_of_another_finger_is_refused():
 
 
 def test_the_hand_summary_shows_the_couplings(hand):
-    from planner.hands.description import hand_summary
+    from planner.hands.description_writer import hand_summary
 
     summary = hand_summary(hand)
     assert summary["dof"] == 3 and [f["dof"] for f in summary["fingers"]] == [2, 1]

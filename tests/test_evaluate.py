@@ -13,7 +13,8 @@ from planner.cli import main
 from planner.contacts import contact_frames, wrench_basis
 from planner.evaluate import evaluate_grasp
 from planner.grasp import primitive_contact_forces
-from planner.hands.description import hand_to_dict, load_hand
+from planner.hands.description import load_hand
+from planner.hands.description_writer import hand_to_dict
 from planner.hands.ik import joint_limits
 from planner.hands.kinematics import forward_kinematics
 from planner.plan import PlanOptions, plan

@@ -13,7 +13,8 @@ import pytest
 import trimesh
 
 from planner.hands.collision import link_clearances, piece_names
-from planner.hands.description import hand_from_dict, hand_to_dict, load_hand
+from planner.hands.description import hand_from_dict, load_hand
+from planner.hands.description_writer import hand_to_dict
 from planner.hands.kinematics import joint_frames
 from planner.hands.mjcf import hand_from_mjcf
 from planner.hands.model import Capsule, Finger, Fingertip, Hand, Joint, Shape

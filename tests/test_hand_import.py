@@ -21,6 +21,7 @@ import pytest
 
 from planner.hands import vendor
 from planner.hands.ik import joint_limits
+from planner.hands.importing import HandImportError
 from planner.hands.kinematics import (
     coupled_values,
     finger_columns,
@@ -30,7 +31,7 @@ from planner.hands.kinematics import (
 )
 from planner.hands.mjcf import hand_from_mjcf
 from planner.hands.model import Mimic
-from planner.hands.urdf import HandImportError, hand_from_urdf
+from planner.hands.urdf import hand_from_urdf
 from planner.transforms import se3, se3_inverse, unskew
 
 FK_TOL = 1e-9

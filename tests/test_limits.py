@@ -17,7 +17,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from planner.evaluate import evaluate_grasp
-from planner.hands.description import hand_from_dict, hand_to_dict, load_hand
+from planner.hands.description import hand_from_dict, load_hand
+from planner.hands.description_writer import hand_to_dict
 from planner.hands.kinematics import forward_kinematics
 from planner.limits import (
     MAX_LENGTH,

@@ -19,7 +19,8 @@ from planner.cli import main
 from planner.errors import InputError
 from planner.evaluate import evaluate_grasp
 from planner.geometry.mesh import load_mesh
-from planner.hands.description import hand_from_dict, hand_to_dict, load_hand
+from planner.hands.description import hand_from_dict, load_hand
+from planner.hands.description_writer import hand_to_dict
 from planner.hands.kinematics import forward_kinematics
 from planner.plan import FixedContacts, ObjectMotion, PlanOptions, plan
 from planner.reproduce.figure11 import figure_11, measures

@@ -12,7 +12,8 @@ import pytest
 
 from planner.cli import main
 from planner.evaluate import evaluate_grasp, plan_evaluation_input
-from planner.hands.description import hand_to_dict, load_hand
+from planner.hands.description import load_hand
+from planner.hands.description_writer import hand_to_dict
 from planner.plan import PlanOptions, plan
 from planner.serialize import jsonable
 

@@ -468,7 +468,7 @@ def test_every_collision_shape_is_drawn_at_its_size_and_pose(toy_urdf):
 def test_the_urdfs_visual_meshes_sit_where_fk_puts_their_links(toy_urdf, tmp_path):
     """The visual box mesh (scaled 1 1 2, turned by its rpy) and the palm's visual box, in
     the GLB as hand/visual/* nodes under hand/visual, exactly where FK puts them."""
-    from planner.hands.description import origin_from_xyz_rpy
+    from planner.hands.description_values import origin_from_xyz_rpy
 
     hand = toy_urdf
     assert len(hand.visuals) == 2
@@ -542,7 +542,8 @@ def test_vendor_hands_carry_their_visual_meshes():
 
 
 def test_hand_descriptions_leave_the_visuals_out(toy_urdf):
-    from planner.hands.description import hand_from_dict, hand_to_dict
+    from planner.hands.description import hand_from_dict
+    from planner.hands.description_writer import hand_to_dict
 
     rebuilt = hand_from_dict(hand_to_dict(toy_urdf))
     assert rebuilt.visuals == () and len(rebuilt.fingers[0].shapes) == 2

@@ -28,7 +28,8 @@ import pytest
 from planner.errors import HandError, InputError
 from planner.evaluate import evaluate_grasp, plan_evaluation_input
 from planner.export import joint_state, moveit_grasp
-from planner.hands.description import hand_from_dict, hand_to_dict, load_hand
+from planner.hands.description import hand_from_dict, load_hand
+from planner.hands.description_writer import hand_to_dict
 from planner.hands.ik import joint_limits
 from planner.hands.kinematics import forward_kinematics, joint_frames
 from planner.hands.model import Shape

@@ -23,9 +23,10 @@ from planner.cli import main
 from planner.hands import catalogue, vendor
 from planner.hands.catalogue import VENDOR_CATALOGUE, hand_names
 from planner.hands.description import BUILTIN_HANDS, HandError, hand_entries, load_hand
+from planner.hands.importing import HandImportError
 from planner.hands.kinematics import forward_kinematics
 from planner.hands.mjcf import hand_from_mjcf
-from planner.hands.urdf import HandImportError, hand_from_urdf
+from planner.hands.urdf import hand_from_urdf
 
 VENDOR_NAMES = ["allegro", "allegro-left", "barrett-bh8", "robotiq-2f85", "leap", "leap-left"]
 LISTED = ", ".join(VENDOR_NAMES)

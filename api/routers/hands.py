@@ -38,14 +38,14 @@ from planner.hands.description import (
     builtin_hands,
     hand_entries,
     hand_from_dict,
-    hand_summary,
-    hand_to_dict,
     load_hand,
 )
 from planner.hands.description import _parse_text as parse_description_text
+from planner.hands.description_writer import hand_summary, hand_to_dict
+from planner.hands.importing import HandImportError
 from planner.hands.mjcf import hand_from_mjcf
 from planner.hands.model import Hand
-from planner.hands.urdf import HandImportError, hand_from_urdf
+from planner.hands.urdf import hand_from_urdf
 from planner.serialize import jsonable
 
 router = APIRouter(prefix="/hands", tags=["hands"])

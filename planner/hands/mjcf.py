@@ -27,7 +27,7 @@ body on a chain is the moving frame of a joint, offset by ``T(-p_j)`` of that bo
 - hinge -> revolute, slide -> prismatic; free and ball joints on a chain are refused (the
   palm's own joints, e.g. a ``<freejoint/>``, are not on any chain and are ignored).
 - Limits are ``jnt_range`` when the joint is limited; an unlimited hinge gets [-pi, pi]
-  (:data:`planner.hands.urdf.CONTINUOUS_LIMITS`); an unlimited slide is refused.
+  (:data:`planner.hands.importing.CONTINUOUS_LIMITS`); an unlimited slide is refused.
 - The fingertip is a sphere: the first sphere geom of the tip body (colliding geoms first),
   whose centre becomes the fingertip frame's origin (the body's axes are kept), else
   ``tip_radius`` with the fingertip frame at the body's frame. For a site, the fingertip frame is
@@ -46,9 +46,14 @@ body on a chain is the moving frame of a joint, offset by ``T(-p_j)`` of that bo
   :class:`~planner.hands.model.Inertial`.
 
 Files named by the MJCF (``<include>``, ``<mesh>``, ``<texture>``, ``<hfield>``, ``<skin>``)
-must lie inside the model root (:func:`planner.hands.urdf.model_root`), checked before MuJoCo
-reads them; a malformed file (XML syntax, an unknown element, a missing mesh) is a
-:class:`~planner.hands.urdf.HandImportError` carrying MuJoCo's message.
+must lie inside the model root (:func:`planner.hands.importing.model_root`), checked before
+MuJoCo reads them; a malformed file (XML syntax, an unknown element, a missing mesh) is a
+:class:`~planner.hands.importing.HandImportError` carrying MuJoCo's message.
+
+The compiled model (file references, body tree, fingertip surfaces) is read in
+:mod:`planner.hands.mjcf_model`, the joint equalities and ``couplings`` become couplings in
+:mod:`planner.hands.mjcf_couplings`, and the checks shared with the URDF importer are in
+:mod:`planner.hands.importing`.
 """
 
 from __future__ import annotations
@@ -56,14 +61,11 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from planner.hands.model import Capsule, Finger, Fingertip, Hand, Inertial, Joint, Mimic, Shape
-from planner.hands.shapes import mesh_tip, visual_of
-from planner.hands.urdf import (
+from planner.hands.importing import (
     CONTINUOUS_LIMITS,
     DEFAULT_PATCH_RADIUS,
     HandImportError,
@@ -76,21 +78,30 @@ from planner.hands.urdf import (
     check_tip_offsets,
     check_tip_radii,
     fingertip,
+    fingertip_with_pad,
+    frame_entry,
     listing,
     model_root,
-    resolve_model_file,
     translation,
     unit_axis,
-    unknown_name,
-    vector3,
 )
+from planner.hands.mjcf_couplings import (
+    _check_couplings,
+    _forced,
+    _loose_text,
+    _with_couplings,
+)
+from planner.hands.mjcf_model import (
+    _BodyTree,
+    _check_file_references,
+    _compile,
+    _tip_surface,
+)
+from planner.hands.model import Finger, Fingertip, Hand, Joint
+from planner.hands.shapes import visual_of
 from planner.transforms import rotation_about, se3
 
 __all__ = ["hand_from_mjcf"]
-
-_MAX_INCLUDE_DEPTH = 8
-_FILE_ELEMENTS = ("include", "mesh", "texture", "hfield", "skin", "model")
-_MESH_DIR_ELEMENTS = ("mesh", "hfield", "skin")
 
 
 def hand_from_mjcf(
@@ -125,7 +136,8 @@ def hand_from_mjcf(
         Fingertip sphere radius (m) for tips without a sphere geom; one for all tips, or one
         per tip.
     patch_radius : float, optional
-        Contact patch radius a (m); default :data:`planner.hands.urdf.DEFAULT_PATCH_RADIUS`.
+        Contact patch radius a (m); default
+        :data:`planner.hands.importing.DEFAULT_PATCH_RADIUS`.
     name : str, optional
         The hand's name; default the MJCF model's name.
     root : path-like, optional
@@ -183,7 +195,7 @@ def hand_from_mjcf(
     flat = _check_tip_pads(tip_pad, len(tips))
     extra_bodies = _check_branches(branches, len(tips))
     forced = _check_couplings(couplings)
-    fingers, frames = [], {palm: _frame(-1, -1, np.eye(4))}
+    fingers, frames = [], {palm: frame_entry(-1, -1, np.eye(4))}
     for index, tip in enumerate(tips):
         given = (radii[index], offsets[index], pads[index], flat[index])
         finger, finger_frames = _finger(
@@ -252,66 +264,6 @@ def _excludes(tree: _BodyTree, frames: dict, fingers: list[Finger]) -> list[list
     return pairs
 
 
-def _joint_equalities(tree: _BodyTree) -> dict[str, tuple[str | None, np.ndarray]]:
-    """The active joint equalities: ``{joint1: (joint2 or None, coef (5,))}``. MuJoCo's
-    ``y - y0 = sum_i a_i (x - x0)^i`` (x0, y0 the joints' ``qpos0``) rewritten for ``qpos``
-    itself, ``y = sum_i coef_i x^i``."""
-    model = tree.model
-    out: dict[str, tuple[str | None, np.ndarray]] = {}
-    kind = int(tree.mujoco.mjtEq.mjEQ_JOINT)
-    joint_name = lambda j: tree.name(tree.mujoco.mjtObj.mjOBJ_JOINT, int(j))  # noqa: E731
-    for e in range(model.neq):
-        if int(model.eq_type[e]) != kind or not model.eq_active0[e]:
-            continue
-        a = np.array(model.eq_data[e][:5], float)
-        j1, j2 = int(model.eq_obj1id[e]), int(model.eq_obj2id[e])
-        y0 = float(model.qpos0[model.jnt_qposadr[j1]])
-        if j2 < 0:
-            out[joint_name(j1)] = (None, np.r_[y0 + a[0], np.zeros(4)])
-            continue
-        x0 = float(model.qpos0[model.jnt_qposadr[j2]])
-        shifted = np.polynomial.Polynomial(a)(np.polynomial.Polynomial([-x0, 1.0]))
-        coef = np.zeros(5)
-        coef[: len(shifted.coef)] = shifted.coef
-        coef[0] += y0
-        out[joint_name(j1)] = (joint_name(j2), coef)
-    return out
-
-
-def _with_couplings(tree: _BodyTree, fingers: list[Finger]) -> tuple[list[Finger], dict]:
-    """The fingers with each linear joint equality between two moving joints of the fingers
-    (one finger or two) as a :class:`~planner.hands.model.Mimic`; and the joint equalities on
-    the chains that stay independent (nonlinear, to a joint off the chains or itself coupled,
-    or to a constant), as ``{joint: {"joint": leader or None, "polycoef": [...]}}``."""
-    equalities = _joint_equalities(tree)
-    names = {j.name for f in fingers for j in f.driven_joints}
-    loose: dict = {}
-
-    def coupled(joint: Joint) -> Joint:
-        leader, coef = equalities.get(joint.name, (None, None))
-        if coef is None or joint.mimic is not None:  # none, or given by ``couplings``
-            return joint
-        if not np.any(coef[2:]) and leader in names and leader not in equalities:
-            return replace(joint, mimic=Mimic(str(leader), float(coef[1]), float(coef[0])))
-        loose[joint.name] = {"joint": leader, "polycoef": [float(c) for c in coef]}
-        return joint
-
-    out = [
-        replace(f, joints=tuple(map(coupled, f.joints)), branches=tuple(map(coupled, f.branches)))
-        for f in fingers
-    ]
-    return out, loose
-
-
-def _loose_text(loose: dict) -> str:
-    if not loose:
-        return ""
-    return (
-        " Joint equalities imported as independent joint variables (not linear, to a joint "
-        f"off the fingers or to a constant; not enforced): {', '.join(loose)}."
-    )
-
-
 def _with_actuators(tree: _BodyTree, finger: Finger) -> Finger:
     """The finger with each joint's position-actuator gain ``kp`` (``gainprm[0]`` of a
     position actuator on the joint) and ``effort`` (its force range, or the joint's
@@ -339,233 +291,8 @@ def _with_actuators(tree: _BodyTree, finger: Finger) -> Finger:
 
 
 # ---------------------------------------------------------------------------------------------
-# Loading
-# ---------------------------------------------------------------------------------------------
-
-
-def _compile(path: Path):
-    """``mujoco.MjModel.from_xml_path``; MuJoCo's errors become :class:`HandImportError`."""
-    import mujoco
-
-    try:
-        return mujoco.MjModel.from_xml_path(str(path))
-    except (ValueError, RuntimeError) as exc:
-        message = " ".join(str(exc).split())
-        raise HandImportError(f"{path.name}: MuJoCo cannot load this MJCF: {message}") from None
-
-
-def _check_file_references(path: Path, root: Path, main: Path | None = None, depth: int = 0):
-    """Refuse file references of ``path`` (and of its includes, recursively) that leave
-    ``root``; they are relative to the main model file's folder, as in MuJoCo. XML that does
-    not parse is left to MuJoCo, whose message is then reported."""
-    from lxml import etree
-
-    main = main or path
-    parser = etree.XMLParser(resolve_entities=False, no_network=True)
-    try:
-        xml = etree.parse(str(path), parser=parser).getroot()
-    except (etree.XMLSyntaxError, OSError):
-        return
-    if depth > _MAX_INCLUDE_DEPTH:
-        raise HandImportError(f"{path.name}: includes nested deeper than {_MAX_INCLUDE_DEPTH}")
-    mesh_dir, texture_dir = _asset_dirs(xml)
-    for element in xml.iter(*_FILE_ELEMENTS):
-        reference = element.get("file")
-        if not reference:
-            continue
-        folder = mesh_dir if element.tag in _MESH_DIR_ELEMENTS else texture_dir
-        if element.tag in ("include", "model"):
-            folder = ""
-        target = resolve_model_file(os.path.join(folder, reference), main, root)
-        if element.tag == "include" and target.is_file():
-            _check_file_references(target, root, main, depth + 1)
-
-
-def _asset_dirs(xml) -> tuple[str, str]:
-    """(meshdir, texturedir) of the last ``<compiler>``, ``assetdir`` filling either."""
-    mesh_dir = texture_dir = asset_dir = ""
-    for compiler in xml.iter("compiler"):
-        asset_dir = compiler.get("assetdir", asset_dir)
-        mesh_dir = compiler.get("meshdir", mesh_dir)
-        texture_dir = compiler.get("texturedir", texture_dir)
-    return mesh_dir or asset_dir, texture_dir or asset_dir
-
-
-# ---------------------------------------------------------------------------------------------
-# The compiled model
-# ---------------------------------------------------------------------------------------------
-
-
-class _BodyTree:
-    """Names, poses, joints and geoms of a compiled ``MjModel``."""
-
-    def __init__(self, model, fingertip_meshes: Sequence[str] = ()):
-        import mujoco
-
-        self.mujoco = mujoco
-        self.model = model
-        meshes = [self.name(mujoco.mjtObj.mjOBJ_MESH, i) for i in range(model.nmesh)]
-        unknown = sorted(set(fingertip_meshes) - set(meshes))
-        if unknown:
-            raise HandImportError(
-                f"fingertip_meshes: no mesh named {', '.join(unknown)}; meshes: {listing(meshes)}"
-            )
-        self.tip_mesh_ids = {meshes.index(name) for name in fingertip_meshes}
-        self.bodies = [self.name(mujoco.mjtObj.mjOBJ_BODY, i) for i in range(model.nbody)]
-        self.sites = [self.name(mujoco.mjtObj.mjOBJ_SITE, i) for i in range(model.nsite)]
-        self.model_name = bytes(model.names).split(b"\0", 1)[0].decode(errors="replace")
-        self.skipped: list[str] = []
-
-    def on_fingertip(self, geom: int) -> bool:
-        """Whether the geom is a mesh of ``fingertip_meshes`` (part of a fingertip)."""
-        mesh_type = int(self.mujoco.mjtGeom.mjGEOM_MESH)
-        return int(self.model.geom_type[geom]) == mesh_type and (
-            int(self.model.geom_dataid[geom]) in self.tip_mesh_ids
-        )
-
-    def name(self, kind, index: int) -> str:
-        return self.mujoco.mj_id2name(self.model, kind, index) or ""
-
-    def body_name(self, body: int) -> str:
-        return self.bodies[body] or f"body{body}"
-
-    def body_id(self, name: str, what: str) -> int:
-        if name not in self.bodies:
-            raise unknown_name(name, what, [b for b in self.bodies if b])
-        return self.bodies.index(name)
-
-    def tip(self, name: str) -> tuple[int, int | None]:
-        """(body id, site id or None) of a fingertip named ``name`` (bodies first)."""
-        if name in self.bodies:
-            return self.bodies.index(name), None
-        if name in self.sites:
-            site = self.sites.index(name)
-            return int(self.model.site_bodyid[site]), site
-        known = [b for b in self.bodies if b] + [s for s in self.sites if s]
-        raise unknown_name(name, "fingertip body or site", known)
-
-    def descendants(self, body: int) -> list[str]:
-        parents = self.model.body_parentid
-        inside = {body}
-        for child in range(body + 1, self.model.nbody):  # parents precede children
-            if int(parents[child]) in inside:
-                inside.add(child)
-        return [self.body_name(b) for b in sorted(inside - {body})]
-
-    def path(self, palm: int, body: int, tip: str) -> list[int]:
-        """The bodies below ``palm`` down to ``body``, in chain order."""
-        bodies = []
-        while body != palm:
-            if body == 0:
-                raise HandImportError(
-                    f"fingertip {tip!r} is not reached by a chain from the palm body "
-                    f"{self.bodies[palm]!r}; the palm's descendant bodies are: "
-                    f"{listing(self.descendants(palm))}"
-                )
-            bodies.append(body)
-            body = int(self.model.body_parentid[body])
-        return bodies[::-1]
-
-    def pose(self, pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
-        R = np.empty(9)
-        self.mujoco.mju_quat2Mat(R, np.asarray(quat, dtype=float))
-        return se3(R.reshape(3, 3), np.asarray(pos, dtype=float))
-
-    def body_pose(self, body: int) -> np.ndarray:
-        return self.pose(self.model.body_pos[body], self.model.body_quat[body])
-
-    def geoms(self, body: int) -> range:
-        start = int(self.model.body_geomadr[body])
-        return range(start, start + int(self.model.body_geomnum[body])) if start >= 0 else range(0)
-
-    def colliding(self, geom: int) -> bool:
-        return bool(self.model.geom_contype[geom] or self.model.geom_conaffinity[geom])
-
-    def sphere(self, body: int, centre: np.ndarray | None = None) -> int | None:
-        """The fingertip sphere geom of ``body`` (colliding first; centred at ``centre`` if
-        given), or None."""
-        spheres = [
-            g
-            for g in self.geoms(body)
-            if int(self.model.geom_type[g]) == int(self.mujoco.mjtGeom.mjGEOM_SPHERE)
-            and (centre is None or np.allclose(self.model.geom_pos[g], centre, atol=1e-9))
-        ]
-        spheres.sort(key=lambda g: not self.colliding(g))
-        return spheres[0] if spheres else None
-
-    def capsule(self, body: int) -> int | None:
-        """The first colliding capsule geom of ``body``, or None."""
-        for g in self.geoms(body):
-            if self.colliding(g) and int(self.model.geom_type[g]) == int(
-                self.mujoco.mjtGeom.mjGEOM_CAPSULE
-            ):
-                return g
-        return None
-
-    def pieces(self, body: int, joint: int, X: np.ndarray, skip: int | None) -> tuple:
-        """(capsules, shapes) of the colliding geoms of ``body``, in the frame in which the
-        body's frame is ``X``; geoms of kinds with no solid (planes, height fields) are
-        listed in ``self.skipped``."""
-        capsules, shapes = [], []
-        for geom in self.geoms(body):
-            if geom == skip or not self.colliding(geom) or self.on_fingertip(geom):
-                continue
-            piece = self._piece(geom, joint, X)
-            if piece is None:
-                self.skipped.append(self.name(self.mujoco.mjtObj.mjOBJ_GEOM, geom) or f"geom{geom}")
-            elif isinstance(piece, Capsule):
-                capsules.append(piece)
-            else:
-                shapes.append(piece)
-        return tuple(capsules), tuple(shapes)
-
-    def _piece(self, geom: int, joint: int, X: np.ndarray) -> Capsule | Shape | None:
-        """The model piece of one geom: spheres and capsules as :class:`Capsule`, boxes,
-        cylinders, ellipsoids and meshes as :class:`Shape` (MuJoCo's own sizes and, for a
-        mesh, its compiled vertices in the geom frame)."""
-        kinds = self.mujoco.mjtGeom
-        kind, size = int(self.model.geom_type[geom]), self.model.geom_size[geom]
-        G = X @ self.pose(self.model.geom_pos[geom], self.model.geom_quat[geom])
-        name = self.name(self.mujoco.mjtObj.mjOBJ_GEOM, geom)
-        if kind == int(kinds.mjGEOM_SPHERE):
-            return Capsule(joint, G[:3, 3].copy(), G[:3, 3].copy(), float(size[0]))
-        if kind == int(kinds.mjGEOM_CAPSULE):
-            half = float(size[1]) * G[:3, 2]
-            return Capsule(joint, G[:3, 3] - half, G[:3, 3] + half, float(size[0]))
-        simple = {
-            int(kinds.mjGEOM_BOX): ("box", size),
-            int(kinds.mjGEOM_CYLINDER): ("cylinder", [size[0], size[1], 0.0]),
-            int(kinds.mjGEOM_ELLIPSOID): ("ellipsoid", size),
-        }
-        if kind in simple:
-            shape_kind, dims = simple[kind]
-            return Shape(joint, shape_kind, G, np.array(dims, dtype=float), name=name)
-        if kind == int(kinds.mjGEOM_MESH):
-            mesh = int(self.model.geom_dataid[geom])
-            start, count = int(self.model.mesh_vertadr[mesh]), int(self.model.mesh_vertnum[mesh])
-            fstart, fcount = int(self.model.mesh_faceadr[mesh]), int(self.model.mesh_facenum[mesh])
-            vertices = np.array(self.model.mesh_vert[start : start + count], dtype=float)
-            faces = np.array(self.model.mesh_face[fstart : fstart + fcount], dtype=int)
-            return Shape(joint, "mesh", G, np.ones(3), vertices, faces, name=name)
-        return None
-
-    def inertial(self, body: int, joint: int, X: np.ndarray) -> Inertial | None:
-        mass = float(self.model.body_mass[body])
-        if not mass > 0:
-            return None
-        X_joint_inertial = X @ self.pose(self.model.body_ipos[body], self.model.body_iquat[body])
-        R = X_joint_inertial[:3, :3]
-        inertia = R @ np.diag(self.model.body_inertia[body]) @ R.T
-        return Inertial(joint, mass, X_joint_inertial[:3, 3].copy(), inertia)
-
-
-# ---------------------------------------------------------------------------------------------
 # Chains
 # ---------------------------------------------------------------------------------------------
-
-
-def _frame(finger: int, joint: int, pose: np.ndarray) -> dict:
-    return {"finger": finger, "joint": joint, "pose": np.asarray(pose, dtype=float).tolist()}
 
 
 def _finger(
@@ -588,7 +315,7 @@ def _finger(
     for body in bodies:
         pending = pending @ tree.body_pose(body)
         pending = _body_joints(tree, body, pending, joints)
-        frames[tree.body_name(body)] = _frame(index, len(joints) - 1, pending)
+        frames[tree.body_name(body)] = frame_entry(index, len(joints) - 1, pending)
         if not (flat is not None and body == tip_body):  # a pad's geoms are the fingertip
             _add_parts(tree, body, len(joints) - 1, pending, surface.sphere, parts)
     tip_pose = pending
@@ -609,9 +336,7 @@ def _finger(
         name=tip,
         joints=tuple(_forced(j, forced) for j in joints),
         tip=tip_pose @ X_tip,
-        fingertip=Fingertip(made.shape, made.radius, made.patch_radius,
-                            None if direction is None else vector3(direction),
-                            float(cone)),
+        fingertip=fingertip_with_pad(made, direction, cone),
         capsules=tuple(parts[0]),
         inertials=tuple(parts[2]),
         shapes=tuple(parts[1]),
@@ -653,17 +378,9 @@ def _branch_joints(tree, palm: int, names, finger: tuple, first: int, parts: tup
         for joint in added:
             joints.append(replace(joint, parent=at))
             at = first + len(joints) - 1
-        frames[name] = _frame(index, at, pending)
+        frames[name] = frame_entry(index, at, pending)
         _add_parts(tree, body, at, pending, None, parts)
     return joints
-
-
-def _forced(joint: Joint, couplings: dict) -> Joint:
-    """The joint with the coupling ``couplings`` gives it, if any."""
-    if joint.name not in couplings:
-        return joint
-    leader, multiplier, offset = couplings[joint.name]
-    return replace(joint, mimic=Mimic(leader, multiplier, offset))
 
 
 def _pad_frame(centre: np.ndarray, normal: np.ndarray) -> np.ndarray:
@@ -712,72 +429,6 @@ def _check_branches(value, count: int) -> list[tuple[str, ...]]:
             f"branches: expected one list of body names per tip ({count}), got {value!r}"
         )
     return [tuple(str(name) for name in names) for names in value]
-
-
-def _check_couplings(value) -> dict[str, tuple[str, float, float]]:
-    """``couplings`` as ``{joint: (leader, multiplier, offset)}`` with finite numbers."""
-    out = {}
-    for joint, entry in (value or {}).items():
-        try:
-            leader, multiplier, offset = entry
-            multiplier, offset = float(multiplier), float(offset)
-        except (TypeError, ValueError):
-            leader = None
-        if not isinstance(leader, str) or not (np.isfinite(multiplier) and np.isfinite(offset)):
-            raise HandImportError(
-                f"couplings[{joint!r}]: expected (leader joint, multiplier, offset), got {entry!r}"
-            )
-        out[str(joint)] = (leader, multiplier, offset)
-    return out
-
-
-class _TipSurface:
-    """The fingertip surface found in the file, in the tip body's frame: ``frame`` (4, 4)
-    (the site's frame, else the identity), ``centre`` (3,) of the fingertip sphere in that
-    frame, its ``radius`` (None: not in the file), the sphere geom to leave out of the
-    collision pieces (``sphere``, None for a capsule tip, which stays a collision piece), and
-    ``pad`` = (direction in the fingertip frame or None, cone half-angle); ``fitted`` when the
-    sphere is a fit to a tip mesh (:func:`planner.hands.shapes.mesh_tip`), which a given
-    ``tip_radius`` replaces (as in :func:`planner.hands.urdf.hand_from_urdf`)."""
-
-    def __init__(self, frame, centre, radius, sphere, pad, fitted=False):
-        self.frame, self.centre, self.radius, self.sphere, self.pad = (
-            frame, centre, radius, sphere, pad,
-        )  # fmt: skip
-        self.fitted = fitted
-
-
-def _tip_surface(tree: _BodyTree, body: int, site: int | None) -> _TipSurface:
-    """The fingertip of a tip body or site (module docstring): its sphere geom, else (bodies
-    only) the far end of its capsule geom, with the capsule's axis as the pad direction and
-    a hemisphere (90 degrees) as the usable side."""
-    model = tree.model
-    if site is not None:
-        frame = tree.pose(model.site_pos[site], model.site_quat[site])
-        sphere = tree.sphere(body, centre=model.site_pos[site])
-        radius = None if sphere is None else float(model.geom_size[sphere][0])
-        return _TipSurface(frame, np.zeros(3), radius, sphere, (None, np.pi))
-    sphere = tree.sphere(body)
-    if sphere is not None:
-        centre = np.array(model.geom_pos[sphere], dtype=float)
-        return _TipSurface(np.eye(4), centre, float(model.geom_size[sphere][0]), sphere,
-                           (None, np.pi))  # fmt: skip
-    capsule = tree.capsule(body)
-    if capsule is None:
-        mesh = next((sh for sh in tree.pieces(body, 0, np.eye(4), None)[1] if sh.kind == "mesh"),
-                    None)  # fmt: skip
-        if mesh is None:
-            return _TipSurface(np.eye(4), np.zeros(3), None, None, (None, np.pi))
-        centre, radius, pad = mesh_tip(mesh.vertices @ mesh.pose[:3, :3].T + mesh.pose[:3, 3])
-        return _TipSurface(np.eye(4), centre, radius, None, (pad, np.pi / 2), fitted=True)
-    G = tree.pose(model.geom_pos[capsule], model.geom_quat[capsule])
-    half = float(model.geom_size[capsule][1]) * G[:3, 2]
-    ends = [G[:3, 3] - half, G[:3, 3] + half]
-    far = int(np.linalg.norm(ends[1]) >= np.linalg.norm(ends[0]))
-    axis = ends[far] - ends[1 - far]
-    direction = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 0 else None
-    return _TipSurface(np.eye(4), ends[far], float(model.geom_size[capsule][0]), None,
-                       (direction, np.pi / 2))  # fmt: skip
 
 
 def _body_joints(tree: _BodyTree, body: int, pending: np.ndarray, joints: list) -> np.ndarray:

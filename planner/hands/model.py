@@ -338,7 +338,7 @@ class Hand:
     visuals: tuple[Visual, ...] = ()
     """What the hand looks like (:class:`Visual`), drawn by :mod:`planner.render`; planning
     and collision checks ignore it, and hand descriptions leave it out (see
-    :func:`planner.hands.description.hand_to_dict`)."""
+    :func:`planner.hands.description_writer.hand_to_dict`)."""
     source: str | None = None
     description: str = ""
     extra: dict = field(default_factory=dict)

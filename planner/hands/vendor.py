@@ -41,7 +41,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from planner.cache import cache_root
-from planner.hands.urdf import HandImportError
+from planner.hands.importing import HandImportError
 from planner.registry import install_folder, pip_download, sha256_of
 
 __all__ = [

@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 
 from planner import cli
-from planner.cli import UsageError
+from planner.commands.common import UsageError
 
 __all__ = ["add_web_commands", "build_parser", "main"]
 

@@ -136,7 +136,7 @@ class PlanResult:
     def render_png(self, path: str, title: str | None = None, frame: str = "M") -> None:
         """Draw the best grasp (mesh, fingers, contacts, friction cones) to a PNG, in the
         mesh file's frame M (the object as the file stands it) or the body frame O."""
-        from planner.render import render_png
+        from planner.render.picture import render_png
 
         if title is None:
             title = plan_title(self.hand, self.mesh, self.task, self._drawn()[0].pm)
@@ -152,7 +152,7 @@ class PlanResult:
         InputError
             Nothing to draw, or ``count`` not in [1, len(top)].
         """
-        from planner.render import render_grid_png
+        from planner.render.picture import render_grid_png
 
         count = grid_count(count, len(self.top))
         self._drawing_args(frame)  # nothing to draw: its error
@@ -164,8 +164,8 @@ class PlanResult:
     def write_scene(self, path: str, frame: str = "O") -> None:
         """Write the best grasp as a GLB scene (any glTF viewer opens it), in the body frame
         O or the mesh file's frame M, with its pre-grasp posture, approach and squeeze forces
-        (:func:`planner.render.grasp_scene`)."""
-        from planner.render import grasp_scene, taking_overlays, write_scene
+        (:func:`planner.render.scene.grasp_scene`)."""
+        from planner.render.scene import grasp_scene, taking_overlays, write_scene
 
         g, _, _, X_MO = self._drawn()
         args = self._drawing_args(frame)

@@ -23,7 +23,7 @@ BARE_VALUE_ERRORS_ALLOWED: dict[str, str] = {}
 """``path:line`` of a ``raise ValueError`` left in ``planner/`` -> why it stays. Empty: every
 deliberate one reports bad input and is an :class:`InputError`."""
 
-NOT_PLANNER_ERRORS = {"planner.cli.UsageError": "the command line's own usage errors"}
+NOT_PLANNER_ERRORS = {"planner.commands.common.UsageError": "the command line's own usage errors"}
 """Public exception classes of ``planner`` outside the family, and why."""
 
 BUGS = [

@@ -296,7 +296,7 @@ def test_a_hand_without_link_geometry_is_refused_unless_fingertip_only():
 
 def test_the_scene_draws_the_collision_shapes():
     """The GLB scene's palm node is the palm's box, where the hand puts it (in O)."""
-    from planner.render import grasp_scene
+    from planner.render.scene import grasp_scene
 
     hand = _box_hand([0.03, 0.0, 0.0], [0.01, 0.02, 0.005])
     X_PO = np.eye(4)

@@ -27,6 +27,7 @@ from api.models import (
 from api.routers.plans import done_record
 from planner import cli
 from planner.batch import OPTION_FIELDS, ManifestError, load_manifest
+from planner.commands.planning import _plan
 from planner.contacts import contact_model
 from planner.geometry.mesh import load_mesh
 from planner.object_model import prepare_object
@@ -277,7 +278,7 @@ def test_the_cli_plans_with_the_options_it_parsed(monkeypatch):
     monkeypatch.setattr("planner.plan.plan", fake_plan)
     args = _parse("--top", "3", "--no-curvature", "--cone-edges", "12", "--pool-size", "64")
     with pytest.raises(_Planned) as planned:
-        cli._plan(args)
+        _plan(args)
     expected = PlanOptions(top_k=3, curvature=False, cone_edges=12, pool_size=64)
     assert planned.value.args[0] == expected
 

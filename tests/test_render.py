@@ -14,7 +14,9 @@ from planner.geometry.samples import sample_mesh
 from planner.hands.collision import capsule_names
 from planner.hands.description import load_hand
 from planner.hands.kinematics import forward_kinematics, joint_frames
-from planner.render import COLOURS, _decimated, grasp_scene, render_png, write_scene
+from planner.render.geometry import COLOURS
+from planner.render.picture import _decimated, render_png
+from planner.render.scene import grasp_scene, write_scene
 from planner.transforms import rotation_about, se3, se3_inverse
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -259,7 +261,7 @@ def taken():
 
 
 def test_the_glb_shows_how_the_grasp_is_taken(taken, tmp_path):
-    from planner.render import taking_overlays
+    from planner.render.scene import taking_overlays
 
     g = taken.grasp
     overlays = taking_overlays(g.taking, g.G, len(g.fingers))
@@ -318,7 +320,7 @@ def test_the_glb_shows_how_the_grasp_is_taken(taken, tmp_path):
 
 
 def test_a_plan_without_taking_draws_no_overlays():
-    from planner.render import taking_overlays
+    from planner.render.scene import taking_overlays
 
     assert taking_overlays(None, np.zeros((6, 9)), 3) == {}
     assert taking_overlays({"forces": {}}, np.zeros((6, 9)), 3) == {}
@@ -549,7 +551,7 @@ def test_hand_descriptions_leave_the_visuals_out(toy_urdf):
 
 
 def test_a_grid_has_one_titled_panel_per_grasp(three, tmp_path):
-    from planner.render import render_grid_png
+    from planner.render.picture import render_grid_png
 
     hand, q, X_PO, mesh, p, n, mu = three
     other = se3(rotation_about(np.array([0.0, 0.0, 1.0]), 0.5), np.zeros(3)) @ X_PO
@@ -675,10 +677,11 @@ def test_the_png_draws_the_hands_visual_meshes_as_light_translucent_surfaces(
 def test_large_visual_meshes_are_decimated_in_the_png(toy_urdf, tmp_path, monkeypatch):
     """Visual meshes are decimated to a shared face budget, so a fine vendor mesh stays
     cheap to draw (a hand without visuals draws none, the earlier test checks its legend)."""
-    import planner.render as render
+    import planner.render.geometry as geometry
+    import planner.render.picture as picture
 
     fine = trimesh.creation.icosphere(subdivisions=5, radius=0.01)  # 20480 faces
-    monkeypatch.setattr(render, "visual_mesh", lambda shape: fine.copy())  # each visual
+    monkeypatch.setattr(geometry, "visual_mesh", lambda shape: fine.copy())  # each visual
     mesh = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
     args = (mesh, toy_urdf, TOY_Q, TOY_X_PO, [[0.01, 0.0, 0.0]], [[1.0, 0.0, 0.0]], 0.5)
     fig = drawn_figure(monkeypatch, lambda: render_png(tmp_path / "v.png", *args, views=1))
@@ -686,4 +689,4 @@ def test_large_visual_meshes_are_decimated_in_the_png(toy_urdf, tmp_path, monkey
     drawn = [c for c in ax.collections if (c.get_gid() or "").startswith("hand/visual/")]
     assert len(drawn) == 2
     total = sum(len(faces_of(c)) for c in drawn)
-    assert 0 < total <= render._MAX_PNG_VISUAL_FACES < 2 * len(fine.faces)
+    assert 0 < total <= picture._MAX_PNG_VISUAL_FACES < 2 * len(fine.faces)

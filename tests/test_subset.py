@@ -343,7 +343,7 @@ def test_the_scene_draws_the_idle_finger(four):
     the ring fingertip, and every ring link capsule's axis end is covered."""
     import trimesh
 
-    from planner.render import grasp_scene
+    from planner.render.scene import grasp_scene
 
     sub = subset_hand(four, ACTIVE)
     lo, hi = joint_limits(sub)

@@ -79,14 +79,8 @@ from planner.geometry.body import body_frame, mesh_in_body_frame
 from planner.geometry.mesh import MeshError, ObjectMesh
 from planner.hands.model import Hand
 from planner.plan import PlanOptions, Progress, check_inputs, plan
-from planner.render import (
-    MAX_GRID_PANELS,
-    grasp_scene,
-    render_grid_png,
-    render_png,
-    taking_overlays,
-    write_scene,
-)
+from planner.render.picture import MAX_GRID_PANELS, render_grid_png, render_png
+from planner.render.scene import grasp_scene, taking_overlays, write_scene
 from planner.results import grasp_caption, grid_count, plan_title
 from planner.serialize import jsonable
 from planner.tasks import Task

@@ -5,7 +5,7 @@ import { GLTFLoader, OrbitControls, THREE } from "/static/three/index.js";
 // the plan options the page offers are every property of PlanOptionsModel in /openapi.json,
 // in its order, with their types, defaults, bounds and help: no list of them is kept here
 const OPTIONS_MODEL = "PlanOptionsModel";
-const MAX_GRID = 12; // planner.render.MAX_GRID_PANELS: render.png?grid=K draws K <= 12
+const MAX_GRID = 12; // planner.render.picture.MAX_GRID_PANELS: render.png?grid=K draws K <= 12
 const POLL_MS = 400;
 const JOBS_MS = 5000;
 const $ = (id) => document.getElementById(id);

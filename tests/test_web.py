@@ -32,6 +32,7 @@ from api.store import Store
 from api.view import prepare_plan
 from api.web import PAGE_FOLDER
 from planner.geometry.samples import SAMPLES
+from planner.hands.description import load_hand
 from tests.test_api import assert_problem, make_client
 from tests.test_api_e2e import HOST, ROOT, UVICORN, Server, free_port, wait_ready
 from tests.test_api_plans import assert_same_grasp
@@ -156,14 +157,21 @@ def test_the_scene_in_M_is_the_scene_in_O_moved_by_X_MO(client, mug_plan):
     assert {"object", "palm", "contact[0]", "cone[0]", "approach", "force[0]"} <= set(
         in_O.graph.nodes_geometry
     )
+    # capsules, spheres, cones and arrows are built along the drawing frame's axes, a turn
+    # about their own axis or centre apart: a capsule's rings of 24 vertices turned about its
+    # axis move its farthest vertex from the node's centre by up to r (1 - cos(pi / 24))
+    hand = load_hand("three-finger")
+    radius = max(
+        c.radius for c in (*hand.palm_capsules, *(c for f in hand.fingers for c in f.capsules))
+    )
+    ring = radius * (1 - np.cos(np.pi / 24))
     for name in in_O.graph.nodes_geometry:
         V_O, V_M = node_vertices(in_O, name), node_vertices(in_M, name)
         moved = V_O @ X_MO[:3, :3].T + X_MO[:3, 3]
         assert len(V_M) == len(moved), name
-        # capsules, spheres, cones and arrows are built along the drawing frame's axes (a
-        # turn about their own axis or centre apart): where they are and how large
+        # where they are and how large
         np.testing.assert_allclose(V_M.mean(axis=0), moved.mean(axis=0), atol=1e-6, err_msg=name)
-        assert spread(V_M) == pytest.approx(spread(V_O), abs=1e-6), name
+        assert spread(V_M) == pytest.approx(spread(V_O), abs=ring + 1e-9), name
         if name == "object":  # the mesh, point for point
             assert cKDTree(V_M).query(moved)[0].max() < 1e-5, name
 

@@ -347,6 +347,42 @@ def _closed(
     return rows[closed], tuple(a[closed] for a in (idx, points, normals, mu, mu_t, eps))
 
 
+def _attempt(
+    batcher: _Batcher,
+    closed: tuple[np.ndarray, ...],
+    rows: np.ndarray,
+    X0: np.ndarray,
+    q0: np.ndarray,
+    timings: dict[str, float],
+    seed: int = 0,
+) -> tuple[Candidates, np.ndarray, np.ndarray]:
+    """Inverse kinematics of the closed sets ``rows`` (of :func:`_closed`'s arrays) from the
+    object poses X0 (len(rows), 4, 4) and postures q0 ((m,) or (len(rows), m)), then the
+    collision filter and the scores (:func:`_surviving`): the survivors, the rows the IK
+    solved and each one's outcome (an index into :data:`OUTCOMES`)."""
+    idx, points, normals, mu, mu_t, eps = closed
+    t = time.perf_counter()
+    ik = solve_ik_palm_free(
+        batcher.problem.hand,
+        points[rows],
+        normals[rows],
+        X_PO0=X0,
+        q0=q0,
+        tol=IK_TOL,
+        max_iter=IK_ITERATIONS,
+        restarts=0,
+        seed=seed,
+    )
+    ok = ik.success
+    solved = rows[ok]
+    timed(timings, "ik", t)
+    survivors, outcome = _surviving(
+        batcher.problem, points[solved], normals[solved], idx[solved], ik.q[ok], ik.X_PO[ok],
+        mu[solved], mu_t[solved], eps[solved], timings,
+    )  # fmt: skip
+    return survivors, solved, outcome
+
+
 def _posture_batch(
     batcher: _Batcher,
     size: int,
@@ -365,30 +401,15 @@ def _posture_batch(
                                         batcher.weights, rng)  # fmt: skip
     counts.sampled += len(sets)
     timed(timings, "sample", t)
-    rows, (idx, points, normals, mu, mu_t, eps) = _closed(batcher, sets, counts, timings)
-    if len(idx) == 0:
+    rows, closed = _closed(batcher, sets, counts, timings)
+    if len(rows) == 0:
         return found
-    t = time.perf_counter()
-    ik = solve_ik_palm_free(
-        problem.hand,
-        points,
-        normals,
-        X_PO0=X0[rows],
-        q0=q0[rows],
-        tol=IK_TOL,
-        max_iter=IK_ITERATIONS,
-        restarts=0,
-    )
-    ok = ik.success
-    timed(timings, "ik", t)
-    survivors, outcome = _surviving(
-        problem, points[ok], normals[ok], idx[ok], ik.q[ok], ik.X_PO[ok], mu[ok], mu_t[ok],
-        eps[ok], timings,
-    )  # fmt: skip
-    furthest = np.zeros(len(idx), dtype=int)  # 0: the IK did not succeed
-    furthest[ok] = outcome
+    survivors, solved, outcome = _attempt(batcher, closed, np.arange(len(rows)), X0[rows],
+                                          q0[rows], timings)  # fmt: skip
+    furthest = np.zeros(len(rows), dtype=int)  # 0: the IK did not succeed
+    furthest[solved] = outcome
     _count_outcomes(counts, furthest)
-    batcher.tally(1, len(idx), len(survivors.pm))
+    batcher.tally(1, len(rows), len(survivors.pm))
     return found.extend(survivors)
 
 
@@ -413,13 +434,14 @@ def _contact_batch(
     unique = np.ones(sets.shape[:2], dtype=bool)
     unique[:, 1] = np.any(sets[:, 0] != sets[:, 1], axis=-1)
     timed(timings, "sample", t)
-    _, (idx, points, normals, mu, mu_t, eps) = _closed(batcher, sets[unique], counts, timings)
-    if len(idx) == 0:
+    _, closed = _closed(batcher, sets[unique], counts, timings)
+    points, normals = closed[1], closed[2]
+    if len(points) == 0:
         return found
     centres = points + geometry.radii[:, None] * normals
-    open_sets = np.arange(len(idx))
+    open_sets = np.arange(len(points))
     # each assignment counted once, by the furthest check any start posture reached
-    furthest = np.zeros(len(idx), dtype=int)  # 0: no start posture's IK succeeded
+    furthest = np.zeros(len(points), dtype=int)  # 0: no start posture's IK succeeded
     for a, (curl, angle) in enumerate(START_POSTURES):
         if open_sets.size == 0 or (a >= 4 and len(found.pm) >= ENOUGH_SURVIVORS):
             break
@@ -427,37 +449,12 @@ def _contact_batch(
         X0 = approach_poses(
             replace(geometry, rest_tips=rest), centres[open_sets], np.array([angle])
         )
-        t = time.perf_counter()
-        ik = solve_ik_palm_free(
-            problem.hand,
-            points[open_sets],
-            normals[open_sets],
-            X_PO0=X0[:, 0],
-            q0=q0,
-            tol=IK_TOL,
-            max_iter=IK_ITERATIONS,
-            restarts=0,
-            seed=problem.options.seed + batch_index,
-        )
-        ok = ik.success
-        rows = open_sets[ok]
-        t = timed(timings, "ik", t)
-        survivors, outcome = _surviving(
-            problem,
-            points[rows],
-            normals[rows],
-            idx[rows],
-            ik.q[ok],
-            ik.X_PO[ok],
-            mu[rows],
-            mu_t[rows],
-            eps[rows],
-            timings,
-        )
+        seed = problem.options.seed + batch_index
+        survivors, rows, outcome = _attempt(batcher, closed, open_sets, X0[:, 0], q0, timings, seed)
         furthest[rows] = np.maximum(furthest[rows], outcome)
         batcher.tally(0, len(open_sets), len(survivors.pm))
         found = found.extend(survivors)
-        done = np.zeros(len(idx), dtype=bool)
+        done = np.zeros(len(points), dtype=bool)
         done[rows[survivors.kept]] = True
         open_sets = open_sets[~done[open_sets]]
     _count_outcomes(counts, furthest)

@@ -81,8 +81,9 @@ straighter ones the four-finger hand (measured on YCB objects)."""
 ENOUGH_SURVIVORS = 64
 """With this many scored grasps, only the first four start postures are tried."""
 POSTURE_SHARE = (0.0625, 0.9375)
-"""Least and largest share of a stage-1 batch drawn by the posture-first sampler
-(:meth:`_Batcher.posture_share`); the first batch is split evenly."""
+"""Least and largest share of stage 1's contact sets drawn by the posture-first sampler
+(:meth:`_Batcher.posture_share`); the first batch is split evenly, later ones go whole to one
+sampler (:meth:`_Batcher.placed`)."""
 VERIFY_POOL = 12
 """With ``verify``: the best ranked grasps tried in MuJoCo, at most, before the plan says
 that none holds."""
@@ -222,8 +223,8 @@ def _surviving(
 @dataclass
 class _Batcher:
     """What every stage-1 batch on a mesh shares: the sampler's hand geometry and weights,
-    the start postures, and per sampler (contact-first, posture-first) the IK problems tried
-    and the survivors they gave (:meth:`posture_share`)."""
+    the start postures, and per sampler (contact-first, posture-first) the sets drawn, the
+    IK problems tried and the survivors they gave (:meth:`placed`)."""
 
     problem: Problem
     geometry: HandGeometry
@@ -232,6 +233,7 @@ class _Batcher:
     same_tips: bool
     tried: list[int] = field(default_factory=lambda: [0, 0])
     survived: list[int] = field(default_factory=lambda: [0, 0])
+    given: list[int] = field(default_factory=lambda: [0, 0])
 
     @classmethod
     def of(cls, problem: Problem) -> _Batcher:
@@ -252,16 +254,31 @@ class _Batcher:
             problem, hand_geometry(hand), np.maximum(weights, 1e-6), start_postures, same_tips
         )
 
-    def posture_share(self, size: int) -> int:
-        """How many of a batch of ``size`` sets the posture-first sampler draws: in proportion
-        to each sampler's survivors per IK problem so far (one more survivor in eight more
-        problems than seen, so that a sampler with none yet still gets a share), within
-        :data:`POSTURE_SHARE`; none for planar hands or a single finger."""
+    def posture_share(self) -> float:
+        """The share of the sets the posture-first sampler should draw: in proportion to each
+        sampler's survivors per IK problem so far (one more survivor in eight more problems
+        than seen, so that a sampler with none yet still gets a share), within
+        :data:`POSTURE_SHARE`; 0 for planar hands or a single finger."""
         if self.problem.planar or len(self.problem.hand.fingers) < 2:
-            return 0
+            return 0.0
         rate = [(s + 1) / (t + 8) for s, t in zip(self.survived, self.tried, strict=True)]
-        share = float(np.clip(rate[1] / (rate[0] + rate[1]), *POSTURE_SHARE))
-        return round(share * size)
+        return float(np.clip(rate[1] / (rate[0] + rate[1]), *POSTURE_SHARE))
+
+    def placed(self, size: int) -> int:
+        """How many of the next batch of ``size`` sets the posture-first sampler draws: half
+        of the first batch (each sampler's first evidence), then whole batches, to whichever
+        sampler has drawn less than its share (:meth:`posture_share`) of the sets so far,
+        so that a batch's inverse kinematics runs for one sampler only."""
+        share = self.posture_share()
+        if share == 0.0:
+            placed = 0
+        elif sum(self.given) == 0:
+            placed = size // 2
+        else:
+            placed = size if self.given[1] < share * sum(self.given) else 0
+        self.given[0] += size - placed
+        self.given[1] += placed
+        return placed
 
     def tally(self, sampler: int, tried: int, survived: int) -> None:
         self.tried[sampler] += tried
@@ -280,7 +297,7 @@ def stage1_mesh(
     sampled of those planned after each batch. Each batch's sets come from the contact-first
     sampler (:func:`planner.search.sample_contact_sets`, IK from :data:`START_POSTURES`) and
     the posture-first one (:func:`planner.posture_sampling.posture_contact_sets`, IK from
-    the posture that made the set), shared by :meth:`_Batcher.posture_share`."""
+    the posture that made the set), shared by :meth:`_Batcher.placed`."""
     hand, model, opts = problem.hand, problem.model, problem.options
     assert model is not None  # stage 1 on a mesh
     batcher = _Batcher.of(problem)
@@ -303,7 +320,7 @@ def stage1_mesh(
             break
         size = min(BATCH, remaining)
         remaining -= size
-        placed = batcher.posture_share(size)
+        placed = batcher.placed(size)
         found = _posture_batch(batcher, placed, found, counts, timings, rng)
         found = _contact_batch(batcher, size - placed, found, counts, timings, rng, batch_index)
         batch_index += 1

@@ -80,20 +80,34 @@ def test_the_hand_is_placed_across_an_antipodal_chord(problem, drawn):
 
 def test_the_posture_share_follows_the_survivors_per_ik_problem(problem):
     batcher = stage1._Batcher.of(problem)
-    assert batcher.posture_share(128) == 64  # nothing seen yet: half each
+    assert batcher.posture_share() == 0.5  # nothing seen yet: half each
     batcher.tally(0, 1000, 1)
     batcher.tally(1, 100, 30)
-    assert batcher.posture_share(128) == round(stage1.POSTURE_SHARE[1] * 128)  # at its ceiling
+    assert batcher.posture_share() == stage1.POSTURE_SHARE[1]  # at its ceiling
     even = stage1._Batcher.of(problem)
     even.tally(0, 92, 9)  # (9 + 1) / (92 + 8) against (1 + 1) / (12 + 8): 0.1 each
     even.tally(1, 12, 1)
-    assert even.posture_share(100) == 50
+    assert even.posture_share() == pytest.approx(0.5)
     worse = stage1._Batcher.of(problem)
     worse.tally(0, 100, 50)
     worse.tally(1, 1000, 0)
-    assert worse.posture_share(128) == round(stage1.POSTURE_SHARE[0] * 128)  # its floor
+    assert worse.posture_share() == stage1.POSTURE_SHARE[0]  # its floor
     planar = replace(batcher, problem=SimpleNamespace(planar=True, hand=problem.hand))
-    assert planar.posture_share(128) == 0
+    assert planar.posture_share() == 0.0 and planar.placed(128) == 0
+
+
+@pytest.mark.parametrize("rates", [(1, 30), (50, 0), (9, 1)])
+def test_after_the_first_batch_each_goes_whole_to_the_sampler_short_of_its_share(problem, rates):
+    batcher = stage1._Batcher.of(problem)
+    assert batcher.placed(128) == 64  # the first batch: both samplers
+    batcher.tally(0, 100, rates[0])
+    batcher.tally(1, 100, rates[1])
+    share = batcher.posture_share()
+    placed = [batcher.placed(128) for _ in range(64)]
+    assert set(placed) <= {0, 128}  # one sampler a batch
+    drawn = 64 + sum(placed)
+    assert drawn / (128 * 65) == pytest.approx(share, abs=128 / (128 * 65))
+    assert batcher.given == [128 * 65 - drawn, drawn]
 
 
 def test_a_posture_batch_counts_every_set_once(problem):

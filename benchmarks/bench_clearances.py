@@ -46,7 +46,7 @@ from planner.geometry.mesh import load_mesh  # noqa: E402
 from planner.hands import collision  # noqa: E402
 from planner.hands.collision import link_clearances  # noqa: E402
 from planner.hands.description import load_hand  # noqa: E402
-from planner.hands.ik import joint_limits  # noqa: E402
+from planner.hands.ik_solver import joint_limits  # noqa: E402
 from planner.hands.kinematics import forward_kinematics  # noqa: E402
 
 CLEARANCE = 0.0

@@ -10,10 +10,11 @@ with its collision boxes and capsule tips, ``allegro-left``, ``barrett-bh8``):
    ``--verify PROTOCOL`` the planner verifies its ranked grasps in MuJoCo until one holds
    under that protocol (physics in the loop), and how many it tried is reported;
 2. the returned grasp's initial penetration: MuJoCo's exact distances
-   (:func:`planner.physics.scene.penetrations`) of every hand body to the object's convex pieces
-   (CoACD, cached; what the simulation starts from) and of the hand to itself; and against
-   the mesh itself (``mesh_depth``): the signed distances of samples 1 mm apart over every
-   collision shape of the hand (contact patches exempt) and of the fingertip spheres;
+   (:func:`planner.physics.penetrations.penetrations`) of every hand body to the object's
+   convex pieces (CoACD, cached; what the simulation starts from) and of the hand to itself;
+   and against the mesh itself (``mesh_depth``): the signed distances of samples 1 mm apart
+   over every collision shape of the hand (contact patches exempt) and of the fingertip
+   spheres;
 3. :func:`planner.taking.verification` under ``dexgraspbench`` and ``strict``: held in all six
    directions or not, and which directions dropped.
 
@@ -51,7 +52,8 @@ from planner.hands.catalogue import VENDOR_CATALOGUE  # noqa: E402
 from planner.hands.collision import fingertip_clearances, link_clearances  # noqa: E402
 from planner.hands.description import builtin_hands, load_hand  # noqa: E402
 from planner.physics.decompose import convex_pieces  # noqa: E402
-from planner.physics.scene import build_scene, penetrations  # noqa: E402
+from planner.physics.penetrations import penetrations  # noqa: E402
+from planner.physics.scene import build_scene  # noqa: E402
 from planner.plan import PlanOptions, plan  # noqa: E402
 from planner.taking import verification  # noqa: E402
 

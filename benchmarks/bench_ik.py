@@ -1,4 +1,5 @@
-"""Benchmark the batched inverse kinematics of :mod:`planner.hands.ik` (three-finger hand).
+"""Benchmark the batched inverse kinematics of :mod:`planner.hands.ik` and
+:mod:`planner.hands.ik_palm_free` (three-finger hand).
 
 One process, pinned to one core (``os.sched_setaffinity``) with one BLAS thread, runs:
 
@@ -38,12 +39,9 @@ from machine import cpu_model  # noqa: E402  (benchmarks/machine.py, beside this
 from scipy.optimize import least_squares  # noqa: E402
 
 from planner.hands.description import load_hand  # noqa: E402
-from planner.hands.ik import (  # noqa: E402
-    fingertip_targets,
-    joint_limits,
-    solve_ik,
-    solve_ik_palm_free,
-)
+from planner.hands.ik import solve_ik  # noqa: E402
+from planner.hands.ik_palm_free import solve_ik_palm_free  # noqa: E402
+from planner.hands.ik_solver import fingertip_targets, joint_limits  # noqa: E402
 from planner.hands.kinematics import (  # noqa: E402
     finger_slices,
     forward_kinematics,

@@ -70,7 +70,7 @@ from planner.grasp import force_closure, grasp_map, primitive_contact_forces  # 
 from planner.grasp_scores import effective_mu  # noqa: E402
 from planner.hands.collision import in_collision  # noqa: E402
 from planner.hands.description import load_hand  # noqa: E402
-from planner.hands.ik import solve_ik_palm_free  # noqa: E402
+from planner.hands.ik_palm_free import solve_ik_palm_free  # noqa: E402
 from planner.object_model import prepare_object  # noqa: E402
 from planner.plan import PlanOptions, is_valid, make_grasp, plan  # noqa: E402
 from planner.problem import planning_problem  # noqa: E402

@@ -43,7 +43,7 @@ from scipy.spatial import cKDTree  # noqa: E402
 from planner.geometry.mesh import load_mesh  # noqa: E402
 from planner.hands import collision, shapes  # noqa: E402
 from planner.hands.description import load_hand  # noqa: E402
-from planner.hands.ik import joint_limits  # noqa: E402
+from planner.hands.ik_solver import joint_limits  # noqa: E402
 
 
 def baseline_mesh_points(shape, spacing: float) -> np.ndarray:

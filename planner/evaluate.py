@@ -64,7 +64,7 @@ from planner.contacts import ContactModel, contact_frames, contact_model
 from planner.errors import InputError
 from planner.grasp import force_closure, grasp_map, is_manipulable, primitive_contact_forces
 from planner.hands.description import HandError, hand_from_dict, load_hand
-from planner.hands.ik import joint_limits
+from planner.hands.ik_solver import joint_limits
 from planner.hands.kinematics import forward_kinematics, hand_jacobian_from_object, joint_values
 from planner.hands.model import Hand
 from planner.limits import (

@@ -61,7 +61,9 @@ from planner.contacts import wrench_basis
 from planner.geometry.distance import closest_surface_points
 from planner.geometry.surface import outward_face_normals
 from planner.grasp_scores import grasp_matrices, grasp_measures
-from planner.hands.ik import joint_limits, solve_ik, solve_ik_palm_free
+from planner.hands.ik import solve_ik
+from planner.hands.ik_palm_free import solve_ik_palm_free
+from planner.hands.ik_solver import joint_limits
 from planner.hands.kinematics import finger_columns
 from planner.lifted import (
     LiftedMeasure,

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.hands.ik import joint_limits
+from planner.hands.ik_solver import joint_limits
 from planner.hands.kinematics import forward_kinematics
 from planner.hands.model import Hand
 from planner.object_model import ObjectModel

@@ -176,9 +176,11 @@ _SCENES: LRU[tuple] = LRU(8)
 
 def self_penetration(hand: Hand, q: np.ndarray) -> float:
     """The deepest overlap (m) of two hand parts that may collide (fingers with each other and
-    with the palm), from MuJoCo's exact distances (:func:`planner.physics.scene.penetrations`)
-    in a hand-only scene built once per hand."""
-    from planner.physics.scene import build_scene, penetrations
+    with the palm), from MuJoCo's exact distances
+    (:func:`planner.physics.penetrations.penetrations`) in a hand-only scene built once per
+    hand."""
+    from planner.physics.penetrations import penetrations
+    from planner.physics.scene import build_scene
 
     key = id(hand)
     entry = _SCENES.get(key)

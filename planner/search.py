@@ -27,9 +27,9 @@ This is Section 3.1's procedure (1)-(3) on a real mesh
    :math:`\epsilon_{L1} > 0` for the linearised cones, batched
    (:func:`planner.quality.epsilon_l1`).
 3. **Postures.** Inverse kinematics with the palm free
-   (:func:`planner.hands.ik.solve_ik_palm_free`), started from the rigid fit (Kabsch) of the
-   rest fingertip centres onto the targets; postures whose links or palm come closer to the
-   object than the clearance, or whose fingertip sinks into it, are dropped (exact signed
+   (:func:`planner.hands.ik_palm_free.solve_ik_palm_free`), started from the rigid fit (Kabsch)
+   of the rest fingertip centres onto the targets; postures whose links or palm come closer to
+   the object than the clearance, or whose fingertip sinks into it, are dropped (exact signed
    distances, :mod:`planner.geometry.distance`).
 4. **Scores.** G (2.2-4), J_h (2.2-10), the task measures of Definitions 3-5 and 3-6 (or the
    min-max (3.1-4), (3.1-5), the volume measures, or the classic epsilon) and PM (3.1-6), for
@@ -50,7 +50,7 @@ import numpy as np
 from planner.contacts import contact_model
 from planner.hands.collision import _all_capsules as _capsules
 from planner.hands.collision import fingertip_clearances, link_clearances
-from planner.hands.ik import joint_limits
+from planner.hands.ik_solver import joint_limits
 from planner.hands.kinematics import forward_kinematics
 from planner.hands.model import Hand
 from planner.hands.shapes import SCREEN_SHAPE_SPACING

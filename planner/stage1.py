@@ -18,7 +18,9 @@ import scipy.linalg
 
 from planner.errors import InputError
 from planner.grasp_scores import closure_epsilon, effective_mu
-from planner.hands.ik import joint_limits, solve_ik, solve_ik_palm_free
+from planner.hands.ik import solve_ik
+from planner.hands.ik_palm_free import solve_ik_palm_free
+from planner.hands.ik_solver import joint_limits
 from planner.hands.kinematics import forward_kinematics
 from planner.limits import MAX_LENGTH, check_array, check_grasp_size
 from planner.options import ObjectMotion

@@ -11,7 +11,7 @@ For a grasp found by the planner (contacts, posture ``q``, object pose ``X_PO``)
    limits.
 2. **Squeeze** (:func:`planner.forces.squeeze_targets`). A position-controlled hand produces
    the squeeze torque :math:`J_h^T x_0` with the targets :math:`q + K_p^{-1} J_h^T x_0`, for
-   each joint's gain ``kp`` (the file's, else :data:`planner.physics.scene.DEFAULT_KP`).
+   each joint's gain ``kp`` (the file's, else :data:`planner.physics.hand_mjcf.DEFAULT_KP`).
 3. **Pre-grasp** posture: every fingertip backed off its contact along the outward normal by
    :data:`PREGRASP_CLEARANCES`, by inverse kinematics started at ``q`` (the palm fixed); near
    the joint limits, where no exact back-off exists, the nearest posture within the limits
@@ -32,9 +32,10 @@ import numpy as np
 
 from planner.forces import GraspForces, grasp_forces, squeeze_targets, weight_loads
 from planner.hands.collision import fingertip_clearances
-from planner.hands.ik import joint_limits, solve_ik
+from planner.hands.ik import solve_ik
+from planner.hands.ik_solver import joint_limits
 from planner.hands.model import Hand
-from planner.physics.scene import joint_gains
+from planner.physics.hand_mjcf import joint_gains
 from planner.tolerances import SQUEEZE_LIMIT_TOL as LIMIT_TOL
 
 __all__ = [

@@ -13,7 +13,7 @@ from planner.hands.description_writer import hand_to_dict
 from planner.hands.kinematics import coupled_values, forward_kinematics, joint_frames
 from planner.hands.model import CouplingError, Finger, Fingertip, Hand, Joint, Mimic, Shape
 from planner.hands.shapes import covering_radius, shape_surface_points
-from planner.physics.scene import hand_mjcf
+from planner.physics.hand_mjcf import hand_mjcf
 from planner.transforms import rotation_about, se3
 from tests.test_hand_import import (
     FK_TOL,

@@ -85,7 +85,7 @@ def _with_kp(hand, factor):
     """The hand with every servo gain scaled by ``factor``."""
     from dataclasses import replace
 
-    from planner.physics.scene import joint_gains
+    from planner.physics.hand_mjcf import joint_gains
 
     gains = iter(joint_gains(hand) * factor)
     fingers = []
@@ -99,7 +99,7 @@ def _with_kp(hand, factor):
 
 def test_a_squeeze_beyond_the_servo_range_is_not_holdable():
     from planner.hands.description import load_hand
-    from planner.hands.ik import joint_limits
+    from planner.hands.ik_solver import joint_limits
     from planner.plan import PlanOptions, plan
     from planner.taking import taking
 
@@ -146,7 +146,8 @@ def test_a_grasp_near_its_joint_limits_gets_the_nearest_open_posture_within_them
     that clears the object, with the clearance measured."""
     from planner.hands.collision import fingertip_clearances
     from planner.hands.description import load_hand
-    from planner.hands.ik import joint_limits, solve_ik
+    from planner.hands.ik import solve_ik
+    from planner.hands.ik_solver import joint_limits
     from planner.plan import PlanOptions, plan
     from planner.taking import MIN_PREGRASP_CLEARANCE, PREGRASP_CLEARANCES
 

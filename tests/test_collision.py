@@ -136,7 +136,7 @@ def test_a_screening_decides_every_posture_as_the_exact_clearances_do():
 def _random_postures(hand, count: int, seed: int, height: float):
     """Random postures within the limits and object poses scattered 3 cm around ``height``
     along the palm's z: some postures inside the object, some clear of it."""
-    from planner.hands.ik import joint_limits
+    from planner.hands.ik_solver import joint_limits
 
     rng = np.random.default_rng(seed)
     lower, upper = joint_limits(hand)

@@ -26,7 +26,9 @@ from planner.control.dynamics import hand_dynamics
 from planner.grasp import wrench_basis
 from planner.hands.description import HandError, hand_from_dict
 from planner.hands.description_writer import hand_to_dict
-from planner.hands.ik import _groups, joint_limits, solve_ik, solve_ik_palm_free
+from planner.hands.ik import _groups, solve_ik
+from planner.hands.ik_palm_free import solve_ik_palm_free
+from planner.hands.ik_solver import joint_limits
 from planner.hands.kinematics import (
     coupled_values,
     finger_columns,

@@ -15,7 +15,7 @@ from planner.evaluate import evaluate_grasp
 from planner.grasp import primitive_contact_forces
 from planner.hands.description import load_hand
 from planner.hands.description_writer import hand_to_dict
-from planner.hands.ik import joint_limits
+from planner.hands.ik_solver import joint_limits
 from planner.hands.kinematics import forward_kinematics
 from planner.plan import PlanOptions, plan
 from planner.quality import epsilon_l1, hull_volume, task_wrench_cone_scale

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from planner.hands import vendor
-from planner.hands.ik import joint_limits
+from planner.hands.ik_solver import joint_limits
 from planner.hands.importing import HandImportError
 from planner.hands.kinematics import (
     coupled_values,

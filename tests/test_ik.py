@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from planner.hands.description import builtin_hands, load_hand
-from planner.hands.ik import fingertip_targets, joint_limits, solve_ik, solve_ik_palm_free
+from planner.hands.ik import solve_ik
+from planner.hands.ik_palm_free import solve_ik_palm_free
+from planner.hands.ik_solver import fingertip_targets, joint_limits
 from planner.hands.kinematics import forward_kinematics
 from tests.conftest import random_rotation
 

@@ -8,7 +8,7 @@ import pytest
 from planner.contacts import contact_frames
 from planner.grasp import hand_jacobian
 from planner.hands.description import builtin_hands, load_hand
-from planner.hands.ik import joint_limits
+from planner.hands.ik_solver import joint_limits
 from planner.hands.kinematics import (
     PLANAR_ROWS,
     contact_jacobians,

@@ -13,7 +13,7 @@ from planner.evaluate import evaluate_grasp
 from planner.grasp_scores import primitive_wrenches
 from planner.hands.description import HandError, hand_from_dict, load_hand
 from planner.hands.description_writer import hand_to_dict
-from planner.hands.ik import joint_limits
+from planner.hands.ik_solver import joint_limits
 from planner.hands.kinematics import coupled_values, forward_kinematics, tip_jacobian
 from planner.hands.model import Mimic
 from planner.physics.scene import build_scene

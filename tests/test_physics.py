@@ -12,21 +12,17 @@ import trimesh
 from planner.geometry.body import body_frame, mesh_in_body_frame
 from planner.geometry.mesh import load_mesh
 from planner.hands.description import load_hand
-from planner.hands.ik import joint_limits
+from planner.hands.ik_solver import joint_limits
 from planner.hands.kinematics import forward_kinematics, joint_frames
 from planner.hands.model import Capsule, Finger, Fingertip, Hand, Joint, Shape
 from planner.physics import decompose
 from planner.physics import verify as verify_module
 from planner.physics.decompose import convex_pieces, is_convex
+from planner.physics.hand_mjcf import STABILITY, hand_mjcf, joint_gains
+from planner.physics.penetrations import penetrations
 from planner.physics.postures import grip_force, squeeze_posture
 from planner.physics.protocols import GRAVITY, PROTOCOLS, protocol
-from planner.physics.scene import (
-    STABILITY,
-    build_scene,
-    hand_mjcf,
-    joint_gains,
-    penetrations,
-)
+from planner.physics.scene import build_scene
 from planner.physics.verify import verify_grasp
 from planner.plan import PlanOptions, plan
 from planner.tasks import get_task

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from planner import stage1
-from planner.hands.ik import joint_limits
+from planner.hands.ik_solver import joint_limits
 from planner.hands.kinematics import forward_kinematics
 from planner.plan import PlanOptions
 from planner.posture_sampling import CURLS, posture_contact_sets

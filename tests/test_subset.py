@@ -30,7 +30,7 @@ from planner.evaluate import evaluate_grasp, plan_evaluation_input
 from planner.export import joint_state, moveit_grasp
 from planner.hands.description import hand_from_dict, load_hand
 from planner.hands.description_writer import hand_to_dict
-from planner.hands.ik import joint_limits
+from planner.hands.ik_solver import joint_limits
 from planner.hands.kinematics import forward_kinematics, joint_frames
 from planner.hands.model import Shape
 from planner.hands.subset import (
@@ -312,7 +312,7 @@ def test_allegro_with_three_fingers_finds_a_grasp_that_holds(ycb_id):
     from planner.geometry.ycb import fetch_ycb
     from planner.hands.catalogue import vendor_hand
     from planner.hands.vendor import fetch_vendor_models
-    from planner.physics.scene import penetrations
+    from planner.physics.penetrations import penetrations
 
     fetch_ycb()
     fetch_vendor_models()  # into the same cache as the YCB meshes (at once when fetched)

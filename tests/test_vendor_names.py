@@ -525,7 +525,8 @@ def test_leap_plans_on_a_ycb_object_without_penetrating_it(vendor_cache, monkeyp
     side); then the test is an expected failure naming the reason the plan gives."""
     from planner.geometry.mesh import load_mesh
     from planner.physics.decompose import convex_pieces
-    from planner.physics.scene import build_scene, penetrations
+    from planner.physics.penetrations import penetrations
+    from planner.physics.scene import build_scene
     from planner.plan import PlanOptions, plan
     from tests.test_plan_ycb import recheck_grasp
 

@@ -39,7 +39,7 @@ def _hands(args: argparse.Namespace) -> int | None:
         _print_json(hand_summary(hand))
         return None
     if args.action == "export":
-        from planner.physics.scene import hand_mjcf
+        from planner.physics.hand_mjcf import hand_mjcf
 
         if not args.mjcf:
             raise UsageError("hands export: give --mjcf FILE.xml (the MJCF to write)")

@@ -242,7 +242,7 @@ def hand_from_mjcf(
 
 def _excludes(tree: _BodyTree, frames: dict, fingers: list[Finger]) -> list[list[str]]:
     """The file's ``<exclude>`` body pairs, as pairs of the generated scene's bodies
-    (:mod:`planner.physics.scene`: ``palm`` and ``<finger>/<joint>``), for the hand's bodies
+    (:mod:`planner.physics.hand_mjcf`: ``palm`` and ``<finger>/<joint>``), for the hand's bodies
     on different fingers or a finger and the palm."""
 
     def generated(body: str) -> str | None:

@@ -11,7 +11,7 @@ For a surface sampled with covering radius :math:`\rho` (every surface point lie
 :math:`\rho` of a sample), the signed distance of the object is 1-Lipschitz, so the smallest
 clearance over the samples exceeds the shape's true clearance by at most :math:`\rho`
 (:func:`covering_radius`). The planner's final check does not rely on this bound: it uses
-MuJoCo's exact distances (:mod:`planner.physics.scene`).
+MuJoCo's exact distances (:mod:`planner.physics.penetrations`).
 """
 
 from __future__ import annotations

@@ -50,7 +50,7 @@ from dataclasses import replace
 import numpy as np
 
 from planner.errors import InputError
-from planner.hands.ik import joint_limits
+from planner.hands.ik_solver import joint_limits
 from planner.hands.kinematics import (
     _motion,
     coupled_values,
@@ -109,7 +109,7 @@ def thumb_of(hand: Hand) -> int | None:
 
 def idle_posture(hand: Hand, kind: str = DEFAULT_IDLE) -> np.ndarray:
     """Joint values (m,) of ``hand`` at the idle posture ``kind`` (module docstring), within
-    :func:`planner.hands.ik.joint_limits` (which keep coupled joints within theirs)."""
+    :func:`planner.hands.ik_solver.joint_limits` (which keep coupled joints within theirs)."""
     if kind not in IDLE_POSTURES:
         raise InputError(f"idle: unknown posture {kind!r}; allowed: {', '.join(IDLE_POSTURES)}")
     lo, hi = joint_limits(hand)
@@ -125,7 +125,8 @@ def _tucked(hand: Hand, active: tuple[str, ...]) -> np.ndarray:
     :data:`TUCK_STEPS` of the way from straight) while every idle part keeps
     :data:`TUCK_CLEARANCE` from the palm and the other idle fingers (MuJoCo's distances):
     fully curled, an Allegro fingertip sits 4 mm (the thumb's 22 mm) inside the palm."""
-    from planner.physics.scene import build_scene, penetrations
+    from planner.physics.penetrations import penetrations
+    from planner.physics.scene import build_scene
 
     straight, curled = idle_posture(hand, "straight"), idle_posture(hand, "tucked")
     for t in TUCK_STEPS:

@@ -23,7 +23,7 @@ from planner.errors import InputError
 from planner.forces import squeeze_targets
 from planner.grasp import force_closure, primitive_contact_forces
 from planner.hands.model import Hand
-from planner.physics.scene import joint_gains
+from planner.physics.hand_mjcf import joint_gains
 
 __all__ = ["grip_force", "normal_rows", "squeeze_posture"]
 
@@ -59,7 +59,7 @@ def squeeze_posture(
     x : array_like, shape (n,)
         Contact forces on the object (N, N m).
     kp : array_like, shape (m,), optional
-        Servo gains; default :func:`planner.physics.scene.joint_gains`.
+        Servo gains; default :func:`planner.physics.hand_mjcf.joint_gains`.
 
     Returns
     -------

@@ -18,7 +18,7 @@ object or itself by more than 1 cm at the grasp posture fails before simulating.
 The durations of the two closing ramps (pre-grasp to grasp, grasp to squeeze) are not given
 by the published description; ours are :data:`APPROACH_DURATION` and
 :data:`SQUEEZE_DURATION`, long against the servo's time constant (about 0.02 s with the
-default gains of :mod:`planner.physics.scene`) so that each ramp ends near equilibrium.
+default gains of :mod:`planner.physics.hand_mjcf`) so that each ramp ends near equilibrium.
 """
 
 from __future__ import annotations

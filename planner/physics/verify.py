@@ -5,9 +5,9 @@ generated model with its palm fixed at the world origin, the object as a free bo
 pieces at ``X_PO``), then:
 
 1. **Initial penetration.** The exact signed distances at the grasp posture
-   (:func:`planner.physics.scene.penetrations`): a hand body deeper in the object, or two hand
-   geoms deeper in each other, than the protocol's ``max_penetration`` fail the grasp without
-   simulating. The pre-grasp posture, where the simulation starts, is held to the same limit
+   (:func:`planner.physics.penetrations.penetrations`): a hand body deeper in the object, or
+   two hand geoms deeper in each other, than the protocol's ``max_penetration`` fail the grasp
+   without simulating. The pre-grasp posture, where the simulation starts, is held to the same limit
    (a hand starting deep in the object or in itself is thrown apart by the contact solver).
    Pre-grasp and grasp joint values must lie within the joint limits (InputError otherwise).
 2. **Closing.** From rest at the pre-grasp posture (servo targets = pre-grasp, no applied
@@ -44,12 +44,13 @@ import trimesh
 
 from planner.errors import InputError
 from planner.geometry.body import body_frame
-from planner.hands.ik import joint_limits
+from planner.hands.ik_solver import joint_limits
 from planner.hands.model import Hand
 from planner.physics.decompose import convex_pieces
+from planner.physics.penetrations import Penetrations, penetrations
 from planner.physics.protocols import Protocol
 from planner.physics.protocols import protocol as get_protocol
-from planner.physics.scene import Penetrations, Scene, build_scene, penetrations
+from planner.physics.scene import Scene, build_scene
 from planner.tolerances import POSTURE_LIMIT_TOL as LIMIT_TOL
 
 __all__ = ["DIRECTIONS", "DirectionResult", "Verification", "verify_grasp"]

@@ -17,9 +17,9 @@ from api.docs import install_docs
 from api.errors import PROBLEM_JSON, install_error_handlers, require_api_key
 from api.jobs import JobRunner
 from api.metrics import Metrics, MetricsMiddleware
+from api.plan_runner import claim_owner, fail_orphaned_plans, prune_plans, release_owner
 from api.pool import WorkerPool
 from api.routers import evaluations, hands, health, jobs, meshes, plans, tasks
-from api.routers.plans import claim_owner, fail_orphaned_plans, prune_plans, release_owner
 from api.settings import Settings, setting_warnings, store_line
 from api.store import Store
 from api.web import install_web

@@ -30,7 +30,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from api.errors import PayloadTooLarge
-from api.models import JobOptionsModel
+from api.models.options import JobOptionsModel
 from api.resolve import in_options, job_error, job_hand, job_mesh, job_task, resolve_hand
 from api.settings import Settings
 from api.store import Store, try_lock

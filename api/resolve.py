@@ -1,8 +1,9 @@
 """Every reference a request makes (a mesh, a hand, a task), resolved here and only here.
 
 A reference is checked twice: its syntax by the request models (:data:`MESH_REFERENCE`,
-:data:`HAND_REFERENCE`, :data:`TASK_REFERENCE`, used by :mod:`api.models`), and what it names
-by one function per kind of reference and per consumer:
+:data:`HAND_REFERENCE`, :data:`TASK_REFERENCE`, used by :mod:`api.models.inline` and
+:mod:`api.models.plans`), and what it names by one function per kind of reference and per
+consumer:
 
 - for a plan, an evaluation or a drawing (``POST /v1/plans``, ``POST /v1/evaluations``, the
   plan's pictures), the planner's objects: :func:`resolve_mesh`, :func:`resolve_hand`,

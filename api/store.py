@@ -12,7 +12,7 @@ result), ``failed`` (its ``error``, the problem a synchronous call would have an
 ``cancelled`` (``DELETE /v1/plans/{id}`` while it was queued or running; :meth:`Store.cancel_plan`:
 the status is a text column, so that state needed no schema step). The
 process that runs a plan names itself its ``owner``; a plan whose owner is gone is failed at
-the next startup (:func:`api.routers.plans.fail_orphaned_plans`).
+the next startup (:func:`api.plan_runner.fail_orphaned_plans`).
 
 Plans can be deleted and are pruned (:meth:`Store.prune_plans`: the oldest beyond a count, those
 older than a retention); nothing else refers to a plan (a job records its items' results in
@@ -399,7 +399,7 @@ class Store:
     def cancel_plan(self, plan_id: str) -> bool:
         """queued/running -> cancelled (its latest progress kept); False when it is finished
         already. The plan's runner sees it at its next progress report
-        (:class:`api.routers.plans.ProgressWriter`) and stops."""
+        (:class:`api.plan_runner.ProgressWriter`) and stops."""
         return self._update_plan(plan_id, PLAN_ACTIVE, status="cancelled", finished=time.time())
 
     def plan_status(self, plan_id: str) -> str | None:

@@ -6,11 +6,11 @@ field's metadata (:func:`option`); :func:`option_specs` reads them back as
 :class:`OptionSpec` rows, and every entry point derives its options from those rows: the
 ``grasp-planner plan`` flags (:mod:`planner.cli`), the option fields a batch manifest allows
 (:mod:`planner.batch`) and the service's ``PlanOptionsModel`` and ``JobOptionsModel``
-(``api/models.py``). The two fields that are Python objects (``contacts``, ``motion``) are
-marked :data:`PYTHON_ONLY` and appear in no table.
+(``api/models/options.py``). The two fields that are Python objects (``contacts``,
+``motion``) are marked :data:`PYTHON_ONLY` and appear in no table.
 
 The bounds are those :func:`planner.plan.check_inputs` enforces (tests check the two agree);
-a service may bound an option more tightly (``api/models.py``, ``SERVICE_MAXIMA``).
+a service may bound an option more tightly (``api/models/options.py``, ``SERVICE_MAXIMA``).
 
 This module imports only light modules, so that the command line builds its parser without
 loading the planner.

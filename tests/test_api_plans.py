@@ -700,12 +700,12 @@ class HeldPlanner:
     the real ``planner.plan.plan``, its progress passed on first (so the store has it)."""
 
     def __init__(self, monkeypatch, *stages: str):
-        import api.routers.plans as routes
+        import api.plan_runner as runner
 
         self.reached = {stage: threading.Event() for stage in stages}
         self.release = {stage: threading.Event() for stage in stages}
-        self._real = routes.plan
-        monkeypatch.setattr(routes, "plan", self)
+        self._real = runner.plan
+        monkeypatch.setattr(runner, "plan", self)
 
     def __call__(self, *args, progress=None, **kwargs):
         def report(update: dict) -> None:
@@ -871,7 +871,7 @@ def test_a_restart_fails_the_plans_left_queued_or_running(tmp_path, monkeypatch)
 
 def test_a_restart_keeps_the_plans_of_a_process_still_running(tmp_path):
     """Processes share the store: only the plans whose owner's lock is free are failed."""
-    from api.routers.plans import QUEUED, claim_owner, release_owner
+    from api.plan_runner import QUEUED, claim_owner, release_owner
 
     store = Store(tmp_path / "store")
     alive, lock = claim_owner(store)
@@ -890,7 +890,7 @@ def test_a_restart_keeps_the_plans_of_a_process_still_running(tmp_path):
 def running_plan(tmp_path):
     """A store holding plan "p", running, and a progress writer for it on a settable clock:
     yields (store, writer, now), ``now[0]`` the clock's time."""
-    from api.routers.plans import QUEUED, ProgressWriter
+    from api.plan_runner import QUEUED, ProgressWriter
 
     store = Store(tmp_path / "store")
     try:
@@ -903,7 +903,7 @@ def running_plan(tmp_path):
 
 
 def test_progress_is_written_at_most_every_interval_but_each_new_stage_at_once(tmp_path):
-    from api.routers.plans import QUEUED
+    from api.plan_runner import QUEUED
 
     with running_plan(tmp_path) as (store, writer, now):
 
@@ -1080,7 +1080,7 @@ def test_a_queued_plan_cancelled_never_runs(tmp_path, monkeypatch):
 
 
 def test_a_running_plan_cancelled_stops_at_its_next_progress_report(tmp_path, monkeypatch):
-    from api.routers.plans import CANCELLED, PlanCancelled
+    from api.plan_runner import CANCELLED, PlanCancelled
 
     held = EndedPlanner(monkeypatch, "candidates")
     with make_client(tmp_path) as c:
@@ -1115,7 +1115,7 @@ def test_cancelling_an_unknown_plan_is_404(client):
 
 
 def test_a_plan_cancelled_by_another_process_stops_at_its_next_progress_write(tmp_path):
-    from api.routers.plans import PlanCancelled
+    from api.plan_runner import PlanCancelled
 
     with running_plan(tmp_path) as (store, writer, now):
         writer({"stage": "candidates", "done": 0, "total": 10, "elapsed_s": 0.0})

@@ -26,7 +26,8 @@ from tests.test_quality import minkowski_epsilon
 
 ROOT = Path(__file__).resolve().parents[1]
 BOX_POSTURE = json.loads((ROOT / "docs/examples/posture_three_finger.json").read_text())
-"""A real grasp: the best of a plan of the three-finger hand on sample:box (api/models.py)."""
+"""A real grasp: the best of a plan of the three-finger hand on sample:box
+(api/models/evaluations.py)."""
 
 
 def sphere_grasp(seed=3, k=3):

@@ -16,15 +16,14 @@ from dataclasses import dataclass, field, fields
 
 import pytest
 
-from api.models import (
+from api.models.options import (
     JOB_ONLY_OPTIONS,
     SERVICE_MAXIMA,
     JobOptionsModel,
     PlanOptionsModel,
-    PlanRecord,
-    PlanRequest,
 )
-from api.routers.plans import done_record
+from api.models.plans import PlanRecord, PlanRequest
+from api.plan_runner import done_record
 from planner import cli
 from planner.batch import OPTION_FIELDS, ManifestError, load_manifest
 from planner.commands.planning import _plan

@@ -27,7 +27,7 @@ import httpx
 import trimesh
 from scipy.spatial import cKDTree
 
-from api.models import PlanOptionsModel
+from api.models.options import PlanOptionsModel
 from api.store import Store
 from api.view import prepare_plan
 from api.web import PAGE_FOLDER
@@ -629,7 +629,7 @@ def test_the_page_offers_every_plan_option_of_the_api(browser, server):
     page.tab.click("#plan-button")
     page.tab.wait_for_function("document.getElementById('error').textContent === 'seen'")
     assert sent["options"] == {**sent["options"], **FAST, **chosen}
-    from api.models import PlanRequest
+    from api.models.plans import PlanRequest
 
     PlanRequest.model_validate(sent)  # what the API takes
     page.tab.close()

@@ -6,7 +6,8 @@ from typing import Any
 
 from fastapi import APIRouter
 
-from api.models import EvaluationRequest, EvaluationResult, Problem
+from api.models.common import Problem
+from api.models.evaluations import EvaluationRequest, EvaluationResult
 from api.pool import PoolDep
 from api.resolve import resolve_hand
 from api.settings import SettingsDep

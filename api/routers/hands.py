@@ -26,7 +26,8 @@ from fastapi.responses import JSONResponse
 
 from api.archives import extract_archive, member_path, remove_tree
 from api.errors import InvalidArchive, NotFound, PayloadTooLarge, UnsupportedMediaType
-from api.models import HandInfo, HandList, HandRecord, HandSummary, Problem
+from api.models.common import Problem
+from api.models.resources import HandInfo, HandList, HandRecord, HandSummary
 from api.pool import PoolDep
 from api.resolve import description_hand, unknown_hand
 from api.settings import Settings, SettingsDep

@@ -15,7 +15,8 @@ from fastapi.responses import JSONResponse, Response
 
 from api.errors import Conflict, NotFound
 from api.jobs import job_view, resolve_manifest
-from api.models import JobCreated, JobList, JobManifest, JobRecord, Problem
+from api.models.common import Problem
+from api.models.jobs import JobCreated, JobList, JobManifest, JobRecord
 from api.settings import SettingsDep
 from api.store import Store, StoreDep
 

@@ -10,7 +10,8 @@ from fastapi import APIRouter, File, Form, Path, UploadFile
 from fastapi.responses import JSONResponse
 
 from api.errors import NotFound, PayloadTooLarge
-from api.models import MeshList, MeshRecord, Problem
+from api.models.common import Problem
+from api.models.resources import MeshList, MeshRecord
 from api.pool import PoolDep
 from api.settings import SettingsDep
 from api.store import Store, StoreDep

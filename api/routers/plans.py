@@ -2,498 +2,68 @@
 pool, as a mesh upload is parsed; a bad request is a 4xx problem), stores the plan ``queued``
 and answers 202 with its status and a Location; the plan then runs ``planner.plan.plan`` in the
 plan pool (its own, apart from the pool of evaluations: :mod:`api.pool`), ``running`` with its
-latest progress (:class:`ProgressWriter`), and ends ``done`` (the request and
+latest progress (:class:`api.plan_runner.ProgressWriter`), and ends ``done`` (the request and
 ``PlanResult.to_dict()`` stored) or ``failed`` (the problem a synchronous call would have
-answered). ``GET /v1/plans/{id}`` polls: a :class:`api.models.PlanStatus` until done, then the
-full record. ``POST /v1/plans?wait=true`` is the synchronous form: everything in the plan pool,
-201 with the full record. A plan left queued or running by a process that is gone (a restart, a
-crash) is failed at the next startup (:func:`fail_orphaned_plans`).
+answered). ``GET /v1/plans/{id}`` polls: a :class:`api.models.plans.PlanStatus` until done, then
+the full record. ``POST /v1/plans?wait=true`` is the synchronous form: everything in the plan
+pool, 201 with the full record. A plan left queued or running by a process that is gone (a
+restart, a crash) is failed at the next startup (:func:`api.plan_runner.fail_orphaned_plans`).
 
 The best grasp is drawn (PNG) or exported (GLB) on request by ``planner.render``, from the
-stored grasp, in the plan pool too, and the bytes are cached in the store (``rank=k``
-draws ``top[k]`` and ``render.png?grid=K`` the K best side by side, on every request).
-``GET /v1/plans`` lists the stored plans with their status, newest first;
+stored grasp, in the plan pool too (:mod:`api.plan_drawings`), and the bytes are cached in the
+store (``rank=k`` draws ``top[k]`` and ``render.png?grid=K`` the K best side by side, on every
+request). ``GET /v1/plans`` lists the stored plans with their status, newest first;
 ``DELETE /v1/plans/{id}`` cancels a queued or running plan (``cancelled``, 409 once it is
 finished): the store says so at once, and the running plan stops at its next progress report,
-where :class:`ProgressWriter` raises :class:`PlanCancelled` (in this process at once, from
-another process sharing the store at its next progress write); ``DELETE ...?purge=true``
-deletes a finished plan with its drawings (409 while it is queued or running); artifacts of a
-plan not done are 409 too; the settings ``max_plans`` and ``plan_retention_days`` prune the
-finished ones (:func:`prune_plans`).
+where :class:`api.plan_runner.ProgressWriter` raises :class:`api.plan_runner.PlanCancelled` (in
+this process at once, from another process sharing the store at its next progress write);
+``DELETE ...?purge=true`` deletes a finished plan with its drawings (409 while it is queued or
+running); artifacts of a plan not done are 409 too; the settings ``max_plans`` and
+``plan_retention_days`` prune the finished ones (:func:`api.plan_runner.prune_plans`).
 
-Only references or inline data reach the planner: an uploaded mesh id, ``sample:<name>`` or
-``ycb:<id>``, or an inline mesh file (base64), which is stored as an upload would be
-(:func:`api.routers.meshes.store_mesh`) and named by its id from then on; a built-in hand name,
-an uploaded hand id or an inline hand description (checked as ``POST /v1/hands`` checks one,
-:func:`api.routers.hands.description_hand`, so never one that imports a file); a library or
-custom task id or an inline task entry. A file path is refused by the request model (422), so
-no request makes the server read one of its files.
+Only references or inline data reach the planner (:mod:`api.plan_requests`): an uploaded mesh
+id, ``sample:<name>`` or ``ycb:<id>``, or an inline mesh file (base64), which is stored as an
+upload would be (:func:`api.routers.meshes.store_mesh`) and named by its id from then on; a
+built-in hand name, an uploaded hand id or an inline hand description (checked as
+``POST /v1/hands`` checks one, :func:`api.routers.hands.description_hand`, so never one that
+imports a file); a library or custom task id or an inline task entry. A file path is refused by
+the request model (422), so no request makes the server read one of its files.
 """
 
 from __future__ import annotations
 
-import base64
-import logging
-import math
-import tempfile
-import time
 import uuid
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import numpy as np
 from fastapi import APIRouter, Query, Request
 from fastapi import Path as PathParam
 from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, Field
 
-from api.errors import (
-    Conflict,
-    NotFound,
-    PayloadTooLarge,
-    PoolFull,
-    is_client_error,
-    problem_of,
-)
-from api.models import (
-    EvaluationResult,
-    InlineMesh,
-    MoveItGrasp,
-    PalmPose,
-    PlanRecord,
-    PlanRequest,
-    PlanStatus,
-    Problem,
-    RosJointState,
-)
+from api.errors import Conflict, NotFound, PoolFull
+from api.models.common import Problem
+from api.models.evaluations import EvaluationResult
+from api.models.exports import MoveItGrasp, PalmPose, RosJointState
+from api.models.inline import InlineMesh
+from api.models.plans import PlanRecord, PlanRequest, PlanStatus
+from api.plan_drawings import ARTIFACTS, GLB, PNG, _cached_kind, make_artifact
+from api.plan_requests import check_limits, decode_inline_mesh, prepare_plan
+from api.plan_runner import CANCELLED, QUEUED, done_record, make_plan, run_plan
 from api.pool import PlanPoolDep, PoolDep, WorkerPool
-from api.resolve import in_options, is_upload_id, resolve_hand, resolve_mesh, resolve_task
-from api.routers.meshes import store_mesh
+from api.resolve import resolve_hand, resolve_task
 from api.settings import Settings, SettingsDep
-from api.store import PLAN_ACTIVE, Store, StoreDep, try_lock
+from api.store import PLAN_ACTIVE, Store, StoreDep
 from planner.errors import InputError
 from planner.evaluate import DIMENSION_ALIAS, evaluate_grasp, plan_evaluation_input
 from planner.export import export
-from planner.geometry.body import body_frame, mesh_in_body_frame
-from planner.geometry.mesh import MeshError, ObjectMesh
-from planner.hands.model import Hand
-from planner.plan import PlanOptions, Progress, check_inputs, plan
-from planner.render.picture import MAX_GRID_PANELS, render_grid_png, render_png
-from planner.render.scene import grasp_scene, taking_overlays, write_scene
-from planner.results import grasp_caption, grid_count, plan_title
+from planner.render.picture import MAX_GRID_PANELS
+from planner.results import grid_count
 from planner.serialize import jsonable
-from planner.tasks import Task
 
 router = APIRouter(prefix="/plans", tags=["plans"])
-log = logging.getLogger("api")
 
-PNG = "image/png"
-GLB = "model/gltf-binary"
-ARTIFACTS = {"render_png": (PNG, ".png"), "scene_glb": (GLB, ".glb")}
-
-
-# --------------------------------------------------------------------------------------------
-# references -> planner objects (lookups only)
-# --------------------------------------------------------------------------------------------
-
-
-def decode_inline_mesh(mesh: InlineMesh, settings: Settings) -> bytes:
-    """The bytes of an inline mesh: base64 (whitespace ignored), at most MAX_UPLOAD_BYTES."""
-    text = "".join(mesh.data.split())
-    try:
-        content = base64.b64decode(text, validate=True)
-    except ValueError as exc:  # binascii.Error, or non-ASCII text
-        raise InputError(f"mesh.data: not valid base64 ({exc})") from None
-    if len(content) > settings.max_upload_bytes:
-        raise PayloadTooLarge(
-            f"mesh.data: the decoded mesh is {len(content)} bytes; it exceeds "
-            f"{settings.max_upload_bytes} bytes (GRASP_PLANNER_MAX_UPLOAD_BYTES)"
-        )
-    return content
-
-
-def store_inline_mesh(store: Store, settings: Settings, mesh: InlineMesh, content: bytes) -> str:
-    """Parse and store an inline mesh as an upload (``POST /v1/meshes``); its id."""
-    try:
-        record, _ = store_mesh(store, content, mesh.format, mesh.scale, None, settings.max_faces)
-    except MeshError as exc:  # named "<bytes>" by load_mesh, as an upload's summary is
-        raise MeshError(f"mesh.data: {str(exc).removeprefix('<bytes>: ')}") from None
-    return record["id"]
-
-
-def request_data(request: PlanRequest) -> dict[str, Any]:
-    """The request as stored: defaults filled in, inline hands and tasks as given."""
-    data = request.model_dump()
-    for field in ("mesh", "hand", "task"):
-        value = getattr(request, field)
-        if not isinstance(value, str | None):
-            data[field] = value.model_dump(exclude_unset=True)
-    return data
-
-
-def check_limits(request: PlanRequest, settings: Settings) -> None:
-    """The limits that depend on the settings (the fixed ones are in the model)."""
-    options = request.options
-    if options.time_budget > settings.max_plan_seconds:
-        raise InputError(
-            f"options.time_budget: at most {settings.max_plan_seconds:g} s on this server "
-            f"(GRASP_PLANNER_MAX_PLAN_SECONDS), got {options.time_budget:g}"
-        )
-    if options.candidates > settings.max_plan_candidates:
-        raise InputError(
-            f"options.candidates: at most {settings.max_plan_candidates} on this server "
-            f"(GRASP_PLANNER_MAX_PLAN_CANDIDATES), got {options.candidates}"
-        )
-
-
-# --------------------------------------------------------------------------------------------
-# jobs for the pool
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class PlanInputs:
-    """A request resolved and checked: what the planner is called with."""
-
-    data: dict[str, Any]
-    """The request as stored (an inline mesh named by its stored id)."""
-    obj: ObjectMesh
-    hand: Hand
-    task: Task | None
-    options: PlanOptions
-
-
-def prepare_plan(
-    store: Store, settings: Settings, request: PlanRequest, mesh_content: bytes | None = None
-) -> PlanInputs:
-    """Resolve the references and check everything the planner checks without a prepared
-    object (:func:`planner.plan.check_inputs`); a bad request raises here, as a 4xx. An inline
-    mesh (its decoded ``mesh_content``) is stored once the rest is known good, and the stored
-    request names its id."""
-    data = request_data(request)
-    hand = resolve_hand(store, data["hand"])
-    task = resolve_task(store, data["task"])
-    options = PlanOptions(**request.options.model_dump())
-    try:
-        check_inputs(hand, task, options, mesh=True)
-    except InputError as exc:
-        raise in_options(exc) from None
-    if isinstance(request.mesh, InlineMesh):
-        if mesh_content is None:
-            mesh_content = decode_inline_mesh(request.mesh, settings)
-        data["mesh"] = store_inline_mesh(store, settings, request.mesh, mesh_content)
-    obj = resolve_mesh(store, settings, data["mesh"])
-    return PlanInputs(data, obj, hand, task, options)
-
-
-def run_planner(inputs: PlanInputs, progress: Progress | None = None) -> dict[str, Any]:
-    """``planner.plan.plan(...).to_dict()`` of the inputs, naming the mesh as requested."""
-    result = plan(inputs.obj, inputs.hand, inputs.task, inputs.options, progress=progress)
-    data = result.to_dict()
-    # the planner names the source of its cached object model, which is the first mesh of
-    # the same geometry it prepared (an upload of sample:box's STL reports "sample:box")
-    data["mesh"] = inputs.data["mesh"]
-    return data
-
-
-def done_record(plan_id: str, request: dict[str, Any], result: dict[str, Any]) -> dict[str, Any]:
-    """The full record of a done plan, as ``GET /v1/plans/{id}`` answers it."""
-    return {"id": plan_id, "status": "done", "request": request, **result}
-
-
-def make_plan(
-    store: Store, settings: Settings, request: PlanRequest, mesh_content: bytes | None = None
-) -> dict[str, Any]:
-    """Resolve, plan, store (``?wait=true``, in the plan pool); the stored record."""
-    inputs = prepare_plan(store, settings, request, mesh_content)
-    result = run_planner(inputs)
-    plan_id = uuid.uuid4().hex
-    store.put_plan(plan_id, inputs.data, result)
-    prune_plans(store, settings)
-    return done_record(plan_id, inputs.data, result)
-
-
-# --------------------------------------------------------------------------------------------
-# plans run in the background: status, progress, restarts
-# --------------------------------------------------------------------------------------------
-
-QUEUED = {"stage": "queued", "done": 0, "total": 0, "elapsed_s": 0.0}
-"""The progress of a plan waiting for the plan pool."""
-PROGRESS_INTERVAL = 0.25
-"""Seconds between two progress writes of a plan at least (a new stage is written at once)."""
 RETRY_AFTER = "1"
 """The Retry-After (seconds) of a plan still queued or running."""
-RESTARTED = {
-    "type": "about:blank",
-    "title": "Service Unavailable",
-    "status": 503,
-    "detail": "the service restarted before the plan finished; post it again",
-}
-"""The error of a plan left queued or running by a process that is gone."""
-
-
-class PlanCancelled(Exception):
-    """Raised by a plan's progress callback once the plan is cancelled: it ends
-    ``planner.plan.plan``, which does not catch what its callback raises."""
-
-
-CANCELLED: set[str] = set()
-"""The plans this process was asked to cancel and may still be running (the fast path of
-:class:`ProgressWriter`; the store's status is the truth across processes)."""
-
-
-class ProgressWriter:
-    """The progress callback of one plan: keeps the latest report and writes it to the store
-    when its stage is new or ``interval`` seconds have passed since the last write (the final
-    report is stored with the result, so none is lost). A failing write (the store closed or
-    full) raises, which ends the plan (``planner.plan.plan`` does not catch it). A cancelled
-    plan (:data:`CANCELLED`, or a write the store refuses because the plan is no longer
-    running) raises :class:`PlanCancelled`.
-
-    Parameters
-    ----------
-    store, plan_id
-        Where the plan is kept.
-    interval
-        Seconds between writes at least.
-    clock
-        Monotonic seconds (a test's fake clock).
-    """
-
-    def __init__(
-        self, store: Store, plan_id: str, interval: float = PROGRESS_INTERVAL, clock=time.monotonic
-    ):
-        self.store, self.plan_id, self.interval, self.clock = store, plan_id, interval, clock
-        self.latest: dict[str, Any] | None = None
-        self.writes = 0
-        self._stage: str | None = None
-        self._written = -math.inf
-
-    def __call__(self, progress: dict[str, Any]) -> None:
-        if self.plan_id in CANCELLED:
-            raise PlanCancelled(self.plan_id)
-        self.latest = dict(progress)
-        now = self.clock()
-        if progress["stage"] != self._stage or now - self._written >= self.interval:
-            if not self.store.set_plan_progress(self.plan_id, self.latest):
-                raise PlanCancelled(self.plan_id)  # not running: cancelled by another process
-            self._stage, self._written = progress["stage"], now
-            self.writes += 1
-
-
-def run_plan(store: Store, settings: Settings, plan_id: str, inputs: PlanInputs) -> str:
-    """In the plan pool: queued -> running -> done (its result) or failed (the problem a
-    synchronous call would have answered; an unexpected error is logged as 500). The final
-    status, ``"cancelled"`` (before it started, or at a progress report), or ``"gone"`` when
-    the plan was no longer queued (failed by a restart) or could not be recorded (the store
-    closed under it)."""
-    try:
-        if not store.start_plan(plan_id):
-            return "cancelled" if store.plan_status(plan_id) == "cancelled" else "gone"
-        writer = ProgressWriter(store, plan_id)
-        try:
-            result = run_planner(inputs, writer)
-        except PlanCancelled:  # the store says cancelled already
-            log.info("plan %s: cancelled at %s", plan_id, writer.latest)
-            return "cancelled"
-        except Exception as error:  # recorded as the plan's error
-            if store.closed:
-                raise  # the service stopped under the plan (its progress could not be written)
-            if not is_client_error(error):  # a bug: its problem says only INTERNAL
-                log.exception("plan %s: unexpected error", plan_id)
-            store.fail_plan(plan_id, problem_of(error), writer.latest)
-            return "failed"
-        prune_plans(store, settings)  # first: a plan seen done has pruned the others
-        if not store.finish_plan(plan_id, result, writer.latest):  # cancelled after its last report
-            return "cancelled"
-        return "done"
-    except Exception:  # the store itself: nothing can record it; the next startup fails it
-        if store.closed:  # the service stopped under a running plan
-            log.warning("plan %s: the service stopped before it finished", plan_id)
-        else:
-            log.exception("plan %s: could not be recorded", plan_id)
-        return "gone"
-    finally:
-        CANCELLED.discard(plan_id)
-
-
-def owner_lock_path(store: Store, owner: str) -> Path:
-    """The file whose flock says the process that runs ``owner``'s plans is alive."""
-    return store.directory / "plan-owners" / f"{owner}.lock"
-
-
-def _lock_owner(store: Store, owner: str) -> Any:
-    """The owner's lock, open and held; None when another open file holds it."""
-    path = owner_lock_path(store, owner)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return try_lock(path)
-
-
-def claim_owner(store: Store) -> tuple[str, Any]:
-    """A new owner id for this process's plans and the open lock that keeps it alive."""
-    owner = uuid.uuid4().hex
-    return owner, _lock_owner(store, owner)
-
-
-def release_owner(store: Store, owner: str, lock: Any) -> None:
-    """Close the owner's lock and remove its file (its plans are orphans from now on)."""
-    if lock is not None:
-        lock.close()
-    owner_lock_path(store, owner).unlink(missing_ok=True)
-
-
-def fail_orphaned_plans(store: Store) -> int:
-    """Fail the plans left queued or running by a process that is gone (its owner lock is
-    free), with :data:`RESTARTED`; the plans of a live process sharing the store are kept.
-    The number failed."""
-    failed = 0
-    for owner in store.unfinished_plan_owners():
-        lock = None if owner is None else _lock_owner(store, owner)
-        if owner is not None and lock is None:  # held: its process still runs them
-            continue
-        failed += store.fail_plans_of(owner, RESTARTED)
-        if owner is not None:
-            release_owner(store, owner, lock)
-    return failed
-
-
-def prune_plans(store: Store, settings: Settings) -> int:
-    """Delete the stored plans beyond ``max_plans`` and older than ``plan_retention_days``
-    (after each stored plan and at startup); the number deleted."""
-    if settings.max_plans is None and settings.plan_retention_days is None:
-        return 0
-    return store.prune_plans(settings.max_plans, settings.plan_retention_days)
-
-
-def _ranked(result: dict[str, Any], rank: int) -> dict[str, Any]:
-    """The grasp ``top[rank]`` of a plan's result (rank 0: the best, ``grasp``)."""
-    return result["top"][rank] if result.get("top") else result["grasp"]
-
-
-def _drawing_args(
-    store: Store, settings: Settings, record: dict[str, Any], frame: str = "O", rank: int = 0
-) -> tuple:
-    """What ``planner.render`` draws, rebuilt from the stored plan: the object (in the mesh
-    file's frame M, upright as the file has it, or in its body frame O: the same mesh,
-    ``body_frame(obj, mass=stored mass)``), the hand and the grasp ``top[rank]`` (rank 0:
-    the best) in that frame."""
-    return _grid_args(store, settings, record, frame, [rank])[0]
-
-
-def _grid_args(
-    store: Store, settings: Settings, record: dict[str, Any], frame: str, ranks: list[int]
-) -> list[tuple]:
-    """:func:`_drawing_args` of each grasp ``top[rank]`` of ``ranks``, the mesh and the hand
-    resolved once."""
-    request, result = record["request"], record["result"]
-    obj = resolve_mesh(store, settings, request["mesh"])
-    hand = resolve_hand(store, request["hand"])
-    if frame == "M":
-        mesh, X_OF = obj.mesh, np.linalg.inv(np.asarray(result["X_MO"], dtype=float))
-    else:
-        mesh, X_OF = mesh_in_body_frame(obj, body_frame(obj, mass=result["mass"])), np.eye(4)
-    return [_grasp_args(mesh, hand, _ranked(result, rank), X_OF, frame) for rank in ranks]
-
-
-def _grasp_args(mesh, hand: Hand, grasp: dict[str, Any], X_OF: np.ndarray, frame: str) -> tuple:
-    """The positional arguments of ``planner.render`` for one stored grasp in ``frame``
-    (``X_OF`` the frame F in O)."""
-    contacts = grasp["contacts"]
-    X_PF = np.asarray(grasp["X_PO"], dtype=float) @ X_OF
-    return (
-        mesh,
-        hand,
-        np.asarray(grasp["q"], dtype=float),
-        X_PF,
-        np.array([c[f"point_{frame}"] for c in contacts], dtype=float),
-        np.array([c[f"normal_{frame}"] for c in contacts], dtype=float),
-        np.array([c["mu_e"] for c in contacts], dtype=float),
-    )
-
-
-def _mesh_label(store: Store, reference: str) -> str:
-    """How a picture names the mesh: an upload by its file name, else the reference."""
-    if is_upload_id(reference):
-        stored = store.get_mesh(reference)
-        if stored is not None and stored.get("filename"):
-            return str(stored["filename"])
-    return reference
-
-
-def _draw(
-    store: Store, settings: Settings, record: dict[str, Any], kind: str, frame: str, rank: int
-) -> bytes:
-    """The PNG (always in M) or the GLB (in ``frame``) of the plan's grasp ``top[rank]``."""
-    result, grasp = record["result"], _ranked(record["result"], rank)
-    _, suffix = ARTIFACTS[kind]
-    with tempfile.TemporaryDirectory(prefix="grasp-plan-") as folder:
-        path = Path(folder) / f"grasp{suffix}"
-        if kind == "render_png":  # upright, as the user's file stands the object
-            args = _drawing_args(store, settings, record, "M", rank)
-            mesh = _mesh_label(store, record["request"]["mesh"])
-            title = plan_title(result["hand"], mesh, result["task"], grasp["pm"])
-            render_png(path, *args, title=f"{title} (frame M)")
-        else:
-            args = _drawing_args(store, settings, record, frame, rank)
-            R = np.asarray(result["X_MO"], dtype=float)[:3, :3] if frame == "M" else None
-            overlays = taking_overlays(grasp.get("taking"), grasp["G"], len(grasp["contacts"]), R)
-            write_scene(path, grasp_scene(*args, **overlays))
-        return path.read_bytes()
-
-
-def _cached_kind(kind: str, frame: str, rank: int, grid: int | None = None) -> str | None:
-    """The store's column caching this drawing: only the default ones (the best grasp; the
-    GLB in O) are cached, the others (other ranks, frame M, grids) are drawn on every
-    request."""
-    default = rank == 0 and grid is None and (kind == "render_png" or frame == "O")
-    return kind if default else None
-
-
-def _draw_grid(store: Store, settings: Settings, record: dict[str, Any], grid: int) -> bytes:
-    """The PNG of the plan's ``grid`` best grasps, one panel each, in the mesh file's frame
-    M, titled by the plan (never an id) and each panel by its grasp's rank, PM, holdable and
-    verified."""
-    result = record["result"]
-    top = result.get("top") or [result["grasp"]]
-    args = _grid_args(store, settings, record, "M", list(range(grid)))
-    captions = [grasp_caption(k, g["pm"], g.get("taking")) for k, g in enumerate(top[:grid])]
-    mesh = _mesh_label(store, record["request"]["mesh"])
-    title = plan_title(result["hand"], mesh, result["task"], None)
-    with tempfile.TemporaryDirectory(prefix="grasp-plan-") as folder:
-        path = Path(folder) / "grid.png"
-        render_grid_png(path, args, titles=captions, title=f"{title} (frame M)")
-        return path.read_bytes()
-
-
-def make_artifact(
-    store: Store,
-    settings: Settings,
-    record: dict[str, Any],
-    kind: str,
-    frame: str = "O",
-    rank: int = 0,
-    grid: int | None = None,
-) -> bytes:
-    """The PNG or GLB of the plan's grasp ``top[rank]`` (the GLB in ``frame``), or the PNG
-    of its ``grid`` best grasps, from the store's cache when it is there
-    (:func:`_cached_kind`)."""
-    column = _cached_kind(kind, frame, rank, grid)
-    cached = None if column is None else store.get_plan_artifact(record["id"], column)
-    if cached is not None:
-        return cached
-    if grid is not None:
-        content = _draw_grid(store, settings, record, grid)
-    else:
-        content = _draw(store, settings, record, kind, frame, rank)
-    if column is not None:
-        store.put_plan_artifact(record["id"], column, content)
-    return content
-
-
-# --------------------------------------------------------------------------------------------
-# routes
-# --------------------------------------------------------------------------------------------
 
 PlanId = Annotated[str, PathParam(max_length=100, description="the id POST /v1/plans gave")]
 
@@ -536,7 +106,7 @@ def _with_grasp(store: Store, plan_id: str, purpose: str) -> dict[str, Any]:
 
 
 def status_body(record: dict[str, Any]) -> dict[str, Any]:
-    """A plan not done, as :class:`api.models.PlanStatus` (``error`` only when failed)."""
+    """A plan not done, as :class:`api.models.plans.PlanStatus` (``error`` only when failed)."""
     body = {key: record[key] for key in ("id", "status", "progress", "created")}
     body |= {"started": record["started"], "finished": record["finished"]}
     if record["status"] == "failed":

@@ -7,7 +7,8 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body, Path
 
 from api.errors import Conflict, NotFound
-from api.models import Problem, TaskInfo, TaskList
+from api.models.common import Problem
+from api.models.resources import TaskInfo, TaskList
 from api.store import StoreDep
 from planner.tasks import Task, task_from_dict, task_library
 

@@ -71,7 +71,8 @@ from api.pool import PlanPoolDep, PoolDep, WorkerPool
 from api.resolve import in_options, is_upload_id, resolve_hand, resolve_mesh, resolve_task
 from api.routers.meshes import store_mesh
 from api.settings import Settings, SettingsDep
-from api.store import PLAN_ACTIVE, Store, StoreDep, try_lock
+from api.store import Store, StoreDep, try_lock
+from api.store_plans import PLAN_ACTIVE
 from planner.errors import InputError
 from planner.evaluate import DIMENSION_ALIAS, evaluate_grasp, plan_evaluation_input
 from planner.export import export

@@ -52,7 +52,8 @@ from api.plan_runner import CANCELLED, QUEUED, done_record, make_plan, run_plan
 from api.pool import PlanPoolDep, PoolDep, WorkerPool
 from api.resolve import resolve_hand, resolve_task
 from api.settings import Settings, SettingsDep
-from api.store import PLAN_ACTIVE, Store, StoreDep
+from api.store import Store, StoreDep
+from api.store_plans import PLAN_ACTIVE
 from planner.errors import InputError
 from planner.evaluate import DIMENSION_ALIAS, evaluate_grasp, plan_evaluation_input
 from planner.export import export

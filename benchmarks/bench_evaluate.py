@@ -47,7 +47,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import planner.evaluate as evaluate  # noqa: E402
-import planner.quality as quality  # noqa: E402
+import planner.wrench_space as wrench_space  # noqa: E402
 from benchmarks.machine import cpu_model  # noqa: E402
 
 GRASPS = {
@@ -61,13 +61,15 @@ RTOL = 1e-12
 
 
 def baseline_epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> float:
-    """``planner.quality.epsilon_linf`` before issue 14's change (commit bcba342): every
+    """``planner.wrench_space.epsilon_linf`` before issue 14's change (commit bcba342): every
     expansion rebuilds the inner hull (unverified "Q0"), confirmed on a verified rebuild."""
     if len(W_contacts) == 0:
         raise ValueError("epsilon_linf: at least one contact is needed")
     W_contacts = [np.asarray(W, dtype=float) for W in W_contacts]
     d = W_contacts[0].shape[0]
-    tol = rtol * max(sum(float(np.abs(W).max(initial=0.0)) for W in W_contacts), quality.ABS_ZERO)
+    tol = rtol * max(
+        sum(float(np.abs(W).max(initial=0.0)) for W in W_contacts), wrench_space.ABS_ZERO
+    )
 
     def support(U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """h(u) and a maximiser (a vertex of P) for each row u of U (m, d): every finger
@@ -82,20 +84,20 @@ def baseline_epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> 
             points += np.where(helps[:, None], W[:, best].T, 0.0)
         return h, points
 
-    directions = np.vstack([np.eye(d), -np.eye(d), quality._spread_directions(d)])
+    directions = np.vstack([np.eye(d), -np.eye(d), wrench_space._spread_directions(d)])
     for count in (2 * d, len(directions)):
         points = np.unique(support(directions[:count])[1], axis=0)
-        hull = quality._hull(points)
+        hull = wrench_space._hull(points)
         if hull is not None:
             break
     else:  # P is not full-dimensional: the origin is on its boundary
         return 0.0
     previous, verified = None, True
-    for _ in range(quality.MAX_EXPANSIONS):
+    for _ in range(wrench_space.MAX_EXPANSIONS):
         a, b = hull.equations[:, :-1], -hull.equations[:, -1]
         # the nearest facet decides; the support points of a few more of the nearest are
         # vertices of P all the same, and expand the inner hull faster
-        nearest = np.argsort(b)[: quality.EXPAND_FACETS]
+        nearest = np.argsort(b)[: wrench_space.EXPAND_FACETS]
         h, new = support(a[nearest])
         if h[0] <= tol and verified:  # P lies in a . w <= 0: the origin is not inside
             return 0.0
@@ -112,16 +114,16 @@ def baseline_epsilon_linf(W_contacts: list[np.ndarray], rtol: float = 1e-10) -> 
                 return max(0.0, float(b[nearest[0]]))
             # the answer of an unverified hull is confirmed on a verified rebuild of the same
             # points (and the expansion goes on, verified, if its nearest facet moved)
-            hull, previous, verified = quality._hull(points), None, True
+            hull, previous, verified = wrench_space._hull(points), None, True
             continue
         previous = facet.copy()
         # rebuilt, not qhull's incremental mode (its hulls drifted on some YCB grasps: the
         # nearest facet moved inwards); unverified ("Q0", about 2.4x cheaper in 6-D) until
         # the answer is confirmed on a verified hull
         points = np.vstack([points, new])
-        hull, verified = quality._hull(points, first="Q0"), False
+        hull, verified = wrench_space._hull(points, first="Q0"), False
     raise RuntimeError(  # pragma: no cover - each step removes the nearest facet
-        f"epsilon_linf: no convergence in {quality.MAX_EXPANSIONS} expansions"
+        f"epsilon_linf: no convergence in {wrench_space.MAX_EXPANSIONS} expansions"
     )
 
 
@@ -131,14 +133,14 @@ def baseline_hull_measures(
     D_A: np.ndarray | None = None,
     center: np.ndarray | None = None,
 ) -> dict[str, float]:
-    """``quality.wrench_space_measures`` as three hulls: the computation before the change."""
+    """``wrench_space.wrench_space_measures`` as three hulls: the computation before the change."""
     W_scaled = scale[:, None] * W
     out = {
-        "epsilon_l1": float(quality.epsilon_l1(W_scaled)),
-        "hull_volume": float(quality.hull_volume(W_scaled)),
+        "epsilon_l1": float(wrench_space.epsilon_l1(W_scaled)),
+        "hull_volume": float(wrench_space.hull_volume(W_scaled)),
     }
     if D_A is not None:
-        out["task_cone_scale"] = quality.task_wrench_cone_scale(W, D_A, center)
+        out["task_cone_scale"] = wrench_space.task_wrench_cone_scale(W, D_A, center)
     return out
 
 
@@ -197,7 +199,7 @@ def linf_wrenches(body: dict) -> list[np.ndarray]:
 
     def spy(W_contacts, *a, **k):
         seen["W"] = W_contacts
-        return quality.epsilon_linf(W_contacts, *a, **k)
+        return wrench_space.epsilon_linf(W_contacts, *a, **k)
 
     saved, evaluate.epsilon_linf = evaluate.epsilon_linf, spy
     try:
@@ -222,7 +224,7 @@ def bench_grasp(name: str, args) -> dict:
     out["evaluate"] = compare(lambda: evaluate.evaluate_grasp(body), baseline_call, args)
     W = linf_wrenches(body)
     out["epsilon_linf"] = compare(
-        lambda: quality.epsilon_linf(W), lambda: baseline_epsilon_linf(W), args
+        lambda: wrench_space.epsilon_linf(W), lambda: baseline_epsilon_linf(W), args
     )
     return out
 

@@ -42,13 +42,10 @@ from machine import cpu_model  # benchmarks/machine.py, beside this script
 
 from planner.geometry import clouds, shape_field, ycb
 from planner.geometry.body import body_frame
+from planner.geometry.conforming import conforming_coefficient, normalized_conforming_coefficient
 from planner.geometry.curvature import surface_curvature
-from planner.geometry.friction import (
-    Fingertip,
-    conforming_coefficient,
-    effective_friction,
-    normalized_conforming_coefficient,
-)
+from planner.geometry.fingertips import Fingertip
+from planner.geometry.friction import effective_friction
 from planner.geometry.mesh import load_mesh
 from planner.geometry.sampling import sample_surface_contacts
 

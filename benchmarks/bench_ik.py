@@ -44,11 +44,8 @@ from planner.hands.ik import (  # noqa: E402
     solve_ik,
     solve_ik_palm_free,
 )
-from planner.hands.kinematics import (  # noqa: E402
-    finger_slices,
-    forward_kinematics,
-    tip_point_jacobian,
-)
+from planner.hands.jacobians import tip_point_jacobian  # noqa: E402
+from planner.hands.kinematics import finger_slices, forward_kinematics  # noqa: E402
 
 TARGET_RATE = 500.0
 TOL = 1e-6

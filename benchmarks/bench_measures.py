@@ -1,4 +1,5 @@
-"""Benchmark the batched grasp quality measures of :mod:`planner.quality`.
+"""Benchmark the batched grasp quality measures of :mod:`planner.quality` and
+:mod:`planner.wrench_space`.
 
 One process run does three things on random spatial grasps with three point contacts with
 friction ("pcwf"):
@@ -43,8 +44,9 @@ from scipy.spatial import ConvexHull, QhullError
 
 from planner.contacts import contact_frames
 from planner.grasp import grasp_map, primitive_contact_forces
-from planner.quality import epsilon_l1, singular_value_measures
+from planner.quality import singular_value_measures
 from planner.tolerances import ABS_ZERO, HULL_PLANE_TOL, RANK_RTOL
+from planner.wrench_space import epsilon_l1
 
 MU = 0.5
 EDGES = 8

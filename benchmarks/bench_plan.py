@@ -63,7 +63,7 @@ from machine import cpu_model  # noqa: E402  (benchmarks/machine.py, beside this
 from planner.cache import mesh_key  # noqa: E402
 from planner.contacts import contact_frames  # noqa: E402
 from planner.geometry import ycb  # noqa: E402
-from planner.geometry.friction import disc_quadrature  # noqa: E402
+from planner.geometry.conforming import disc_quadrature  # noqa: E402
 from planner.geometry.mesh import load_mesh  # noqa: E402
 from planner.geometry.surface import outward_face_normals  # noqa: E402
 from planner.grasp import force_closure, grasp_map, primitive_contact_forces  # noqa: E402
@@ -281,7 +281,7 @@ def report(rows: list[dict], with_baseline: bool) -> None:
 def cold_one(ycb_id: str, task: str, before: str | None = None) -> dict:
     """Cold plan, warm plan and the two preparations of one object (in a fresh process)."""
     from planner.geometry import clouds, shape_field
-    from planner.geometry.friction import isotropic_conforming_coefficient
+    from planner.geometry.conforming import isotropic_conforming_coefficient
 
     hand = load_hand(HAND)
     options = PlanOptions(seed=0)
@@ -404,7 +404,7 @@ class _Fresh:
         self.mesh_O, self.points, self.faces = model.mesh_O, model.points, model.faces
 
     def node_curvatures_from_field(self, a: float) -> np.ndarray:
-        from planner.geometry.friction import node_principal_curvatures
+        from planner.geometry.conforming import node_principal_curvatures
 
         return node_principal_curvatures(self.mesh_O, self.points, a, face_index=self.faces)
 

@@ -65,7 +65,8 @@ from planner.errors import InputError
 from planner.grasp import force_closure, grasp_map, is_manipulable, primitive_contact_forces
 from planner.hands.description import HandError, hand_from_dict, load_hand
 from planner.hands.ik import joint_limits
-from planner.hands.kinematics import forward_kinematics, hand_jacobian_from_object, joint_values
+from planner.hands.jacobians import hand_jacobian_from_object
+from planner.hands.kinematics import forward_kinematics, joint_values
 from planner.hands.model import Hand
 from planner.limits import (
     MAX_CONE_EDGES,
@@ -82,18 +83,17 @@ from planner.limits import (
 )
 from planner.quality import (
     MEASURES,
-    epsilon_linf,
     performance_measure,
     singular_value_measures,
     task_twist_measure,
     task_wrench_measure,
-    wrench_space_measures,
 )
 from planner.schema import check_fields
 from planner.serialize import jsonable
 from planner.tasks import Task, get_task, task_from_dict
 from planner.tolerances import RIGID_TOL
 from planner.transforms import planar_wrench_transform, wrench_transform
+from planner.wrench_space import epsilon_linf, wrench_space_measures
 
 __all__ = ["DIMENSION_ALIAS", "evaluate_grasp", "plan_evaluation_input"]
 

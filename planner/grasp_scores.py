@@ -15,19 +15,20 @@ import numpy as np
 
 from planner.contacts import ContactModel, cone_edges, contact_frames
 from planner.errors import InputError
-from planner.geometry.friction import friction_law, normalized_conforming_coefficient
+from planner.geometry.conforming import normalized_conforming_coefficient
+from planner.geometry.friction import friction_law
 from planner.grasp import grasp_map
-from planner.hands.kinematics import hand_jacobian_from_object
+from planner.hands.jacobians import hand_jacobian_from_object
 from planner.hands.model import Hand
 from planner.object_model import ObjectModel
 from planner.quality import (
     MEASURES,
-    epsilon_l1,
     performance_measure,
     singular_value_measures,
     task_twist_measure,
     task_wrench_measure,
 )
+from planner.wrench_space import epsilon_l1
 
 __all__ = [
     "TaskEllipsoids",

@@ -149,7 +149,7 @@ def hand_jacobian_sx(
 ) -> ca.SX:
     r"""J_h (k n_i x m SX) of (2.2-10), coupled joints adding ``multiplier`` times their
     column to their leader's (on the same finger or another, as
-    :func:`planner.hands.kinematics.hand_jacobian_at`): rows
+    :func:`planner.hands.jacobians.hand_jacobian_at`): rows
     :math:`B_i^T (A_i^T v_i, A_i^T \omega_i)`, with
     :math:`v_i, \omega_i` the palm-frame velocity of the fingertip point at contact i and the
     distal link's angular velocity per unit joint rate (the geometric Jacobian: a revolute

@@ -19,12 +19,12 @@ from scipy.spatial import cKDTree
 from planner.cache import LRU, atomic_write, cache_root, content_digest, disk_cache_off, mesh_key
 from planner.errors import InputError
 from planner.geometry.body import BodyFrame, body_frame, mesh_in_body_frame
-from planner.geometry.friction import Fingertip as SurfaceFingertip
-from planner.geometry.friction import (
+from planner.geometry.conforming import (
     disc_quadrature,
     isotropic_conforming_coefficient,
     node_principal_curvatures,
 )
+from planner.geometry.fingertips import Fingertip as SurfaceFingertip
 from planner.geometry.mesh import ObjectMesh
 from planner.geometry.sampling import inward_ray_exits, sample_surface_contacts
 from planner.geometry.surface import outward_face_normals

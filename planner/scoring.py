@@ -12,11 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from planner.cache import LRU
-from planner.geometry.friction import (
-    conforming_coefficient,
-    friction_law,
-    normalized_conforming_coefficient,
-)
+from planner.geometry.conforming import conforming_coefficient, normalized_conforming_coefficient
+from planner.geometry.friction import friction_law
 from planner.grasp import force_closure
 from planner.grasp_scores import grasp_matrices, grasp_measures, primitive_forces
 from planner.hands.kinematics import forward_kinematics

@@ -25,7 +25,7 @@ This is Section 3.1's procedure (1)-(3) on a real mesh
    postures); the set must be in force closure with the effective friction
    :math:`\mu_e = g(\hat c)\mu_0` (a-9) at each contact: Ferrari-Canny
    :math:`\epsilon_{L1} > 0` for the linearised cones, batched
-   (:func:`planner.quality.epsilon_l1`).
+   (:func:`planner.wrench_space.epsilon_l1`).
 3. **Postures.** Inverse kinematics with the palm free
    (:func:`planner.hands.ik.solve_ik_palm_free`), started from the rigid fit (Kabsch) of the
    rest fingertip centres onto the targets; postures whose links or palm come closer to the

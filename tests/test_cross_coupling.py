@@ -27,14 +27,13 @@ from planner.grasp import wrench_basis
 from planner.hands.description import HandError, hand_from_dict
 from planner.hands.description_writer import hand_to_dict
 from planner.hands.ik import _groups, joint_limits, solve_ik, solve_ik_palm_free
+from planner.hands.jacobians import hand_jacobian_at, tip_jacobian
 from planner.hands.kinematics import (
     coupled_values,
     finger_columns,
     finger_slices,
     forward_kinematics,
-    hand_jacobian_at,
     joint_frames,
-    tip_jacobian,
 )
 from planner.lifted import hand_jacobian_sx
 from planner.nlp_terms import finger_frames

@@ -445,7 +445,7 @@ def test_c_on_the_sample_mug_equals_the_values_of_before():
     """c (a-7) at eight contacts of the sample mug, a = 4 mm, for a sphere of 9 mm and a pad,
     equals to 1e-12 (relative) the values the code of commit bcba342 gave, before the fits
     were restructured for speed (they were equal to the bit when this test was written)."""
-    from planner.geometry.friction import conforming_coefficient
+    from planner.geometry.conforming import conforming_coefficient
     from planner.geometry.mesh import load_mesh
     from planner.geometry.sampling import sample_surface_contacts
 

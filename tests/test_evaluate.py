@@ -18,9 +18,9 @@ from planner.hands.description_writer import hand_to_dict
 from planner.hands.ik import joint_limits
 from planner.hands.kinematics import forward_kinematics
 from planner.plan import PlanOptions, plan
-from planner.quality import epsilon_l1, hull_volume, task_wrench_cone_scale
 from planner.reproduce.figure11 import example_3_8_hand_jacobian, finger_angles
 from planner.tasks import get_task
+from planner.wrench_space import epsilon_l1, hull_volume, task_wrench_cone_scale
 from tests.conftest import random_rotation
 from tests.test_quality import minkowski_epsilon
 

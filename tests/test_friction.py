@@ -7,17 +7,18 @@ import numpy as np
 import pytest
 import trimesh
 
+from planner.geometry.conforming import (
+    conforming_coefficient,
+    disc_quadrature,
+    normalized_conforming_coefficient,
+)
+from planner.geometry.fingertips import Fingertip, fingertip_shape_operator
 from planner.geometry.friction import (
     DEFAULT_C0,
-    Fingertip,
-    conforming_coefficient,
     contact_geometry,
-    disc_quadrature,
     effective_friction,
-    fingertip_shape_operator,
     friction_law,
     g,
-    normalized_conforming_coefficient,
 )
 from tests.conftest import random_rotation
 from tests.test_curvature import cylinder_mesh
@@ -381,7 +382,7 @@ def test_pool_only_field_equals_full_field(source):
     """c (a-7) at the pool from a field evaluated only where the pool's nodes reach, with the
     Cholesky fits, equals c from the full field (every site, the eigendecomposition fits of
     before) to 1e-12; and the pool path of the planner gives exactly conforming_coefficient."""
-    from planner.geometry.friction import (
+    from planner.geometry.conforming import (
         isotropic_conforming_coefficient,
         node_principal_curvatures,
     )

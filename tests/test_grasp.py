@@ -22,9 +22,9 @@ from planner.grasp import (
     object_wrench,
     primitive_contact_forces,
 )
-from planner.quality import epsilon_l1
 from planner.reproduce.figure11 import example_3_8_grasp_map
 from planner.transforms import skew
+from planner.wrench_space import epsilon_l1
 from tests.conftest import random_rotation
 
 

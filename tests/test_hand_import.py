@@ -22,12 +22,12 @@ import pytest
 from planner.hands import vendor
 from planner.hands.ik import joint_limits
 from planner.hands.importing import HandImportError
+from planner.hands.jacobians import tip_jacobian
 from planner.hands.kinematics import (
     coupled_values,
     finger_columns,
     forward_kinematics,
     joint_frames,
-    tip_jacobian,
 )
 from planner.hands.mjcf import hand_from_mjcf
 from planner.hands.model import Mimic

@@ -11,7 +11,8 @@ from planner.hands import description as desc
 from planner.hands.description import HandError, builtin_hands, hand_from_dict, load_hand
 from planner.hands.description_values import origin_from_xyz_rpy, xyz_rpy_from_origin
 from planner.hands.description_writer import hand_summary, hand_to_dict
-from planner.hands.kinematics import forward_kinematics, hand_jacobian_at
+from planner.hands.jacobians import hand_jacobian_at
+from planner.hands.kinematics import forward_kinematics
 from planner.hands.model import Hand
 from planner.transforms import rotation_about
 

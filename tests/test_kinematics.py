@@ -9,20 +9,22 @@ from planner.contacts import contact_frames
 from planner.grasp import hand_jacobian
 from planner.hands.description import builtin_hands, load_hand
 from planner.hands.ik import joint_limits
-from planner.hands.kinematics import (
+from planner.hands.jacobians import (
     PLANAR_ROWS,
     contact_jacobians,
-    finger_columns,
-    finger_slices,
-    fk_json,
-    forward_kinematics,
     hand_jacobian_at,
     hand_jacobian_from_object,
-    joint_frames,
     tip_jacobian,
     tip_palm_jacobian,
     tip_palm_jacobians,
     tip_point_jacobian,
+)
+from planner.hands.kinematics import (
+    finger_columns,
+    finger_slices,
+    fk_json,
+    forward_kinematics,
+    joint_frames,
 )
 from planner.reproduce.figure11 import (
     example_3_8_grasp_map,

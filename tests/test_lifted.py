@@ -17,7 +17,8 @@ from planner.errors import InputError
 from planner.grasp import grasp_map
 from planner.grasp_scores import TaskEllipsoids, grasp_measures
 from planner.hands.description import load_hand
-from planner.hands.kinematics import finger_slices, hand_jacobian_from_object
+from planner.hands.jacobians import hand_jacobian_from_object
+from planner.hands.kinematics import finger_slices
 from planner.lifted import grasp_map_sx, hand_jacobian_sx, lifted_pm, row_blocks
 from planner.nlp_terms import finger_frames, matrices_sx
 

@@ -14,7 +14,8 @@ from planner.grasp_scores import primitive_wrenches
 from planner.hands.description import HandError, hand_from_dict, load_hand
 from planner.hands.description_writer import hand_to_dict
 from planner.hands.ik import joint_limits
-from planner.hands.kinematics import coupled_values, forward_kinematics, tip_jacobian
+from planner.hands.jacobians import tip_jacobian
+from planner.hands.kinematics import coupled_values, forward_kinematics
 from planner.hands.model import Mimic
 from planner.physics.scene import build_scene
 from planner.plan import PlanOptions, plan

@@ -12,15 +12,17 @@ from scipy.spatial import ConvexHull
 from planner.contacts import cone_edges, contact_frames
 from planner.grasp import grasp_map, primitive_contact_forces
 from planner.quality import (
-    epsilon_l1,
-    epsilon_linf,
-    hull_volume,
     max_norm_over_ball,
     performance_measure,
     singular_value_measures,
     task_twist_measure,
-    task_wrench_cone_scale,
     task_wrench_measure,
+)
+from planner.wrench_space import (
+    epsilon_l1,
+    epsilon_linf,
+    hull_volume,
+    task_wrench_cone_scale,
     wrench_hull,
     wrench_space_measures,
 )
@@ -308,11 +310,11 @@ def test_epsilon_linf_verifies_what_the_incremental_expansion_found(rng, monkeyp
     """The incremental expansion is only a source of points: when it gives nothing (a qhull
     error at once) or only some of its points (a drifted hull that stopped early), the
     verified expansion still reaches the enumerated Minkowski sum's epsilon."""
-    import planner.quality as quality
+    import planner.wrench_space as wrench_space
 
     W = list(np.load(Path(__file__).parent / "data" / "epsilon_linf_ycb_grasp.npy"))
     expected = minkowski_epsilon(W)
-    full = quality._expand_incremental
+    full = wrench_space._expand_incremental
 
     def failing(points, support, tol):
         return points
@@ -322,23 +324,23 @@ def test_epsilon_linf_verifies_what_the_incremental_expansion_found(rng, monkeyp
         return found[: len(points) + (len(found) - len(points)) // 2]
 
     for fake in (failing, partial):
-        monkeypatch.setattr(quality, "_expand_incremental", fake)
+        monkeypatch.setattr(wrench_space, "_expand_incremental", fake)
         assert epsilon_linf(W) == pytest.approx(expected, rel=1e-12)
     monkeypatch.undo()
 
     def no_incremental(points, incremental=False, qhull_options=None):
         if incremental:
-            raise quality.QhullError("refused")
+            raise wrench_space.QhullError("refused")
         return ConvexHull(points, qhull_options=qhull_options)
 
-    monkeypatch.setattr(quality, "ConvexHull", no_incremental)
+    monkeypatch.setattr(wrench_space, "ConvexHull", no_incremental)
     assert epsilon_linf(W) == pytest.approx(expected, rel=1e-12)
 
 
 def test_epsilon_linf_stops_an_incremental_hull_that_drifts(monkeypatch):
     """An incremental hull whose facets move inwards once points are added (what qhull's
     incremental mode did on this grasp) is left at once; the verified expansion answers."""
-    import planner.quality as quality
+    import planner.wrench_space as wrench_space
 
     W = list(np.load(Path(__file__).parent / "data" / "epsilon_linf_ycb_grasp.npy"))
     expected = minkowski_epsilon(W)
@@ -362,8 +364,10 @@ def test_epsilon_linf_stops_an_incremental_hull_that_drifts(monkeypatch):
         def close(self):
             self.hull.close()
 
-    monkeypatch.setattr(quality, "ConvexHull", Drifting)
-    monkeypatch.setattr(quality, "_spanning_hull", lambda points, first=None: ConvexHull(points))
+    monkeypatch.setattr(wrench_space, "ConvexHull", Drifting)
+    monkeypatch.setattr(
+        wrench_space, "_spanning_hull", lambda points, first=None: ConvexHull(points)
+    )
     assert epsilon_linf(W) == pytest.approx(expected, rel=1e-12)
     assert len(steps) == 1  # the first inward move ended the incremental expansion
     with pytest.raises(ValueError, match="at least one contact"):

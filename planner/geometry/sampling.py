@@ -37,12 +37,9 @@ import trimesh
 
 from planner.errors import InputError
 from planner.geometry.clouds import surface_samples
-from planner.geometry.friction import (
-    Fingertip,
-    conforming_coefficient,
-    friction_law,
-    normalized_conforming_coefficient,
-)
+from planner.geometry.conforming import conforming_coefficient, normalized_conforming_coefficient
+from planner.geometry.fingertips import Fingertip
+from planner.geometry.friction import friction_law
 from planner.geometry.surface import check_mesh, outward_face_normals
 
 __all__ = [

@@ -8,7 +8,7 @@ dN (a-1) to (a-4) (:func:`planner.geometry.quadric.quadric_shape_operator`) at
 query needs a site; the inverse-distance-weighted mean of the ``FIELD_NEIGHBOURS`` = 4 sites
 nearest to the centre of each voxel of side ``scale / VOXELS_PER_SCALE``, computed the first
 time a query falls in the voxel, then kept. :func:`shape_operator_field` builds the field of
-a mesh and scale once (cached); :mod:`planner.geometry.friction` evaluates c with it.
+a mesh and scale once (cached); :mod:`planner.geometry.conforming` evaluates c with it.
 """
 
 from __future__ import annotations

@@ -42,13 +42,8 @@ from typing import Any
 import numpy as np
 
 from planner.errors import InputError
-from planner.hands.kinematics import (
-    finger_columns,
-    finger_slices,
-    forward_kinematics,
-    tip_palm_jacobians,
-    tip_point_jacobian,
-)
+from planner.hands.jacobians import tip_palm_jacobians, tip_point_jacobian
+from planner.hands.kinematics import finger_columns, finger_slices, forward_kinematics
 from planner.hands.model import Finger, Hand, Joint
 from planner.transforms import rotation_about, skew
 
@@ -599,7 +594,7 @@ def _pad_rows(
     i, ``PAD_WEIGHT (t_i - u_i)`` while the angle between the pad direction
     :math:`t_i = R_{PT_i} d_i` and the direction to the contact :math:`u_i = -R_{PO} n_i` is
     wider than the goal cone, else 0 (the row then asks nothing). ``tips`` has each
-    finger's :func:`~planner.hands.kinematics.tip_palm_jacobian`."""
+    finger's :func:`~planner.hands.jacobians.tip_palm_jacobian`."""
     R_PO, k = s["X"][:, :3, :3], len(hand.fingers)
     for j, (i, d, cos_goal) in enumerate(pads):
         rows = slice(3 * k + 3 * j, 3 * k + 3 * j + 3)

@@ -42,11 +42,8 @@ from planner.hands.description import load_hand  # noqa: E402
 from planner.hands.ik import solve_ik  # noqa: E402
 from planner.hands.ik_palm_free import solve_ik_palm_free  # noqa: E402
 from planner.hands.ik_solver import fingertip_targets, joint_limits  # noqa: E402
-from planner.hands.kinematics import (  # noqa: E402
-    finger_slices,
-    forward_kinematics,
-    tip_point_jacobian,
-)
+from planner.hands.jacobians import tip_point_jacobian  # noqa: E402
+from planner.hands.kinematics import finger_slices, forward_kinematics  # noqa: E402
 
 TARGET_RATE = 500.0
 TOL = 1e-6

@@ -80,7 +80,8 @@ from planner.evaluate_input import (
 from planner.grasp import force_closure, grasp_map, is_manipulable, primitive_contact_forces
 from planner.hands.description import HandError, load_hand
 from planner.hands.ik_solver import joint_limits
-from planner.hands.kinematics import forward_kinematics, hand_jacobian_from_object
+from planner.hands.jacobians import hand_jacobian_from_object
+from planner.hands.kinematics import forward_kinematics
 from planner.hands.model import Hand
 from planner.limits import (
     MAX_CONE_EDGES,
@@ -92,15 +93,14 @@ from planner.limits import (
 )
 from planner.quality import (
     MEASURES,
-    epsilon_linf,
     performance_measure,
     singular_value_measures,
     task_twist_measure,
     task_wrench_measure,
-    wrench_space_measures,
 )
 from planner.serialize import jsonable
 from planner.tasks import Task, get_task
+from planner.wrench_space import epsilon_linf, wrench_space_measures
 
 __all__ = ["DIMENSION_ALIAS", "evaluate_grasp", "plan_evaluation_input"]
 

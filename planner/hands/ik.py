@@ -35,7 +35,8 @@ from planner.hands.ik_solver import (
     _reach,
     _result,
 )
-from planner.hands.kinematics import finger_columns, finger_slices, tip_point_jacobian
+from planner.hands.jacobians import tip_point_jacobian
+from planner.hands.kinematics import finger_columns, finger_slices
 from planner.hands.model import Finger, Hand
 
 __all__ = [

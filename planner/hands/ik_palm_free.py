@@ -42,7 +42,8 @@ from planner.hands.ik_solver import (
     _result,
     _worst,
 )
-from planner.hands.kinematics import finger_columns, forward_kinematics, tip_palm_jacobians
+from planner.hands.jacobians import tip_palm_jacobians
+from planner.hands.kinematics import finger_columns, forward_kinematics
 from planner.hands.model import Hand
 from planner.transforms import rotation_about, skew
 

@@ -32,7 +32,8 @@ Objective
     exact gradients and Hessians of everything.
     Where PM has no lifted form (the ``epsilon`` measure, planar hands, J_h not onto, a
     degenerate start) and with ``derivatives="finite differences"``, the numpy PM of stage 1
-    (:func:`planner.grasp_scores.grasp_measures`) sits inside a :class:`casadi.Callback`, its
+    (:func:`planner.grasp_scores.grasp_measures`) sits inside a :class:`casadi.Callback`
+    (:mod:`planner.fd_objective`), its
     gradient by batched central differences, with a limited-memory Hessian. IPOPT stops on its
     iteration count (:data:`MAX_ITER_EXACT`, :data:`MAX_ITER`), never on the clock, so that the
     same grasp refines to the same grasp however busy the machine is. With exact derivatives
@@ -50,7 +51,6 @@ on the contacts, no collision) and better than the grasp it started from.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -58,9 +58,9 @@ import casadi as ca
 import numpy as np
 
 from planner.contacts import wrench_basis
+from planner.fd_objective import PMCallback, Values, pm_values
 from planner.geometry.distance import closest_surface_points
 from planner.geometry.surface import outward_face_normals
-from planner.grasp_scores import grasp_matrices, grasp_measures
 from planner.hands.ik import solve_ik
 from planner.hands.ik_palm_free import solve_ik_palm_free
 from planner.hands.ik_solver import joint_limits
@@ -85,9 +85,6 @@ from planner.problem import Grasp, Problem, check_motion
 from planner.scoring import is_valid, make_grasp
 
 __all__ = ["refine_grasp"]
-
-Values = Callable[[np.ndarray], np.ndarray]
-"""Batched -PM of geometry vectors (B, size) -> (B,) (:func:`_values_function`)."""
 
 PATCH_FACTOR = 2.5
 """The quadric patch (and trust region) radius, in fingertip patch radii."""
@@ -124,111 +121,6 @@ BACKTRACK = (1.0, 0.5, 0.25, 0.125, 0.0625)
 """Fractions of the NLP's step tried, in turn, until one is valid and better."""
 POSE_STEP = (0.02, 0.2)
 """Largest translation (m) and rotation (rad) of the object pose from the stage-1 pose."""
-FD_STEP = 1e-6
-"""Relative central-difference step of the objective's gradient."""
-
-
-# --------------------------------------------------------------------------------------------
-# the objective: PM through a callback with batched central differences
-# --------------------------------------------------------------------------------------------
-
-
-class _Objective(ca.Callback):
-    """-PM of the geometry vector g = (X_PO rows 1-3 (12), q (m), points (3k), normals (3k))."""
-
-    def __init__(self, name: str, size: int, values: Values, opts: dict | None = None):
-        ca.Callback.__init__(self)
-        self._size, self._values = size, values
-        self._jacobian: _Gradient | None = None
-        self.construct(name, {} if opts is None else opts)
-
-    def get_n_in(self) -> int:
-        return 1
-
-    def get_n_out(self) -> int:
-        return 1
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self._size, 1)
-
-    def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(1, 1)
-
-    def eval(self, arg: Sequence[ca.DM]) -> list[float]:
-        return [float(self._values(np.asarray(arg[0]).reshape(1, -1))[0])]
-
-    def has_jacobian(self, *args: Any) -> bool:
-        return True
-
-    def get_jacobian(
-        self, name: str, inames: Any, onames: Any, opts: Mapping[str, Any]
-    ) -> _Gradient:
-        self._jacobian = _Gradient(name, self._size, self._values, opts)
-        return self._jacobian
-
-
-class _Gradient(ca.Callback):
-    def __init__(self, name: str, size: int, values: Values, opts: Mapping[str, Any]):
-        ca.Callback.__init__(self)
-        self._size, self._values = size, values
-        self.construct(name, opts)
-
-    def get_n_in(self) -> int:
-        return 2
-
-    def get_n_out(self) -> int:
-        return 1
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self._size, 1) if i == 0 else ca.Sparsity.dense(1, 1)
-
-    def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(1, self._size)
-
-    def eval(self, arg: Sequence[ca.DM]) -> list[ca.DM]:
-        x = np.asarray(arg[0]).ravel()
-        h = FD_STEP * np.maximum(1.0, np.abs(x))
-        E = np.diag(h)
-        f = self._values(np.vstack([x + E, x - E]))
-        n = len(x)
-        return [ca.DM((f[:n] - f[n:]) / (2 * h)).T]
-
-
-def _values_function(problem: Problem, grasp: Grasp) -> tuple[Values, int]:
-    """Batched -PM of geometry vectors (B, size) -> (B,)."""
-    hand = problem.hand
-    k, m = len(hand.fingers), hand.dof
-    mu = np.broadcast_to(grasp.mu_e, (1, k))
-    mu_t = mu / max(problem.mu0, 1e-300) * problem.mu_torsion0
-    measure = problem.options.measure
-
-    def values(g: np.ndarray) -> np.ndarray:
-        B = len(g)
-        X = np.zeros((B, 4, 4))
-        X[:, :3, :] = g[:, :12].reshape(B, 3, 4)
-        X[:, 3, 3] = 1.0
-        q = g[:, 12 : 12 + m]
-        points = g[:, 12 + m : 12 + m + 3 * k].reshape(B, k, 3)
-        normals = g[:, 12 + m + 3 * k :].reshape(B, k, 3)
-        G, J_h, W, _ = grasp_matrices(
-            hand,
-            q,
-            X,
-            points,
-            normals,
-            problem.contact_model,
-            np.repeat(mu, B, 0),
-            np.repeat(mu_t, B, 0),
-            problem.options.cone_edges,
-            problem.torque_scale,
-        )
-        eps = None if measure == "epsilon" else np.zeros(B)
-        out = grasp_measures(G, J_h, W, problem.ellipsoids, problem.measure, problem.gamma, eps)
-        return -out["pm"]
-
-    return values, 12 + m + 6 * k
-
-
 # --------------------------------------------------------------------------------------------
 # the NLP
 # --------------------------------------------------------------------------------------------
@@ -353,7 +245,7 @@ def _refine_round(
     nlp = _NLP(ca.vertcat(s, q, uv, f), x0, lbx, ubx, g, lbg, ubg)
 
     # ---- objective: PM lifted (exact derivatives) or through the numpy callback -------------
-    values, size = _values_function(problem, grasp)
+    values, size = pm_values(problem, grasp)
     geometry = ca.vertcat(
         ca.reshape(X_PO[:3, :].T, 12, 1), q, *[p for p in points], *[n for n in normals]
     )
@@ -366,7 +258,7 @@ def _refine_round(
     if lifted is not None:
         objective = -lifted.value(lifted.w)
     else:
-        nlp.callback = _Objective("neg_pm", size, values)  # alive as long as the solver
+        nlp.callback = PMCallback("neg_pm", size, values)  # alive as long as the solver
         objective = nlp.callback(geometry)
     z_opt, solved = _solve(nlp, objective, lifted, why_not, values, geometry)
 

@@ -400,16 +400,19 @@ def test_a_planned_grasp_holds_under_dexgraspbench(box_grasp):
 
 def test_under_strict_the_grip_must_match_the_weight(box_grasp):
     """Strict: the box's real mass (0.192 kg), the plan's friction (0.5, no torsion), a force of
-    its weight (1.88 N). A 3 N grip lets it turn past 15 degrees in some direction; a 6 N grip
+    its weight (1.88 N). A grip of 0.4 N per finger (friction for at most 0.6 N in all) lets
+    it slide or turn out of the thresholds (2 cm, 15 degrees) in some direction; a 6 N grip
     holds it in all six."""
     b, result = box_grasp, box_grasp["result"]
     hand, g = b["hand"], b["grasp"]
     friction = {"mass": result.mass, "mu": result.mu0, "mu_torsion": result.mu_torsion0}
     args = (hand, b["mesh_O"], g.X_PO, b["q_pregrasp"], g.q)
-    weak = verify_grasp(*args, b["q_squeeze"], protocol="strict", **friction)
+    x = grip_force(g.G, g.mu_e, result.contact_model, 0.0, normal=0.4)
+    weak = verify_grasp(*args, squeeze_posture(hand, g.q, g.J_h, x), protocol="strict", **friction)
     assert weak.force == pytest.approx(result.mass * 9.81) and weak.friction == (0.5, 0.0)
+    assert 3 * 0.4 * 0.5 < weak.force  # the friction the grip allows is less than the load
     assert not weak.success
-    assert all(d.rotation >= 15 for d in weak.directions if not d.held)
+    assert all(d.rotation >= 15 or d.translation >= 0.02 for d in weak.directions if not d.held)
     x = grip_force(g.G, g.mu_e, result.contact_model, 0.0, normal=6.0)
     firm = verify_grasp(*args, squeeze_posture(hand, g.q, g.J_h, x), protocol="strict", **friction)
     assert firm.success, firm.reason

@@ -93,3 +93,90 @@ def _export(args: argparse.Namespace) -> None:
         print(f"wrote {args.out}: {args.format} of grasp {args.top}")
         return
     _print_json(result)
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``evaluate``, ``verify`` and ``export``, their flags and help, to the subcommands
+    ``subparsers`` of :func:`planner.cli.build_parser`."""
+    _add_evaluate_parser(subparsers)
+    _add_verify_parser(subparsers)
+    _add_export_parser(subparsers)
+
+
+def _add_evaluate_parser(subparsers: argparse._SubParsersAction) -> None:
+    """``evaluate``: the grasp or plan file, which grasp of a plan, its hand, the matrices."""
+    evaluate = subparsers.add_parser(
+        "evaluate",
+        help="measures of one grasp given as JSON, or of a plan's grasp (its --out JSON)",
+    )
+    evaluate.add_argument(
+        "file",
+        help="a JSON file, or - for standard input: a grasp (planner.evaluate's schema) or a "
+        "plan (grasp-planner plan --out), whose grasp then gets the plan's own measures",
+    )
+    evaluate.add_argument(
+        "--top", type=int, default=0, help="with a plan: which grasp of its top list (0: first)"
+    )
+    evaluate.add_argument(
+        "--hand",
+        help="with a plan: the hand file it was planned with, when the hand is neither built "
+        "in nor a vendor hand (without it the plan's J_h stands in for the posture)",
+    )
+    evaluate.add_argument(
+        "--with-matrices",
+        action="store_true",
+        help="include G (and the J_h of a posture) in the output",
+    )
+    evaluate.set_defaults(run=_evaluate)
+
+
+def _add_verify_parser(subparsers: argparse._SubParsersAction) -> None:
+    """``verify``: the plan, the protocol, the hand and mesh when not loadable, which grasp."""
+    verify = subparsers.add_parser(
+        "verify", help="hold a planned grasp in MuJoCo under a published protocol"
+    )
+    verify.add_argument("plan", help="a plan's JSON (grasp-planner plan --out)")
+    verify.add_argument(
+        "--protocol", default="dexgraspbench", help="dexgraspbench (default) or strict"
+    )
+    verify.add_argument(
+        "--hand", help="the hand file, when the plan's hand is neither built in nor a vendor hand"
+    )
+    verify.add_argument("--mesh", help="the object, when the plan's mesh source is not loadable")
+    verify.add_argument("--top", type=int, default=0, help="which grasp of the top list (0: best)")
+    verify.set_defaults(run=_verify)
+
+
+def _add_export_parser(subparsers: argparse._SubParsersAction) -> None:
+    """``export``: the plan, the output format, which grasp and posture, the frames, the file."""
+    export = subparsers.add_parser(
+        "export",
+        help="a plan's grasp for a robot: a MoveIt grasp, a joint state or the palm's pose",
+    )
+    export.add_argument("plan", help="a plan's JSON (grasp-planner plan --out), or - for stdin")
+    export.add_argument(
+        "--format",
+        required=True,
+        choices=["moveit-grasp", "joint-state", "palm-pose"],
+        help="moveit-grasp: moveit_msgs/Grasp (pose in the mesh frame); joint-state: "
+        "sensor_msgs/JointState; palm-pose: the palm's pose in the mesh frame and its inverse",
+    )
+    export.add_argument("--top", type=int, default=0, help="which grasp of the top list (0: best)")
+    export.add_argument(
+        "--posture",
+        choices=["grasp", "squeeze", "pregrasp"],
+        help="joint-state: which posture (default grasp, the plan's q); moveit-grasp: the "
+        "grasp_posture's positions, grasp (default) or squeeze (the squeeze targets)",
+    )
+    export.add_argument(
+        "--frame-id",
+        help="moveit-grasp: the object's name in the planning scene, whose frame is the mesh "
+        "file's (default object)",
+    )
+    export.add_argument(
+        "--approach-frame",
+        choices=["object", "palm"],
+        help="moveit-grasp: the frame of the approach and retreat directions (default object)",
+    )
+    export.add_argument("--out", metavar="FILE.json", help="write the JSON here instead")
+    export.set_defaults(run=_export)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from planner.commands.common import UsageError, _print_json, _read_json
 
-__all__ = ["EXIT_FETCH_FAILED"]
+__all__ = ["EXIT_FETCH_FAILED", "add_parser"]
 
 
 def _hands(args: argparse.Namespace) -> int | None:
@@ -210,3 +210,57 @@ def _vector_or_list(text: str, flag: str) -> list[float] | list[list[float] | No
     if any(p is not None and len(p) != 3 for p in parts):
         raise UsageError(f"{flag}: every vector needs 3 numbers, got {text!r}")
     return parts[0] if len(parts) == 1 else parts
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``hands``, its actions' flags and help, to the subcommands ``subparsers`` of
+    :func:`planner.cli.build_parser`."""
+    hands = subparsers.add_parser(
+        "hands", help="hands: list, show, fetch vendor hands, import URDF/MJCF, kinematics"
+    )
+    hands.add_argument("action", choices=["list", "show", "fetch", "import", "fk", "export"])
+    hands.add_argument(
+        "ref",
+        nargs="*",
+        help="a built-in or vendor hand name or a hand file; import: the URDF or MJCF file; "
+        "fetch: vendor hand names (default: all)",
+    )
+    hands.add_argument("--json", action="store_true", help="list: print JSON (show: always)")
+    hands.add_argument(
+        "--wheels",
+        metavar="DIR",
+        help="fetch: a folder holding the pinned wheels, downloaded elsewhere (offline)",
+    )
+    hands.add_argument(
+        "--q",
+        metavar="Q.json",
+        help="fk: joint values (object name -> value, or a list in the order 'show' prints)",
+    )
+    hands.add_argument("--palm", help="import: the palm link (URDF) or body (MJCF)")
+    hands.add_argument("--tips", help="import: fingertip links/bodies/sites, comma-separated")
+    hands.add_argument(
+        "--tip-radius",
+        type=float,
+        help="import: fingertip sphere radius (m) where the file has none",
+    )
+    hands.add_argument(
+        "--tip-offset",
+        metavar="X,Y,Z[;X,Y,Z...]",
+        help="import: fingertip sphere centre (m) in the tip link's frame, for all tips or one "
+        "per tip ('-' keeps the file's); default the file's sphere, capsule end or mesh fit",
+    )
+    hands.add_argument(
+        "--pad-direction",
+        metavar="X,Y,Z[;X,Y,Z...]",
+        help="import: the fingertip's usable side, a direction in the fingertip frame",
+    )
+    hands.add_argument(
+        "--pad-cone",
+        type=float,
+        metavar="DEG",
+        help="import: half-angle (degrees) of the usable side around the pad direction",
+    )
+    hands.add_argument("--mjcf", metavar="FILE.xml", help="export: the MuJoCo MJCF to write")
+    hands.add_argument("--name", help="import: the hand's name (default: the file's stem)")
+    hands.add_argument("--out", help="import: the hand description to write (YAML)")
+    hands.set_defaults(run=_hands)

@@ -60,3 +60,55 @@ def _meshes(args: argparse.Namespace) -> None:
             obj.mesh, points, args.fingertip, args.patch_radius, args.mu, args.mu_torsion
         ).to_dict()
     _print_json(result)
+
+
+def add_meshes_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``meshes``, its flags and help, to the subcommands ``subparsers`` of
+    :func:`planner.cli.build_parser` (before ``hands``; ``tasks`` comes after it)."""
+    meshes = subparsers.add_parser("meshes", help="object meshes: inspect, list, fetch ycb")
+    meshes.add_argument("action", choices=["inspect", "list", "fetch"])
+    meshes.add_argument("ref", nargs="?", help="inspect: a path, sample:NAME or ycb:ID; fetch: ycb")
+    meshes.add_argument(
+        "--format", help="file format when the suffix does not say (stl, obj, ply, off, glb)"
+    )
+    meshes.add_argument(
+        "--scale",
+        type=float,
+        default=1.0,
+        help="multiplies coordinates into metres (0.001 for millimetres)",
+    )
+    meshes.add_argument("--density", type=float, help="kg/m^3 (default: water)")
+    meshes.add_argument("--mass", type=float, help="kg (instead of a density)")
+    meshes.add_argument(
+        "--at",
+        metavar="POINTS.json",
+        help="a JSON list of points in the mesh file's frame to query",
+    )
+    meshes.add_argument(
+        "--fingertip",
+        default="sphere:0.01",
+        help="sphere:R, cup:R, pad or general:K1,K2[,ANGLE] (default sphere:0.01)",
+    )
+    meshes.add_argument(
+        "--patch-radius",
+        type=float,
+        default=0.005,
+        help="contact patch radius a in m (default 0.005)",
+    )
+    meshes.add_argument("--mu", type=float, default=0.5, help="nominal Coulomb coefficient")
+    meshes.add_argument(
+        "--mu-torsion", type=float, default=0.0, help="nominal torsional coefficient (m)"
+    )
+    meshes.add_argument(
+        "--json", action="store_true", help="list: print JSON (inspect always prints JSON)"
+    )
+    meshes.set_defaults(run=_meshes)
+
+
+def add_tasks_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``tasks``, its arguments and help, to the subcommands ``subparsers`` of
+    :func:`planner.cli.build_parser` (after ``hands``)."""
+    tasks = subparsers.add_parser("tasks", help="the task library")
+    tasks.add_argument("action", choices=["list", "show"])
+    tasks.add_argument("id", nargs="?")
+    tasks.set_defaults(run=_tasks)

@@ -74,3 +74,41 @@ def _simulate(args: argparse.Namespace) -> None:
     print(f"|e_f| largest {s['e_f_max']:.3g}; constraint drift {s['drift_max']:.1e}")
     inside = "inside" if s["cone_margin_min"] >= 0 else "OUTSIDE at times"
     print(f"smallest cone margin mu f_n - |f_t| = {s['cone_margin_min']:.4g} ({inside})")
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``reproduce`` and ``simulate``, their flags and help, to the subcommands
+    ``subparsers`` of :func:`planner.cli.build_parser`."""
+    _add_reproduce_parser(subparsers)
+    _add_simulate_parser(subparsers)
+
+
+def _add_reproduce_parser(subparsers: argparse._SubParsersAction) -> None:
+    """``reproduce``: the figure, and Figure 11's plot, JSON and grid step."""
+    reproduce = subparsers.add_parser("reproduce", help="reproduce a figure of the paper")
+    reproduce.add_argument("figure", choices=["figure-11", "figure-5", "figure-6"])
+    reproduce.add_argument("--plot", metavar="FILE.png", help="figure-11: write the plot")
+    reproduce.add_argument("--json", action="store_true", help="figure-11: print JSON")
+    reproduce.add_argument(
+        "--step", type=float, default=6.0, help="figure-11: grid step in degrees (the paper's is 6)"
+    )
+    reproduce.set_defaults(run=_reproduce)
+
+
+def _add_simulate_parser(subparsers: argparse._SubParsersAction) -> None:
+    """``simulate``: the squeeze, the duration, and the plot, animation or JSON."""
+    simulate = subparsers.add_parser("simulate", help="Section 4.2: the coordinated control law")
+    simulate.add_argument(
+        "--internal-force",
+        type=float,
+        default=10.0,
+        metavar="F",
+        help="desired squeeze per contact (the paper's 0 or 10 units)",
+    )
+    simulate.add_argument(
+        "--duration", type=float, default=10.0, metavar="T", help="simulated seconds"
+    )
+    simulate.add_argument("--plot", metavar="FILE.png", help="write the plot (Figures 13-15)")
+    simulate.add_argument("--animation", metavar="FILE.gif", help="write a GIF (needs Pillow)")
+    simulate.add_argument("--json", action="store_true", help="print the time series as JSON")
+    simulate.set_defaults(run=_simulate)

@@ -12,11 +12,13 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from planner.commands.common import UsageError, _print_json
+from planner.commands.common import UsageError, _add_option_flags, _print_json
 from planner.options import option_names
 
 if TYPE_CHECKING:  # planner.plan is imported where a command plans
     from planner.plan import PlanResult
+    from planner.problem import Grasp
+    from planner.search import StageCounts
 
 
 def _check_grid(args: argparse.Namespace) -> None:
@@ -61,31 +63,15 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def _print_plan_summary(result: PlanResult) -> None:
-    counts = result.counts
+    """The plan in words: the problem, the search's stages, the best grasp and how it is
+    taken, its verification and the time taken."""
     print(
         f"{result.hand} on {result.mesh}, task {result.task}, measure {result.measure}, "
         f"gamma {result.gamma:g}, seed {result.seed}"
     )
     _print_fingers(result.fingers_dict())
-    print(
-        f"stage 1: {counts.sampled} contact sets, {counts.tried} finger assignments, each "
-        f"dropped once: {counts.unreachable} unreachable, {counts.not_closure} not in force "
-        f"closure, {counts.ik_failed} without IK, {counts.off_pad} off a pad, "
-        f"{counts.collision} colliding, {counts.self_collision} self-colliding, "
-        f"{counts.zero_measure} with a measure of 0; "
-        f"{counts.scored} scored"
-    )
-    for r in result.refinements:
-        after = r.get("pm_after")
-        where = ""
-        if r["accepted"]:
-            where = f", ranked {r['rank']}" if r.get("rank") is not None else ", not in the list"
-            if r.get("rank") is None or not r.get("collision_free", True):
-                where += _taking_words(r)
-        print(
-            f"refinement {r['index']}: {r['status']}, PM {r['pm_before']:.4g} -> "
-            f"{'n/a' if after is None else f'{after:.4g}'}: {r['reason']}{where}"
-        )
+    _print_stage_1(result.counts)
+    _print_refinements(result.refinements)
     if result.budget_cut:
         print(
             f"time budget: {'; '.join(result.budget_cut)} (another run may answer differently; "
@@ -96,10 +82,51 @@ def _print_plan_summary(result: PlanResult) -> None:
         return
     g = result.grasp
     assert g is not None  # a found plan has its best grasp
+    _print_best_grasp(g, _family(result))
+    if g.taking is not None:
+        _print_taking(g.taking)
+        _print_ranking(result)
+    if result.verification is not None:
+        _print_verification(result.verification)
+    t = result.timings
+    print(f"time {t['total']:.2f} s (prepare {t.get('prepare', 0):.2f} s)")
+
+
+def _print_stage_1(counts: StageCounts) -> None:
+    """Stage 1 in one line: the contact sets sampled and tried, why each was dropped, and
+    how many were scored."""
+    print(
+        f"stage 1: {counts.sampled} contact sets, {counts.tried} finger assignments, each "
+        f"dropped once: {counts.unreachable} unreachable, {counts.not_closure} not in force "
+        f"closure, {counts.ik_failed} without IK, {counts.off_pad} off a pad, "
+        f"{counts.collision} colliding, {counts.self_collision} self-colliding, "
+        f"{counts.zero_measure} with a measure of 0; "
+        f"{counts.scored} scored"
+    )
+
+
+def _print_refinements(refinements: list[dict]) -> None:
+    """A line per refinement: its status, PM before and after, why, and where it ranks."""
+    for r in refinements:
+        after = r.get("pm_after")
+        where = ""
+        if r["accepted"]:
+            where = f", ranked {r['rank']}" if r.get("rank") is not None else ", not in the list"
+            if r.get("rank") is None or not r.get("collision_free", True):
+                where += _taking_words(r)
+        print(
+            f"refinement {r['index']}: {r['status']}, PM {r['pm_before']:.4g} -> "
+            f"{'n/a' if after is None else f'{after:.4g}'}: {r['reason']}{where}"
+        )
+
+
+def _print_best_grasp(g: Grasp, family: str) -> None:
+    """The best grasp's measures (``family``'s mu_t and mu_w) and a line per finger: its
+    contact point, in frame M when the plan has it, and its mu_e."""
     m = g.measures
     print(
-        f"best grasp ({g.stage}): PM {g.pm:.6g}  mu_t {m['mu_t_' + _family(result)]:.4g}  "
-        f"mu_w {m['mu_w_' + _family(result)]:.4g}  epsilon_L1 {m['epsilon_l1']:.4g}  "
+        f"best grasp ({g.stage}): PM {g.pm:.6g}  mu_t {m['mu_t_' + family]:.4g}  "
+        f"mu_w {m['mu_w_' + family]:.4g}  epsilon_L1 {m['epsilon_l1']:.4g}  "
         f"closure margin {m['force_closure_margin']:.3g}"
     )
     for i, finger in enumerate(g.fingers):
@@ -109,23 +136,20 @@ def _print_plan_summary(result: PlanResult) -> None:
             f"  {finger:>10}: p_{frame} = ({p[0]: .4f}, {p[1]: .4f}, {p[2]: .4f}) m, "
             f"mu_e {g.mu_e[i]:.3f}"
         )
-    if g.taking is not None:
-        _print_taking(g.taking)
-        _print_ranking(result)
-    if result.verification is not None:
-        v = result.verification
-        if v["held"]:
-            print(
-                f"verified in MuJoCo ({v['protocol']}): the grasp ranked {v['chosen_rank']} held "
-                f"in all six directions ({v['tried']} simulations, best ranked first)"
-            )
-        else:
-            print(
-                f"verified in MuJoCo ({' or '.join(v['protocols'])}): none of the {v['ranked']} "
-                "best ranked grasps held in all six directions"
-            )
-    t = result.timings
-    print(f"time {t['total']:.2f} s (prepare {t.get('prepare', 0):.2f} s)")
+
+
+def _print_verification(v: dict) -> None:
+    """The MuJoCo verification in one line: the grasp that held, or that none did."""
+    if v["held"]:
+        print(
+            f"verified in MuJoCo ({v['protocol']}): the grasp ranked {v['chosen_rank']} held "
+            f"in all six directions ({v['tried']} simulations, best ranked first)"
+        )
+    else:
+        print(
+            f"verified in MuJoCo ({' or '.join(v['protocols'])}): none of the {v['ranked']} "
+            "best ranked grasps held in all six directions"
+        )
 
 
 def _print_fingers(fingers: dict) -> None:
@@ -225,3 +249,67 @@ def _batch(args: argparse.Namespace) -> int:
         f"({summary.failed} errors{held}) in {summary.seconds:.1f} s -> {args.out}"
     )
     return 0
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``plan`` and ``batch``, their flags and help, to the subcommands ``subparsers`` of
+    :func:`planner.cli.build_parser`."""
+    _add_plan_parser(subparsers)
+    _add_batch_parser(subparsers)
+
+
+def _add_plan_parser(subparsers: argparse._SubParsersAction) -> None:
+    """``plan``: the mesh, hand and task, a flag per option of the table, and the outputs."""
+    p = subparsers.add_parser("plan", help="plan the grasp that maximises a task's PM (3.1-6)")
+    p.add_argument("--mesh", required=True, help="a mesh file, sample:<name> or ycb:<id>")
+    p.add_argument(
+        "--scale",
+        type=float,
+        default=1.0,
+        help="multiplies the mesh's coordinates into metres (0.001 for a file in millimetres)",
+    )
+    p.add_argument(
+        "--format", help="mesh file format when the suffix does not say (stl, obj, ply, off, glb)"
+    )
+    p.add_argument(
+        "--hand",
+        default="three-finger",
+        help="a built-in or vendor hand (grasp-planner hands list) or a hand file",
+    )
+    p.add_argument("--task", help="a library task id (grasp-planner tasks list), or none")
+    _add_option_flags(p)
+    p.add_argument("--out", metavar="grasp.json", help="write the whole result as JSON")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--render", metavar="grasp.png", help="draw the best grasp (frame M)")
+    p.add_argument(
+        "--render-grid",
+        metavar="grid.png",
+        help="draw the top grasps side by side, one panel each (frame M)",
+    )
+    p.add_argument(
+        "--grid",
+        type=int,
+        metavar="K",
+        help="with --render-grid: the K best grasps, 1 to --top-k (default: all of top, at most 6)",
+    )
+    p.add_argument("--scene", metavar="grasp.glb", help="write the best grasp as a glTF scene")
+    p.add_argument(
+        "--scene-frame",
+        choices=["O", "M"],
+        default="O",
+        help="the scene's frame: O, the body frame (default), or M, the mesh file's",
+    )
+    p.set_defaults(run=_plan)
+
+
+def _add_batch_parser(subparsers: argparse._SubParsersAction) -> None:
+    """``batch``: the manifest, the results file, and where the items run."""
+    b = subparsers.add_parser("batch", help="plan every item of a manifest, resumably")
+    b.add_argument("manifest", help="a YAML, JSON or JSON-lines manifest")
+    b.add_argument("--out", required=True, metavar="results.jsonl", help="one line per item")
+    b.add_argument("--workers", type=int, help="processes (default: every CPU)")
+    b.add_argument(
+        "--ray", nargs="?", const="", metavar="ADDRESS", help="run on Ray (local when no address)"
+    )
+    b.add_argument("--quiet", action="store_true", help="no progress bar")
+    b.set_defaults(run=_batch)

@@ -42,7 +42,9 @@ fingertips into the object along the forces (:func:`squeeze_targets`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from functools import partial
 
 import numpy as np
 from scipy.linalg import block_diag
@@ -372,6 +374,50 @@ def grasp_forces(
         Infeasible loads are reported (``feasible`` False, ``reason``), not raised; the
         forces are then the particular solutions alone.
     """
+    G, planar, model, n_i = _grasp_map(G, planar, model)
+    d, n = G.shape
+    k = n // n_i
+    J_h = _hand_jacobian(J_h, n)
+    mu, mu_torsion = _coefficients(mu, "mu", k), _coefficients(mu_torsion, "mu_torsion", k)
+    loads = _load_array(loads, d)
+    if isinstance(edges, bool) or int(edges) != edges or edges < 3:
+        raise InputError(f"edges: must be an integer >= 3, got {edges!r}")
+    safety = float(safety)
+    if not 0 < safety <= 1:
+        raise InputError(f"safety: must satisfy 0 < safety <= 1, got {safety}")
+
+    x_p = -loads @ np.linalg.pinv(G, rcond=RANK_RTOL).T  # (L, n): -G^+ w_l
+    min_normal = _min_normal(min_normal, loads, x_p, k, d)
+    unbalanced = _unbalanced(G, loads, x_p)
+    result = partial(_result, loads, x_p, J_h, model, mu, mu_torsion, n_i, safety, min_normal)
+    if np.any(unbalanced):
+        bad = np.flatnonzero(unbalanced).tolist()
+        return result(
+            np.zeros(n),
+            False,
+            f"loads {bad} lie outside the range of G: no contact forces balance them "
+            "(the grasp is not stable, Prop. 2.4 (i))",
+        )
+
+    solve = _squeeze_solver(G, n_i, model, mu, mu_torsion, edges, planar, x_p, min_normal)
+    squeeze = solve(safety)
+    if squeeze is not None:
+        return result(squeeze, True, None)
+    needed = _needed_safety(solve, model, mu, safety)
+    hint = "" if needed is None else f"; safety {needed:.4g} would do"
+    return result(
+        np.zeros(n),
+        False,
+        f"no internal force keeps every contact inside its friction cone narrowed to "
+        f"{safety:g} mu with normal force >= {min_normal:.3g} N under all {len(loads)} "
+        f"loads{hint}",
+        needed,
+    )
+
+
+def _grasp_map(G, planar: bool | None, model) -> tuple[np.ndarray, bool, ContactModel, int]:
+    """The grasp map as a checked (d, n) array, whether it is planar (default ``d == 3``), the
+    contact model and its force dimension n_i."""
     G = _finite_array(G, "G", ndim=2)
     d, n = G.shape
     if d not in (3, 6) or n == 0:
@@ -384,75 +430,77 @@ def grasp_forces(
     n_i = force_dimension(model, planar)
     if n % n_i:
         raise InputError(f"G: {n} columns is not a multiple of n_i = {n_i} for {model.value!r}")
-    k = n // n_i
+    return G, planar, model, n_i
+
+
+def _hand_jacobian(J_h, n: int) -> np.ndarray:
+    """The hand Jacobian as a checked (n, m) array, m >= 1."""
     J_h = _finite_array(J_h, "J_h", ndim=2)
     if J_h.shape[0] != n or J_h.shape[1] == 0:
         raise InputError(f"J_h: expected shape ({n}, m) with m >= 1 to match G, got {J_h.shape}")
-    mu, mu_torsion = _coefficients(mu, "mu", k), _coefficients(mu_torsion, "mu_torsion", k)
+    return J_h
+
+
+def _load_array(loads, d: int) -> np.ndarray:
+    """The loads as a checked (L, d) array, L >= 1."""
     loads = _finite_array(loads, "loads", ndim=2)
     if loads.shape[1] != d or loads.shape[0] == 0:
         raise InputError(f"loads: expected shape (L, {d}) with L >= 1, got {loads.shape}")
-    if isinstance(edges, bool) or int(edges) != edges or edges < 3:
-        raise InputError(f"edges: must be an integer >= 3, got {edges!r}")
-    safety = float(safety)
-    if not 0 < safety <= 1:
-        raise InputError(f"safety: must satisfy 0 < safety <= 1, got {safety}")
+    return loads
 
-    x_p = -loads @ np.linalg.pinv(G, rcond=RANK_RTOL).T  # (L, n): -G^+ w_l
-    min_normal = _min_normal(min_normal, loads, x_p, k, d)
+
+def _unbalanced(G: np.ndarray, loads: np.ndarray, x_p: np.ndarray) -> np.ndarray:
+    """(L,) bool: the loads outside the range of G, which their ``x_p`` do not balance."""
     residual = np.linalg.norm(x_p @ G.T + loads, axis=1)
-    unbalanced = residual > BALANCE_RTOL * np.abs(loads).max()
+    return residual > BALANCE_RTOL * np.abs(loads).max()
 
-    def result(squeeze, feasible, reason, needed_safety=None):
-        forces = squeeze + x_p
-        return GraspForces(
-            feasible=feasible,
-            reason=reason,
-            loads=loads,
-            squeeze=squeeze,
-            forces=forces,
-            torques=joint_torques(J_h, forces),
-            squeeze_torques=joint_torques(J_h, squeeze),
-            cone_margin=_cone_margin(forces, model, mu, mu_torsion, n_i),
-            max_normal=float(forces[:, ::n_i].max()),
-            safety=safety,
-            min_normal=min_normal,
-            needed_safety=needed_safety,
-        )
 
-    if np.any(unbalanced):
-        bad = np.flatnonzero(unbalanced).tolist()
-        return result(
-            np.zeros(n),
-            False,
-            f"loads {bad} lie outside the range of G: no contact forces balance them "
-            "(the grasp is not stable, Prop. 2.4 (i))",
-        )
+def _result(
+    loads, x_p, J_h, model, mu, mu_torsion, n_i, safety, min_normal,
+    squeeze, feasible, reason, needed_safety=None,
+) -> GraspForces:  # fmt: skip
+    """The :class:`GraspForces` of a squeeze (n,) added to the particular solutions x_p (L, n)."""
+    forces = squeeze + x_p
+    return GraspForces(
+        feasible=feasible,
+        reason=reason,
+        loads=loads,
+        squeeze=squeeze,
+        forces=forces,
+        torques=joint_torques(J_h, forces),
+        squeeze_torques=joint_torques(J_h, squeeze),
+        cone_margin=_cone_margin(forces, model, mu, mu_torsion, n_i),
+        max_normal=float(forces[:, ::n_i].max()),
+        safety=safety,
+        min_normal=min_normal,
+        needed_safety=needed_safety,
+    )
 
+
+def _squeeze_solver(
+    G, n_i, model, mu, mu_torsion, edges, planar, x_p, min_normal
+) -> Callable[[float], np.ndarray | None]:
+    """The squeeze (n,) of the LP as a function of the safety factor s, None where it is
+    infeasible; the LP is solved in units of the largest force."""
+    n = G.shape[1]
     unit = max(np.abs(x_p).max(), min_normal)
     N = internal_force_basis(G)
     S = np.eye(n)[::n_i]
 
-    def solve(s):
+    def solve(s: float) -> np.ndarray | None:
         A, normal_rows = _facets(model, s * mu, s * mu_torsion, edges, planar)
         y = _squeeze(A, normal_rows, S, N, x_p / unit, min_normal / unit)
         return None if y is None else y * unit
 
-    squeeze = solve(safety)
-    if squeeze is not None:
-        return result(squeeze, True, None)
-    needed = None
+    return solve
+
+
+def _needed_safety(solve, model, mu, safety: float) -> float | None:
+    """The least feasible safety factor (:func:`_least_feasible`) when a wider cone can help
+    (some friction, ``safety < 1``), else None."""
     if model is not ContactModel.FRICTIONLESS and np.any(mu > 0) and safety < 1:
-        needed = _least_feasible(solve, safety)
-    hint = "" if needed is None else f"; safety {needed:.4g} would do"
-    return result(
-        np.zeros(n),
-        False,
-        f"no internal force keeps every contact inside its friction cone narrowed to "
-        f"{safety:g} mu with normal force >= {min_normal:.3g} N under all {len(loads)} "
-        f"loads{hint}",
-        needed,
-    )
+        return _least_feasible(solve, safety)
+    return None
 
 
 def _min_normal(value, loads, x_p, k, d) -> float:

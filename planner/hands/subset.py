@@ -58,7 +58,7 @@ from planner.hands.kinematics import (
     full_joint_values,
     joint_frames,
 )
-from planner.hands.model import PAD_HALF, Capsule, Hand, Shape, Visual
+from planner.hands.model import PAD_HALF, Capsule, Finger, Hand, Shape, Visual
 
 __all__ = [
     "DEFAULT_IDLE",
@@ -311,26 +311,59 @@ def _finger_of(hand: Hand, joint: str) -> str:
 
 
 def _restricted(hand: Hand, active: tuple[str, ...], q: np.ndarray) -> Hand:
+    """The hand restricted to the ``active`` fingers, the idle ones held at their values in the
+    full hand's q (m,) (module docstring)."""
     frames = joint_frames(hand, q)
     tips = forward_kinematics(hand, q)
     coupled_names, coupled = coupled_values(hand, q)
     coupled_at = dict(zip(coupled_names, coupled.tolist(), strict=True))
     idle_index = [i for i, f in enumerate(hand.fingers) if f.name not in active]
     idle_joint_names = {j.name for i in idle_index for j in hand.fingers[i].all_joints}
-    palm_capsules, palm_shapes, visuals = list(hand.palm_capsules), list(hand.palm_shapes), []
+    palm_capsules, palm_shapes = _palm_geometry(hand, idle_index, frames, tips)
+    visuals = _restricted_visuals(hand, active, frames)
+    fingers, fixed = _active_fingers(hand, active, idle_joint_names, coupled_at)
+    idle_coupled = [
+        (name, float(coupled_at[name])) for name in coupled_names if name in idle_joint_names
+    ]
+    idle_joints = tuple(
+        (name, float(q[c])) for c, name in enumerate(hand.joint_names) if name in idle_joint_names
+    )
+    idle_names = ", ".join(hand.fingers[i].name for i in idle_index)
+    return replace(
+        hand,
+        fingers=tuple(fingers),
+        palm_capsules=tuple(palm_capsules),
+        palm_shapes=tuple(palm_shapes),
+        visuals=tuple(visuals),
+        extra=_restricted_extra(hand, fingers),
+        description=f"{hand.description} [fingers {', '.join(active)}; idle {idle_names}]",
+        base=hand,
+        idle_joints=idle_joints,
+        idle_coupled=tuple(idle_coupled + [f for f in fixed if f not in idle_coupled]),
+    )
 
-    def at(i: int, joint: int) -> np.ndarray:
-        return np.eye(4) if joint < 0 else frames[i][joint]
 
+def _frame_at(frames: list[np.ndarray], i: int, joint: int) -> np.ndarray:
+    """The moving frame (4, 4) of joint ``joint`` of finger i in the palm frame (the identity
+    for -1, the palm), from :func:`~planner.hands.kinematics.joint_frames`'s ``frames``."""
+    return np.eye(4) if joint < 0 else frames[i][joint]
+
+
+def _palm_geometry(
+    hand: Hand, idle_index: list[int], frames: list[np.ndarray], tips: np.ndarray
+) -> tuple[list[Capsule], list[Shape]]:
+    """The palm's capsules and shapes followed by those of the idle fingers ``idle_index``
+    (their collision geometry and fingertips, ``tips`` (k, 4, 4)) moved into the palm frame."""
+    palm_capsules, palm_shapes = list(hand.palm_capsules), list(hand.palm_shapes)
     for i in idle_index:
         finger = hand.fingers[i]
         for c in finger.capsules:
-            X = at(i, c.joint)
+            X = _frame_at(frames, i, c.joint)
             a = X[:3, :3] @ np.asarray(c.a, float) + X[:3, 3]
             b = X[:3, :3] @ np.asarray(c.b, float) + X[:3, 3]
             palm_capsules.append(Capsule(-1, a, b, c.radius))
         for s in finger.shapes:
-            pose = at(i, s.joint) @ np.asarray(s.pose, float)
+            pose = _frame_at(frames, i, s.joint) @ np.asarray(s.pose, float)
             name = f"{finger.name}/{s.name}" if s.name else finger.name
             palm_shapes.append(replace(s, joint=-1, pose=pose, name=name))
         tip = finger.fingertip
@@ -342,7 +375,15 @@ def _restricted(hand: Hand, active: tuple[str, ...], q: np.ndarray) -> Hand:
             inset[2, 3] = -PAD_HALF
             size = np.array([tip.patch_radius, tip.patch_radius, PAD_HALF])
             palm_shapes.append(Shape(-1, "box", tips[i] @ inset, size, name=f"{finger.name}/tip"))
-    position = {f.name: i for i, f in enumerate(hand.fingers)}
+    return palm_capsules, palm_shapes
+
+
+def _restricted_visuals(
+    hand: Hand, active: tuple[str, ...], frames: list[np.ndarray]
+) -> list[Visual]:
+    """The visual shapes: the palm's, the active fingers' renumbered, the idle fingers' moved
+    into the palm frame."""
+    visuals = []
     for visual in hand.visuals:
         if visual.finger < 0:
             visuals.append(visual)
@@ -351,8 +392,20 @@ def _restricted(hand: Hand, active: tuple[str, ...], q: np.ndarray) -> Hand:
             visuals.append(Visual(new, visual.shape))
         else:
             s = visual.shape
-            pose = at(visual.finger, s.joint) @ np.asarray(s.pose, float)
+            pose = _frame_at(frames, visual.finger, s.joint) @ np.asarray(s.pose, float)
             visuals.append(Visual(-1, replace(s, joint=-1, pose=pose)))
+    return visuals
+
+
+def _active_fingers(
+    hand: Hand,
+    active: tuple[str, ...],
+    idle_joint_names: set[str],
+    coupled_at: dict[str, float],
+) -> tuple[list[Finger], list[tuple[str, float]]]:
+    """The active fingers, a joint that follows an idle one fixed at its value
+    ``coupled_at`` (its origin moved by that motion), and the ``(joint, value)`` so fixed."""
+    position = {f.name: i for i, f in enumerate(hand.fingers)}
     fingers, fixed = [], []
     for name in active:
         finger = hand.fingers[position[name]]
@@ -373,28 +426,16 @@ def _restricted(hand: Hand, active: tuple[str, ...], q: np.ndarray) -> Hand:
         if changed:
             finger = replace(finger, joints=tuple(joints[:n]), branches=tuple(joints[n:]))
         fingers.append(finger)
-    idle_coupled = [
-        (name, float(coupled_at[name])) for name in coupled_names if name in idle_joint_names
-    ]
-    idle_joints = tuple(
-        (name, float(q[c])) for c, name in enumerate(hand.joint_names) if name in idle_joint_names
-    )
+    return fingers, fixed
+
+
+def _restricted_extra(hand: Hand, fingers: list[Finger]) -> dict:
+    """``hand.extra``, its ``collision_exclude`` pairs kept only where both bodies remain
+    among the palm and the ``fingers``' joints."""
     extra = dict(hand.extra)
     bodies = {"palm"} | {f"{f.name}/{j.name}" for f in fingers for j in f.all_joints}
     if "collision_exclude" in extra:
         extra["collision_exclude"] = [
             pair for pair in extra["collision_exclude"] if all(b in bodies for b in pair)
         ]
-    idle_names = ", ".join(hand.fingers[i].name for i in idle_index)
-    return replace(
-        hand,
-        fingers=tuple(fingers),
-        palm_capsules=tuple(palm_capsules),
-        palm_shapes=tuple(palm_shapes),
-        visuals=tuple(visuals),
-        extra=extra,
-        description=f"{hand.description} [fingers {', '.join(active)}; idle {idle_names}]",
-        base=hand,
-        idle_joints=idle_joints,
-        idle_coupled=tuple(idle_coupled + [f for f in fixed if f not in idle_coupled]),
-    )
+    return extra

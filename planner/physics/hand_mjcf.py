@@ -56,7 +56,7 @@ import mujoco
 import numpy as np
 
 from planner.errors import InputError
-from planner.hands.model import PAD_HALF, Capsule, Finger, Hand, Shape
+from planner.hands.model import PAD_HALF, Capsule, Finger, Hand, Joint, Shape
 from planner.physics.protocols import Protocol, protocol
 
 __all__ = [
@@ -226,57 +226,85 @@ def _finger_bodies(
     bodies: list[ET.Element] = []
     names: list[str] = []
     for k, joint in enumerate(finger.all_joints):
-        if joint.parent is None:  # on the chain: the previous joint's body, the palm first
-            parent = bodies[-1] if bodies else palm
-        else:  # a branch joint, on its parent's body
-            parent = palm if joint.parent < 0 else bodies[joint.parent]
         name = f"{finger.name}/{joint.name}"
-        body = ET.SubElement(parent, "body", name=name)
+        body = _joint_body(_parent_body(palm, bodies, joint), name, joint, finger, k)
         bodies.append(body)
-        _place(body, np.asarray(joint.origin, float))
         names.append(name)
-        for inertial in finger.inertials:
-            if inertial.joint == k:
-                element = ET.SubElement(body, "inertial", pos=_text(inertial.com))
-                element.set("mass", _text([inertial.mass]))
-                element.set("fullinertia", _full_inertia(inertial.inertia))
         if joint.type != "fixed":
-            kp = gains[joint.name if joint.mimic is None else joint.mimic.joint]
-            armature, damping = _servo(kp, timestep)
-            kind = "hinge" if joint.type == "revolute" else "slide"
-            ET.SubElement(
-                body,
-                "joint",
-                name=joint.name,
-                type=kind,
-                axis=_text(joint.axis),
-                range=_text([joint.lower, joint.upper]),
-                armature=_text([armature]),
-                damping=_text([damping]),
-            )
-            if joint.mimic is not None:
-                m = joint.mimic
-                ET.SubElement(
-                    equality,
-                    "joint",
-                    joint1=joint.name,
-                    joint2=m.joint,
-                    polycoef=_text([m.offset, m.multiplier, 0.0, 0.0, 0.0]),
-                    solref=_text([2 * timestep, 1.0]),
-                    solimp=_text(COUPLING_SOLIMP),
-                )
-                _link_geoms(
-                    body, asset, name, _on_joint(finger.capsules, k), _on_joint(finger.shapes, k)
-                )
-                continue
-            servo = ET.SubElement(actuators, "position", name=joint.name, joint=joint.name)
-            servo.set("kp", _text([kp]))
-            servo.set("ctrlrange", _text([joint.lower, joint.upper]))
-            if np.isfinite(joint.effort):
-                servo.set("forcerange", _text([-joint.effort, joint.effort]))
+            _moving_joint(body, actuators, equality, joint, gains, timestep)
         _link_geoms(body, asset, name, _on_joint(finger.capsules, k), _on_joint(finger.shapes, k))
     # the fingertip is on the chain's last body
-    parent = bodies[len(finger.joints) - 1] if finger.joints else palm
+    _fingertip(bodies[len(finger.joints) - 1] if finger.joints else palm, finger)
+    return names
+
+
+def _parent_body(palm: ET.Element, bodies: list[ET.Element], joint: Joint) -> ET.Element:
+    """The body a joint's body is a child of: on the chain the previous joint's (the palm for
+    the first), for a branch joint its parent's; ``bodies`` those of the finger so far."""
+    if joint.parent is None:  # on the chain: the previous joint's body, the palm first
+        return bodies[-1] if bodies else palm
+    # a branch joint, on its parent's body
+    return palm if joint.parent < 0 else bodies[joint.parent]
+
+
+def _joint_body(parent: ET.Element, name: str, joint: Joint, finger: Finger, k: int) -> ET.Element:
+    """The body of joint k of a finger, placed at the joint's origin, with the inertials
+    attached to it."""
+    body = ET.SubElement(parent, "body", name=name)
+    _place(body, np.asarray(joint.origin, float))
+    for inertial in finger.inertials:
+        if inertial.joint == k:
+            element = ET.SubElement(body, "inertial", pos=_text(inertial.com))
+            element.set("mass", _text([inertial.mass]))
+            element.set("fullinertia", _full_inertia(inertial.inertia))
+    return body
+
+
+def _moving_joint(
+    body: ET.Element,
+    actuators: ET.Element,
+    equality: ET.Element,
+    joint: Joint,
+    gains: dict[str, float],
+    timestep: float,
+) -> None:
+    """Add a revolute or prismatic joint to its body, with its servo, or for a coupled joint
+    the equality ``q = multiplier * q_source + offset`` instead."""
+    kp = gains[joint.name if joint.mimic is None else joint.mimic.joint]
+    armature, damping = _servo(kp, timestep)
+    kind = "hinge" if joint.type == "revolute" else "slide"
+    ET.SubElement(
+        body,
+        "joint",
+        name=joint.name,
+        type=kind,
+        axis=_text(joint.axis),
+        range=_text([joint.lower, joint.upper]),
+        armature=_text([armature]),
+        damping=_text([damping]),
+    )
+    if joint.mimic is not None:
+        m = joint.mimic
+        ET.SubElement(
+            equality,
+            "joint",
+            joint1=joint.name,
+            joint2=m.joint,
+            polycoef=_text([m.offset, m.multiplier, 0.0, 0.0, 0.0]),
+            solref=_text([2 * timestep, 1.0]),
+            solimp=_text(COUPLING_SOLIMP),
+        )
+        return
+    servo = ET.SubElement(actuators, "position", name=joint.name, joint=joint.name)
+    servo.set("kp", _text([kp]))
+    servo.set("ctrlrange", _text([joint.lower, joint.upper]))
+    if np.isfinite(joint.effort):
+        servo.set("forcerange", _text([-joint.effort, joint.effort]))
+
+
+def _fingertip(parent: ET.Element, finger: Finger) -> None:
+    """Add the fingertip's site and geom (a sphere, or a thin plate for a pad) to the body of
+    the chain's last joint (the palm for a finger without joints)."""
     tip = np.asarray(finger.tip, float)
     site = ET.SubElement(parent, "site", name=finger.name, size="0.002")
     _place(site, tip)
@@ -292,7 +320,6 @@ def _finger_bodies(
         inset[2, 3] = -PAD_HALF
         _place(geom, tip @ inset)
         geom.set("size", _text([a, a, PAD_HALF]))
-    return names
 
 
 def _hand_root(

@@ -35,7 +35,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import mujoco
@@ -222,6 +224,19 @@ def _within_limits(hand: Hand, q: np.ndarray, name: str) -> None:
         )
 
 
+def _postures(
+    hand: Hand, q_pregrasp: Any, q_grasp: Any, q_squeeze: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pre-grasp, grasp and squeeze postures as arrays, the first two within the limits."""
+    q_pre, q_grasp, q_sq = (
+        _posture(hand, q, name)
+        for q, name in ((q_pregrasp, "q_pregrasp"), (q_grasp, "q_grasp"), (q_squeeze, "q_squeeze"))
+    )
+    _within_limits(hand, q_pre, "q_pregrasp")
+    _within_limits(hand, q_grasp, "q_grasp")
+    return q_pre, q_grasp, q_sq
+
+
 def _pose(X_PO: Any) -> np.ndarray:
     X = np.asarray(X_PO, dtype=float)
     if X.shape != (4, 4) or not np.all(np.isfinite(X)):
@@ -319,6 +334,22 @@ def _hold(scene: Scene, settings: Protocol, force_P: np.ndarray, p0, R0) -> tupl
     return True, translation, rotation, None, steps
 
 
+def _idle_drift(scene: Scene) -> list[float]:
+    """The largest distance (rad or m) of an idle joint from its value now, as a list of one;
+    empty for a full hand."""
+    if not len(scene.qpos_idle):
+        return []
+    values = scene.idle_values[: len(scene.qpos_idle)]
+    return [float(np.abs(scene.data.qpos[scene.qpos_idle] - values).max())]
+
+
+def _saved(scene: Scene) -> mujoco.MjData:
+    """A copy of the simulator's complete state (module docstring)."""
+    saved = mujoco.MjData(scene.model)
+    mujoco.mj_copyData(saved, scene.model, scene.data)
+    return saved
+
+
 # --------------------------------------------------------------------------------------------
 # the verification
 # --------------------------------------------------------------------------------------------
@@ -354,6 +385,121 @@ def _resolved(settings: Protocol, mesh_O, mass, mu, mu_torsion, hand):
             _positive(hand.mu_torsion if mu_torsion is None else mu_torsion, "mu_torsion"),
         )
     return used_mass, friction, body_frame(mesh_O, mass=used_mass)
+
+
+def _object_scene(
+    hand: Hand,
+    mesh_O: trimesh.Trimesh,
+    X_PO: np.ndarray,
+    pieces: list[np.ndarray] | None,
+    settings: Protocol,
+    mass: float,
+    body: Any,
+    friction: tuple[float, float],
+) -> Scene:
+    """The scene of the hand holding the object of convex pieces (by default ``mesh_O``'s) at
+    ``X_PO``, with the simulated mass, the body frame's inertia and the friction."""
+    pieces = convex_pieces(mesh_O) if pieces is None else pieces
+    return build_scene(
+        hand,
+        pieces,
+        X_PO,
+        mass=mass,
+        inertia=body.inertia,
+        center_of_mass=body.center_of_mass,
+        friction=friction,
+        settings=settings,
+    )
+
+
+def _closed(
+    scene: Scene,
+    settings: Protocol,
+    X_PO: np.ndarray,
+    q_pre: np.ndarray,
+    q_grasp: np.ndarray,
+    q_sq: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Close the hand from rest at the pre-grasp posture to the grasp, then to the squeeze
+    (step 2 of the module docstring); return the object's initial centre of mass and rotation."""
+    _reset(scene, q_pre, X_PO)
+    p0 = scene.data.xipos[scene.object_body].copy()
+    R0 = X_PO[:3, :3].copy()
+    _ramp(scene, q_pre, q_grasp, settings.approach_steps)
+    _ramp(scene, q_grasp, q_sq, settings.squeeze_steps)
+    return p0, R0
+
+
+def _directions(
+    scene: Scene,
+    settings: Protocol,
+    force: float,
+    saved: mujoco.MjData,
+    p0: np.ndarray,
+    R0: np.ndarray,
+    squeezed: int,
+) -> tuple[list[DirectionResult], list[float]]:
+    """The hold under each disturbance direction, each from the ``saved`` state at the end of
+    the squeeze, and the idle joints' drift at the end of each (:func:`_idle_drift`)."""
+    results: list[DirectionResult] = []
+    idle: list[float] = []
+    for name, e_O in DIRECTIONS:
+        mujoco.mj_copyData(scene.data, scene.model, saved)
+        force_P = force * (R0 @ np.array(e_O))
+        held, translation, rotation, failed_at, n = _hold(scene, settings, force_P, p0, R0)
+        idle += _idle_drift(scene)
+        results.append(
+            DirectionResult(
+                direction=name,
+                force_P=force_P,
+                held=held,
+                translation=translation,
+                rotation=rotation,
+                contacts_squeeze=squeezed,
+                contacts_end=_contacts(scene),
+                failed_at=failed_at,
+                steps=n,
+            )
+        )
+    return results, idle
+
+
+def _verdict(
+    hand: Hand,
+    settings: Protocol,
+    mass: float,
+    friction: tuple[float, float],
+    force: float,
+    initial: Penetrations,
+    start_posture: Penetrations,
+    start: float,
+    success: bool,
+    reason: str | None,
+    shift: tuple[float, float] | None,
+    directions: Iterable[DirectionResult],
+    steps: int,
+    idle: list[float],
+) -> Verification:
+    """The :class:`Verification` of the outcome (``shift`` the closing's, None when rejected
+    before simulating; ``idle`` the idle joints' drifts), its wall time since ``start``."""
+    return Verification(
+        success=success,
+        reason=reason,
+        protocol=settings,
+        mass=mass,
+        friction=friction,
+        force=force,
+        penetration=initial,
+        pregrasp_penetration=start_posture,
+        bodies_in_contact=initial.bodies_within(settings.contact_distance),
+        finger_distances=initial.finger_distance(hand),
+        squeeze_translation=None if shift is None else shift[0],
+        squeeze_rotation=None if shift is None else shift[1],
+        directions=tuple(directions),
+        steps=steps,
+        wall_seconds=time.perf_counter() - start,
+        idle_deviation=None if hand.base is None else max(idle, default=0.0),
+    )
 
 
 def verify_grasp(
@@ -409,93 +555,29 @@ def verify_grasp(
     settings = get_protocol(protocol)
     _check_inputs(hand, mesh_O)
     X_PO = _pose(X_PO)
-    q_pre, q_grasp, q_sq = (
-        _posture(hand, q, name)
-        for q, name in ((q_pregrasp, "q_pregrasp"), (q_grasp, "q_grasp"), (q_squeeze, "q_squeeze"))
-    )
-    _within_limits(hand, q_pre, "q_pregrasp")
-    _within_limits(hand, q_grasp, "q_grasp")
+    q_pre, q_grasp, q_sq = _postures(hand, q_pregrasp, q_grasp, q_squeeze)
     used_mass, friction, body = _resolved(settings, mesh_O, mass, mu, mu_torsion, hand)
-    pieces = convex_pieces(mesh_O) if pieces is None else pieces
-    scene = build_scene(
-        hand,
-        pieces,
-        X_PO,
-        mass=used_mass,
-        inertia=body.inertia,
-        center_of_mass=body.center_of_mass,
-        friction=friction,
-        settings=settings,
-    )
+    scene = _object_scene(hand, mesh_O, X_PO, pieces, settings, used_mass, body, friction)
     force = settings.force(used_mass)
     start_posture = penetrations(scene, q_pre, X_PO)
     initial = penetrations(scene, q_grasp, X_PO)
-
-    def verdict(success, reason, shift, directions, steps) -> Verification:
-        return Verification(
-            success=success,
-            reason=reason,
-            protocol=settings,
-            mass=used_mass,
-            friction=friction,
-            force=force,
-            penetration=initial,
-            pregrasp_penetration=start_posture,
-            bodies_in_contact=initial.bodies_within(settings.contact_distance),
-            finger_distances=initial.finger_distance(hand),
-            squeeze_translation=None if shift is None else shift[0],
-            squeeze_rotation=None if shift is None else shift[1],
-            directions=tuple(directions),
-            steps=steps,
-            wall_seconds=time.perf_counter() - start,
-            idle_deviation=None if hand.base is None else max(idle, default=0.0),
-        )
-
-    idle: list[float] = []
-
-    def idle_drift() -> None:
-        if len(scene.qpos_idle):
-            values = scene.idle_values[: len(scene.qpos_idle)]
-            idle.append(float(np.abs(scene.data.qpos[scene.qpos_idle] - values).max()))
-
+    verdict = partial(
+        _verdict, hand, settings, used_mass, friction, force, initial, start_posture, start
+    )
     reason = _too_deep(initial, "grasp", settings) or _too_deep(
         start_posture, "pre-grasp", settings
     )
     if reason:
-        return verdict(False, reason, None, (), 0)
+        return verdict(False, reason, None, (), 0, [])
 
-    _reset(scene, q_pre, X_PO)
-    p0 = scene.data.xipos[scene.object_body].copy()
-    R0 = X_PO[:3, :3].copy()
-    _ramp(scene, q_pre, q_grasp, settings.approach_steps)
-    _ramp(scene, q_grasp, q_sq, settings.squeeze_steps)
+    p0, R0 = _closed(scene, settings, X_PO, q_pre, q_grasp, q_sq)
     steps = settings.approach_steps + settings.squeeze_steps
     shift = _displacement(scene, p0, R0)
-    idle_drift()
+    idle = _idle_drift(scene)
     squeezed = _contacts(scene)
-    saved = mujoco.MjData(scene.model)
-    mujoco.mj_copyData(saved, scene.model, scene.data)
-
-    results = []
-    for name, e_O in DIRECTIONS:
-        mujoco.mj_copyData(scene.data, scene.model, saved)
-        force_P = force * (R0 @ np.array(e_O))
-        held, translation, rotation, failed_at, n = _hold(scene, settings, force_P, p0, R0)
-        idle_drift()
-        steps += n
-        results.append(
-            DirectionResult(
-                direction=name,
-                force_P=force_P,
-                held=held,
-                translation=translation,
-                rotation=rotation,
-                contacts_squeeze=squeezed,
-                contacts_end=_contacts(scene),
-                failed_at=failed_at,
-                steps=n,
-            )
-        )
+    saved = _saved(scene)
+    results, drifts = _directions(scene, settings, force, saved, p0, R0, squeezed)
+    steps += sum(r.steps for r in results)
     dropped = [r.direction for r in results if not r.held]
     reason = f"dropped under the force along {', '.join(dropped)}" if dropped else None
-    return verdict(not dropped, reason, shift, results, steps)
+    return verdict(not dropped, reason, shift, results, steps, idle + drifts)

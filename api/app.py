@@ -7,7 +7,7 @@ import json
 import logging
 from contextlib import asynccontextmanager
 from http import HTTPStatus
-from typing import Any
+from typing import IO, Any
 
 from fastapi import APIRouter, Depends, FastAPI
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
@@ -128,37 +128,117 @@ def _problem_media_types(schema: dict[str, Any]) -> dict[str, Any]:
     return schema
 
 
+def _environment_settings() -> Settings:
+    """The settings read from the environment, the variables nothing reads and the store's
+    folder logged."""
+    for warning in setting_warnings():
+        log.warning(warning)
+    settings = Settings()
+    log.info(store_line(settings))
+    return settings
+
+
+async def _started(
+    app: FastAPI, settings: Settings, everywhere: frozenset[int]
+) -> tuple[int, IO] | None:
+    """The core the event loop is pinned to and the open lock file that claims it (None
+    without ``pin_cpu``, or with no core free), once the lifespan's start is done: the
+    orphaned plans failed, the old ones pruned, the job runner started."""
+    # plans a stopped (or killed) process left queued or running: failed, never stuck
+    await asyncio.to_thread(fail_orphaned_plans, app.state.store)
+    # the retention settings may have changed since the last run
+    await asyncio.to_thread(prune_plans, app.state.store, settings)
+    # the job runner: resumes the jobs a stopped (or killed) server left queued or running
+    app.state.jobs.start()  # before the pinning below: its thread keeps every core
+    claim = claim_core(settings.storage_dir, everywhere) if settings.pin_cpu else None
+    if claim is not None:
+        app.state.cores = frozenset({claim[0]})
+        pin_thread(app.state.cores)  # the event loop; the default pool's threads follow
+    return claim
+
+
+async def _stopped(app: FastAPI, claim: tuple[int, IO] | None) -> None:
+    """Stop the job runner and the pools, release the plan owner, close the store and the
+    core's claim: the lifespan's end."""
+    await asyncio.to_thread(app.state.jobs.stop)  # the running items are recorded first
+    app.state.pool.shutdown()
+    app.state.plan_pool.shutdown()  # the plans it still runs are failed at the next start
+    release_owner(app.state.store, app.state.plan_owner, app.state.plan_owner_lock)
+    app.state.store.close()
+    if claim is not None:
+        claim[1].close()
+
+
+def _default_pool(app: FastAPI, settings: Settings) -> WorkerPool:
+    """The default worker pool, its threads pinned to the app's cores."""
+    return WorkerPool(
+        settings.workers,
+        settings.queue_limit,
+        settings.retry_after,
+        initializer=lambda: pin_thread(app.state.cores),
+    )
+
+
+def _plan_pool(settings: Settings, everywhere: frozenset[int]) -> WorkerPool:
+    """The plans' worker pool, its threads on every core."""
+    return WorkerPool(
+        settings.plan_workers,
+        settings.plan_queue_limit,
+        settings.retry_after,
+        name="plans",
+        busy="the planner is busy ({capacity} plans running or queued)",
+        initializer=lambda: pin_thread(everywhere),  # started from the pinned event loop
+    )
+
+
+def _pool_metrics(pool: WorkerPool, plan_pool: WorkerPool) -> Metrics:
+    """The service's metrics, watching both worker pools."""
+    metrics = Metrics()
+    metrics.watch(pool)
+    metrics.watch(plan_pool)
+    return metrics
+
+
+def _include_routers(app: FastAPI) -> None:
+    """Route the ``/v1`` operations (behind the optional API key), the health checks, the
+    docs and the web pages."""
+    v1 = APIRouter(prefix="/v1", dependencies=[Depends(require_api_key)])
+    for module in (evaluations, meshes, tasks, hands, plans, jobs):
+        v1.include_router(module.router)
+    app.include_router(v1)
+    app.include_router(health.router)
+    install_docs(app)
+    install_web(app)
+
+
+def _install_openapi(app: FastAPI) -> None:
+    """Serve FastAPI's OpenAPI schema with the error responses as served
+    (:func:`_problem_media_types`), built once."""
+    default_openapi = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        schema = app.openapi_schema
+        if schema is None:
+            schema = default_openapi()  # FastAPI's, which keeps it as app.openapi_schema
+            _problem_media_types(schema)
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The service, with its own store, worker pools (default and plans) and metrics.
 
     Without ``settings`` (``uvicorn api.app:create_app --factory``) they are read from the
     environment, and the variables nothing reads and the store's folder are logged."""
     if settings is None:
-        for warning in setting_warnings():
-            log.warning(warning)
-        settings = Settings()
-        log.info(store_line(settings))
+        settings = _environment_settings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        # plans a stopped (or killed) process left queued or running: failed, never stuck
-        await asyncio.to_thread(fail_orphaned_plans, app.state.store)
-        # the retention settings may have changed since the last run
-        await asyncio.to_thread(prune_plans, app.state.store, settings)
-        # the job runner: resumes the jobs a stopped (or killed) server left queued or running
-        app.state.jobs.start()  # before the pinning below: its thread keeps every core
-        claim = claim_core(settings.storage_dir, everywhere) if settings.pin_cpu else None
-        if claim is not None:
-            app.state.cores = frozenset({claim[0]})
-            pin_thread(app.state.cores)  # the event loop; the default pool's threads follow
+        claim = await _started(app, settings, everywhere)
         yield
-        await asyncio.to_thread(app.state.jobs.stop)  # the running items are recorded first
-        app.state.pool.shutdown()
-        app.state.plan_pool.shutdown()  # the plans it still runs are failed at the next start
-        release_owner(app.state.store, app.state.plan_owner, app.state.plan_owner_lock)
-        app.state.store.close()
-        if claim is not None:
-            claim[1].close()
+        await _stopped(app, claim)
 
     app = FastAPI(
         title="grasp-planner",
@@ -174,44 +254,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.plan_owner, app.state.plan_owner_lock = claim_owner(app.state.store)
     everywhere = available_cores()
     app.state.cores = everywhere  # one core once the lifespan claims it (api.affinity)
-    app.state.pool = WorkerPool(
-        settings.workers,
-        settings.queue_limit,
-        settings.retry_after,
-        initializer=lambda: pin_thread(app.state.cores),
-    )
-    app.state.plan_pool = WorkerPool(
-        settings.plan_workers,
-        settings.plan_queue_limit,
-        settings.retry_after,
-        name="plans",
-        busy="the planner is busy ({capacity} plans running or queued)",
-        initializer=lambda: pin_thread(everywhere),  # started from the pinned event loop
-    )
-    app.state.metrics = Metrics()
-    app.state.metrics.watch(app.state.pool)
-    app.state.metrics.watch(app.state.plan_pool)
+    app.state.pool = _default_pool(app, settings)
+    app.state.plan_pool = _plan_pool(settings, everywhere)
+    app.state.metrics = _pool_metrics(app.state.pool, app.state.plan_pool)
     app.state.jobs = JobRunner(app.state.store, settings)
     install_error_handlers(app)
-
-    v1 = APIRouter(prefix="/v1", dependencies=[Depends(require_api_key)])
-    for module in (evaluations, meshes, tasks, hands, plans, jobs):
-        v1.include_router(module.router)
-    app.include_router(v1)
-    app.include_router(health.router)
-    install_docs(app)
-    install_web(app)
-
-    default_openapi = app.openapi
-
-    def openapi() -> dict[str, Any]:
-        schema = app.openapi_schema
-        if schema is None:
-            schema = default_openapi()  # FastAPI's, which keeps it as app.openapi_schema
-            _problem_media_types(schema)
-        return schema
-
-    app.openapi = openapi  # type: ignore[method-assign]
+    _include_routers(app)
+    _install_openapi(app)
 
     # multipart framing adds a little to the file itself
     app.add_middleware(BodyLimitMiddleware, limit=settings.max_upload_bytes + 64 * 1024)

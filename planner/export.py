@@ -112,6 +112,122 @@ def _max_contact_force(taking: Mapping, k: int) -> float:
     return float(np.linalg.norm(per, axis=-1).max())
 
 
+def _approach(taking: Mapping, top: int) -> tuple[Mapping, float, Mapping | None]:
+    """The taking's approach, its distance (m) and its retreat (None when the taking gives
+    none: the palm backs out along the approach)."""
+    approach = taking["approach"]
+    if not isinstance(approach, Mapping) or "distance" not in approach:
+        raise InputError(f"top[{top}]: taking.approach has no distance; plan it again")
+    desired = _distance(approach["distance"], "taking.approach.distance")
+    retreat = taking.get("retreat") if isinstance(taking.get("retreat"), Mapping) else None
+    return approach, desired, retreat
+
+
+def _directions(
+    approach: Mapping,
+    retreat: Mapping | None,
+    approach_frame: str,
+    palm_frame_id: str,
+    X_MO: np.ndarray,
+    pose_frame: str,
+) -> tuple[str, np.ndarray, np.ndarray]:
+    """The frame of the approach and retreat directions, the approach's direction (unit) and
+    the retreat's (the opposite of the approach's unless the taking gives a retreat), in the
+    palm frame for ``approach_frame="palm"``, else in the grasp pose's frame."""
+    if approach_frame == "palm":
+        direction_frame = _frame_id(palm_frame_id)
+        along = _unit(approach["direction_P"], "taking.approach.direction_P")
+        back = -along if retreat is None else _unit(retreat["direction_P"], "taking.retreat")
+    else:
+        direction_frame = pose_frame
+        along = X_MO[:3, :3] @ _unit(approach["direction_O"], "taking.approach.direction_O")
+        back = (
+            -along
+            if retreat is None
+            else X_MO[:3, :3] @ _unit(retreat["direction_O"], "taking.retreat.direction_O")
+        )
+    return direction_frame, along, back
+
+
+def _distances(
+    desired: float,
+    retreat: Mapping | None,
+    retreat_distance: float | None,
+    min_distance: float | None,
+) -> tuple[float, float, float]:
+    """The retreat distance (default the taking's retreat's, else the approach distance
+    ``desired``), the retreats' least distance (half of it) and the approach's least distance
+    (default half of ``desired``, at most ``desired``), each in m."""
+    if retreat_distance is None:
+        retreat_distance = retreat.get("distance", desired) if retreat is not None else desired
+    retreat_distance = _distance(retreat_distance, "retreat_distance")
+    half = 0.5 * retreat_distance
+    least = _distance(0.5 * desired if min_distance is None else min_distance, "min_distance")
+    if least > desired:
+        raise InputError(
+            f"min_distance: at most the approach distance {desired:g} m, got {least:g}"
+        )
+    return retreat_distance, half, least
+
+
+def _contact_force_limit(max_contact_force: float | None, taking: Mapping, grasp: Mapping) -> float:
+    """The given ``max_contact_force`` (N, checked finite), by default the largest planned
+    contact force (:func:`_max_contact_force`)."""
+    if max_contact_force is None:
+        max_contact_force = _max_contact_force(taking, len(grasp.get("contacts") or []))
+    elif (
+        isinstance(max_contact_force, bool)
+        or not isinstance(max_contact_force, int | float)
+        or not math.isfinite(max_contact_force)
+    ):
+        raise InputError(
+            f"max_contact_force: expected a finite number (N), got {max_contact_force!r}"
+        )
+    return max_contact_force
+
+
+def _touch_objects(allowed_touch_objects: list[str] | None, frame_id: str) -> list[str]:
+    """The given ``allowed_touch_objects`` (checked a list of names), by default
+    ``[frame_id]``: the grasped object."""
+    if allowed_touch_objects is None:
+        allowed_touch_objects = [frame_id]
+    if not isinstance(allowed_touch_objects, list) or not all(
+        isinstance(name, str) for name in allowed_touch_objects
+    ):
+        raise InputError("allowed_touch_objects: expected a list of object names")
+    return allowed_touch_objects
+
+
+def _grasp_id(grasp_id: str | None, plan: Mapping, top: int) -> str:
+    """The given ``grasp_id`` (checked a string), by default ``"<hand>/<mesh>/<task>/<top>"``
+    (``none`` for a missing part)."""
+    if grasp_id is None:
+        grasp_id = (
+            "/".join(
+                str(plan.get(key) if plan.get(key) is not None else "none")
+                for key in ("hand", "mesh", "task")
+            )
+            + f"/{top}"
+        )
+    if not isinstance(grasp_id, str):
+        raise InputError(f"grasp_id: expected a string, got {grasp_id!r}")
+    return grasp_id
+
+
+def _with_idle(
+    plan: Mapping, names: list[str], pre: np.ndarray, closed: np.ndarray, effort: list
+) -> tuple[list[str], np.ndarray, np.ndarray, list]:
+    """The postures' joint names, pre-grasp and grasp positions and efforts with the plan's
+    idle fingers' actuated joints after the plan's, held at their values (effort 0)."""
+    idle, idle_values = _idle(plan, coupled=False)  # idle fingers: held at their values
+    if idle:
+        names = names + idle
+        pre = np.concatenate([pre, idle_values])
+        closed = np.concatenate([closed, idle_values])
+        effort = effort + [0.0] * len(idle) if effort else []
+    return names, pre, closed, effort
+
+
 # --------------------------------------------------------------------------------------------
 # exports
 # --------------------------------------------------------------------------------------------
@@ -310,64 +426,15 @@ def moveit_grasp(
     X_MP = X_MO @ _inverse(X_PO)
     pose_frame = frame_id if frame == "M" else f"{frame_id}_body"
 
-    approach = taking["approach"]
-    if not isinstance(approach, Mapping) or "distance" not in approach:
-        raise InputError(f"top[{top}]: taking.approach has no distance; plan it again")
-    desired = _distance(approach["distance"], "taking.approach.distance")
-    retreat = taking.get("retreat") if isinstance(taking.get("retreat"), Mapping) else None
-    if approach_frame == "palm":
-        direction_frame = _frame_id(palm_frame_id)
-        along = _unit(approach["direction_P"], "taking.approach.direction_P")
-        back = -along if retreat is None else _unit(retreat["direction_P"], "taking.retreat")
-    else:
-        direction_frame = pose_frame
-        along = X_MO[:3, :3] @ _unit(approach["direction_O"], "taking.approach.direction_O")
-        back = (
-            -along
-            if retreat is None
-            else X_MO[:3, :3] @ _unit(retreat["direction_O"], "taking.retreat.direction_O")
-        )
-    if retreat_distance is None:
-        retreat_distance = retreat.get("distance", desired) if retreat is not None else desired
-    retreat_distance = _distance(retreat_distance, "retreat_distance")
-    half = 0.5 * retreat_distance
-    least = _distance(0.5 * desired if min_distance is None else min_distance, "min_distance")
-    if least > desired:
-        raise InputError(
-            f"min_distance: at most the approach distance {desired:g} m, got {least:g}"
-        )
-    if max_contact_force is None:
-        max_contact_force = _max_contact_force(taking, len(grasp.get("contacts") or []))
-    elif (
-        isinstance(max_contact_force, bool)
-        or not isinstance(max_contact_force, int | float)
-        or not math.isfinite(max_contact_force)
-    ):
-        raise InputError(
-            f"max_contact_force: expected a finite number (N), got {max_contact_force!r}"
-        )
-    if allowed_touch_objects is None:
-        allowed_touch_objects = [frame_id]
-    if not isinstance(allowed_touch_objects, list) or not all(
-        isinstance(name, str) for name in allowed_touch_objects
-    ):
-        raise InputError("allowed_touch_objects: expected a list of object names")
-    if grasp_id is None:
-        grasp_id = (
-            "/".join(
-                str(plan.get(key) if plan.get(key) is not None else "none")
-                for key in ("hand", "mesh", "task")
-            )
-            + f"/{top}"
-        )
-    if not isinstance(grasp_id, str):
-        raise InputError(f"grasp_id: expected a string, got {grasp_id!r}")
-    idle, idle_values = _idle(plan, coupled=False)  # idle fingers: held at their values
-    if idle:
-        names = names + idle
-        pre = np.concatenate([pre, idle_values])
-        closed = np.concatenate([closed, idle_values])
-        effort = effort + [0.0] * len(idle) if effort else []
+    approach, desired, retreat = _approach(taking, top)
+    direction_frame, along, back = _directions(
+        approach, retreat, approach_frame, palm_frame_id, X_MO, pose_frame
+    )
+    retreat_distance, half, least = _distances(desired, retreat, retreat_distance, min_distance)
+    max_contact_force = _contact_force_limit(max_contact_force, taking, grasp)
+    allowed_touch_objects = _touch_objects(allowed_touch_objects, frame_id)
+    grasp_id = _grasp_id(grasp_id, plan, top)
+    names, pre, closed, effort = _with_idle(plan, names, pre, closed, effort)
     return {
         "id": grasp_id,
         "pre_grasp_posture": _trajectory(names, pre, [], time_from_start),

@@ -385,6 +385,70 @@ def _described_hand(path: Path, member: str, staging: Path) -> tuple[Hand, str]:
     return hand, str(source.get("format", "description"))
 
 
+def _description_parameters(model_path: PurePosixPath, given: dict[str, Any]) -> dict[str, Any]:
+    """The import parameters of a hand description inside the archive; the fields its source
+    block gives (``given``) must be left out."""
+    for key, value in given.items():
+        if value is not None:
+            raise InvalidArchive(
+                f"{key}: the description {str(model_path)!r} gives it (its source block); "
+                "leave the field out, or give the model file as model"
+            )
+    return {"description": str(model_path)}
+
+
+def _model_parameters(
+    model_path: PurePosixPath,
+    palm: str | None,
+    tips: list[str] | None,
+    declared: str | None,
+    tip_radius: float | None,
+    patch_radius: float | None,
+) -> dict[str, Any]:
+    """The import parameters of a URDF or MJCF model file: its format (``declared``, else from
+    its suffix), path, palm and tips (both required), and the radii given."""
+    for key, value in (("palm", palm), ("tips", tips)):
+        if not value:
+            raise InvalidArchive(
+                f"{key}: required with a model file ({str(model_path)!r}); or give a hand "
+                "description inside the archive as model"
+            )
+    assert tips is not None  # required: checked above
+    parameters: dict[str, Any] = {
+        "format": _model_format(declared, model_path),
+        "model": str(model_path),
+        "palm": palm,
+        "tips": _split_names(tips),
+    }
+    for key, radius in (("tip_radius", tip_radius), ("patch_radius", patch_radius)):
+        if radius is not None:
+            parameters[key] = radius
+    return parameters
+
+
+def _archive_parameters(
+    model_path: PurePosixPath,
+    palm: str | None,
+    tips: list[str] | None,
+    declared: str | None,
+    tip_radius: float | None,
+    patch_radius: float | None,
+    name: str | None,
+) -> dict[str, Any]:
+    """The import parameters of an archive upload (what its id hashes): a description's path
+    when ``model_path`` is a hand description, else the model file's
+    (:func:`_model_parameters`), and the hand's name when given."""
+    if model_path.suffix.lower() in DESCRIPTION_SUFFIXES:
+        given = {"palm": palm, "tips": tips, "format": declared, "tip_radius": tip_radius}
+        given |= {"patch_radius": patch_radius}
+        parameters = _description_parameters(model_path, given)
+    else:
+        parameters = _model_parameters(model_path, palm, tips, declared, tip_radius, patch_radius)
+    if name:
+        parameters["name"] = name
+    return parameters
+
+
 @router.post(
     "/archives",
     operation_id="upload_hand_archive",
@@ -433,36 +497,9 @@ async def upload_hand_archive(
     content = await archive.read(settings.max_upload_bytes + 1)
     if len(content) > settings.max_upload_bytes:
         raise PayloadTooLarge(f"the archive exceeds {settings.max_upload_bytes} bytes")
-    model_path = member_path(model, "model")
-    if model_path.suffix.lower() in DESCRIPTION_SUFFIXES:
-        given = {"palm": palm, "tips": tips, "format": format, "tip_radius": tip_radius}
-        given |= {"patch_radius": patch_radius}
-        for key, value in given.items():
-            if value is not None:
-                raise InvalidArchive(
-                    f"{key}: the description {str(model_path)!r} gives it (its source block); "
-                    "leave the field out, or give the model file as model"
-                )
-        parameters: dict[str, Any] = {"description": str(model_path)}
-    else:
-        for key, value in (("palm", palm), ("tips", tips)):
-            if not value:
-                raise InvalidArchive(
-                    f"{key}: required with a model file ({str(model_path)!r}); or give a hand "
-                    "description inside the archive as model"
-                )
-        assert tips is not None  # required: checked above
-        parameters = {
-            "format": _model_format(format, model_path),
-            "model": str(model_path),
-            "palm": palm,
-            "tips": _split_names(tips),
-        }
-        for key, value in (("tip_radius", tip_radius), ("patch_radius", patch_radius)):
-            if value is not None:
-                parameters[key] = value
-    if name:
-        parameters["name"] = name
+    parameters = _archive_parameters(
+        member_path(model, "model"), palm, tips, format, tip_radius, patch_radius, name
+    )
     filename = PurePosixPath(archive.filename).name if archive.filename else None
     identifier = hand_id("archive", content, parameters)
     if store.get_hand(identifier) is not None:

@@ -105,6 +105,144 @@ def inward_ray_exits(
     return hit, exit_points[hit], exit_faces[hit]
 
 
+def _sample_count(count: Any) -> int:
+    """``count`` as an int, checked >= 0."""
+    if isinstance(count, (bool, np.bool_)) or not isinstance(count, (int, np.integer)):
+        raise InputError(f"count: expected an int >= 0, got {count!r}")
+    count = int(count)
+    if count < 0:
+        raise InputError(f"count: must be >= 0, got {count}")
+    return count
+
+
+def _weight_inputs(
+    weight: str,
+    fingertip: Fingertip | str | None,
+    patch_radius: float | None,
+    mu0: float | None,
+) -> tuple[Fingertip | None, float | None]:
+    """The fingertip and the patch radius a (m) of ``weight="mu_e"``, (None, None) for
+    ``"area"``; the weight checked known and its arguments given, a and mu_0 finite and > 0."""
+    if weight not in SAMPLE_WEIGHTS:
+        allowed = ", ".join(repr(w) for w in SAMPLE_WEIGHTS)
+        raise InputError(f"weight: unknown {weight!r}; allowed: {allowed}")
+    tip = a = None
+    if weight == "mu_e":
+        missing = [
+            name
+            for name, value in (
+                ("fingertip", fingertip),
+                ("patch_radius", patch_radius),
+                ("mu0", mu0),
+            )
+            if value is None
+        ]
+        if missing:
+            raise InputError(f"weight='mu_e' needs {', '.join(missing)}")
+        assert fingertip is not None and patch_radius is not None and mu0 is not None  # checked
+        tip = Fingertip.parse(fingertip)
+        a = float(patch_radius)
+        if not math.isfinite(a) or a <= 0:
+            raise InputError(f"patch_radius: must be a finite number > 0, got {patch_radius!r}")
+        mu0 = float(mu0)
+        if not math.isfinite(mu0) or mu0 <= 0:
+            raise InputError(
+                f"mu0: must be a finite number > 0 for weight='mu_e' (mu_e / mu0 is the "
+                f"acceptance probability), got {mu0!r}"
+            )
+    return tip, a
+
+
+def _antipodal_angle(antipodal_angle: float, antipodal: bool, count: int) -> float:
+    """The antipodal test's tolerance (radians) as a float, checked in (0, pi/2), and
+    ``count`` checked even, when ``antipodal``."""
+    antipodal_angle = float(antipodal_angle)
+    if antipodal and not 0 < antipodal_angle < math.pi / 2:
+        raise InputError(f"antipodal_angle: must lie in (0, pi/2) radians, got {antipodal_angle}")
+    if antipodal and count % 2:
+        raise InputError(f"count: must be even with antipodal=True (pairs), got {count}")
+    return antipodal_angle
+
+
+def _antipodal_pairs(
+    mesh: trimesh.Trimesh,
+    points: np.ndarray,
+    face: np.ndarray,
+    normals_all: np.ndarray,
+    cos_tol: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The antipodal pairs of the candidates ``points`` on faces ``face``: each point and the
+    first exit of its inward ray where the normals are opposite within ``cos_tol`` (points
+    (p, 2, 3), faces (p, 2))."""
+    normals = normals_all[face]
+    hit, exit_points, exit_faces = inward_ray_exits(mesh, points, normals, face)
+    opposite = np.sum(normals_all[exit_faces] * normals[hit], axis=1) <= -cos_tol
+    first = np.stack([points[hit][opposite], exit_points[opposite]], axis=1)
+    faces = np.stack([face[hit][opposite], exit_faces[opposite]], axis=1)
+    return first, faces
+
+
+def _friction_accepted(
+    mesh: trimesh.Trimesh,
+    first: np.ndarray,
+    faces: np.ndarray,
+    rng: np.random.Generator,
+    tip: Fingertip,
+    a: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The candidates (single points or pairs, rows of ``first`` and ``faces``) accepted with
+    probability mu_e / mu_0 (the product of g over a pair's points)."""
+    factor = _friction_factor(mesh, first.reshape(-1, 3), faces.reshape(-1), tip, a)
+    accept = rng.random(len(first)) < factor.reshape(len(first), -1).prod(axis=1)
+    return first[accept], faces[accept]
+
+
+def _accepted_samples(
+    mesh: trimesh.Trimesh,
+    rng: np.random.Generator,
+    normals_all: np.ndarray,
+    wanted: int,
+    weight: str,
+    antipodal: bool,
+    tip: Fingertip | None,
+    a: float | None,
+    antipodal_angle: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``wanted`` samples (or antipodal pairs, as consecutive rows) drawn in batches of
+    area-uniform candidates, kept when they pass the antipodal test and the friction
+    weighting: points (count, 3) and faces (count,)."""
+    cos_tol = math.cos(antipodal_angle)
+    kept_points: list[np.ndarray] = []
+    kept_faces: list[np.ndarray] = []
+    found = drawn = 0
+    acceptance = 1.0
+    while found < wanted:
+        if drawn > MAX_DRAWS_FACTOR * max(wanted, 1):
+            what = "antipodal pairs" if antipodal else "samples"
+            raise InputError(
+                f"sample_surface_contacts: found only {found} of {wanted} {what} after "
+                f"{drawn} candidates (antipodal_angle={math.degrees(antipodal_angle):.3g} deg)"
+            )
+        batch = int(min(max(64, 1.2 * (wanted - found) / max(acceptance, 1e-3)), 50_000))
+        points, face = surface_samples(mesh, batch, rng)
+        drawn += batch
+        if antipodal:
+            first, faces = _antipodal_pairs(mesh, points, face, normals_all, cos_tol)
+        else:
+            first, faces = points[:, None, :], face[:, None]
+        if weight == "mu_e" and len(first):
+            assert tip is not None and a is not None  # set for weight="mu_e" (above)
+            first, faces = _friction_accepted(mesh, first, faces, rng, tip, a)
+        acceptance = max(len(first) / batch, 1.0 / batch)
+        take = min(len(first), wanted - found)
+        kept_points.append(first[:take])
+        kept_faces.append(faces[:take])
+        found += take
+    points = np.concatenate(kept_points).reshape(-1, 3) if kept_points else np.zeros((0, 3))
+    face = np.concatenate(kept_faces).reshape(-1) if kept_faces else np.zeros(0, np.int64)
+    return points, face
+
+
 def sample_surface_contacts(
     mesh: trimesh.Trimesh,
     count: int,
@@ -149,44 +287,10 @@ def sample_surface_contacts(
         Bad arguments, or no (or too few) antipodal pairs found.
     """
     mesh = check_mesh(mesh)
-    if isinstance(count, (bool, np.bool_)) or not isinstance(count, (int, np.integer)):
-        raise InputError(f"count: expected an int >= 0, got {count!r}")
-    count = int(count)
-    if count < 0:
-        raise InputError(f"count: must be >= 0, got {count}")
+    count = _sample_count(count)
     rng = _generator(seed)
-    if weight not in SAMPLE_WEIGHTS:
-        allowed = ", ".join(repr(w) for w in SAMPLE_WEIGHTS)
-        raise InputError(f"weight: unknown {weight!r}; allowed: {allowed}")
-    tip = a = None
-    if weight == "mu_e":
-        missing = [
-            name
-            for name, value in (
-                ("fingertip", fingertip),
-                ("patch_radius", patch_radius),
-                ("mu0", mu0),
-            )
-            if value is None
-        ]
-        if missing:
-            raise InputError(f"weight='mu_e' needs {', '.join(missing)}")
-        assert fingertip is not None and patch_radius is not None and mu0 is not None  # checked
-        tip = Fingertip.parse(fingertip)
-        a = float(patch_radius)
-        if not math.isfinite(a) or a <= 0:
-            raise InputError(f"patch_radius: must be a finite number > 0, got {patch_radius!r}")
-        mu0 = float(mu0)
-        if not math.isfinite(mu0) or mu0 <= 0:
-            raise InputError(
-                f"mu0: must be a finite number > 0 for weight='mu_e' (mu_e / mu0 is the "
-                f"acceptance probability), got {mu0!r}"
-            )
-    antipodal_angle = float(antipodal_angle)
-    if antipodal and not 0 < antipodal_angle < math.pi / 2:
-        raise InputError(f"antipodal_angle: must lie in (0, pi/2) radians, got {antipodal_angle}")
-    if antipodal and count % 2:
-        raise InputError(f"count: must be even with antipodal=True (pairs), got {count}")
+    tip, a = _weight_inputs(weight, fingertip, patch_radius, mu0)
+    antipodal_angle = _antipodal_angle(antipodal_angle, antipodal, count)
 
     normals_all = outward_face_normals(mesh)
     wanted = count // 2 if antipodal else count
@@ -194,39 +298,7 @@ def sample_surface_contacts(
         points, face = surface_samples(mesh, count, rng)
         return points, normals_all[face], face
 
-    cos_tol = math.cos(antipodal_angle)
-    kept_points: list[np.ndarray] = []
-    kept_faces: list[np.ndarray] = []
-    found = drawn = 0
-    acceptance = 1.0
-    while found < wanted:
-        if drawn > MAX_DRAWS_FACTOR * max(wanted, 1):
-            what = "antipodal pairs" if antipodal else "samples"
-            raise InputError(
-                f"sample_surface_contacts: found only {found} of {wanted} {what} after "
-                f"{drawn} candidates (antipodal_angle={math.degrees(antipodal_angle):.3g} deg)"
-            )
-        batch = int(min(max(64, 1.2 * (wanted - found) / max(acceptance, 1e-3)), 50_000))
-        points, face = surface_samples(mesh, batch, rng)
-        drawn += batch
-        if antipodal:
-            normals = normals_all[face]
-            hit, exit_points, exit_faces = inward_ray_exits(mesh, points, normals, face)
-            opposite = np.sum(normals_all[exit_faces] * normals[hit], axis=1) <= -cos_tol
-            first = np.stack([points[hit][opposite], exit_points[opposite]], axis=1)
-            faces = np.stack([face[hit][opposite], exit_faces[opposite]], axis=1)
-        else:
-            first, faces = points[:, None, :], face[:, None]
-        if weight == "mu_e" and len(first):
-            assert tip is not None and a is not None  # set for weight="mu_e" (above)
-            factor = _friction_factor(mesh, first.reshape(-1, 3), faces.reshape(-1), tip, a)
-            accept = rng.random(len(first)) < factor.reshape(len(first), -1).prod(axis=1)
-            first, faces = first[accept], faces[accept]
-        acceptance = max(len(first) / batch, 1.0 / batch)
-        take = min(len(first), wanted - found)
-        kept_points.append(first[:take])
-        kept_faces.append(faces[:take])
-        found += take
-    points = np.concatenate(kept_points).reshape(-1, 3) if kept_points else np.zeros((0, 3))
-    face = np.concatenate(kept_faces).reshape(-1) if kept_faces else np.zeros(0, np.int64)
+    points, face = _accepted_samples(
+        mesh, rng, normals_all, wanted, weight, antipodal, tip, a, antipodal_angle
+    )
     return points, normals_all[face], face.astype(np.int64)

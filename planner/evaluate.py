@@ -77,7 +77,13 @@ from planner.evaluate_input import (
     _posture_q,
     _task_ellipsoids,
 )
-from planner.grasp import force_closure, grasp_map, is_manipulable, primitive_contact_forces
+from planner.grasp import (
+    ForceClosure,
+    force_closure,
+    grasp_map,
+    is_manipulable,
+    primitive_contact_forces,
+)
 from planner.hands.description import HandError, load_hand
 from planner.hands.ik_solver import joint_limits
 from planner.hands.jacobians import hand_jacobian_from_object
@@ -191,42 +197,21 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
         forward kinematics, to its contact) and ``joint_limit_violation``.
     """
     _check_fields(data, FIELDS, "input", {"contacts", "normals"})
-    if "J_h" in data and "posture" in data:
-        raise InputError("posture: give either posture or J_h, not both (J_h is computed from it)")
-    planar = data.get("planar", False)
-    if not isinstance(planar, bool):
-        raise InputError(f"planar: expected true or false, got {planar!r}")
+    planar, model, edges, measure = _settings(data)
     d = 3 if planar else 6
-    model = contact_model(data.get("contact_model", "pcwf"))
-    if planar and model is ContactModel.SOFT:
-        raise InputError("contact_model: 'soft' has no planar form; use 'frictionless' or 'pcwf'")
-    edges = data.get("cone_edges", 8)
-    if isinstance(edges, bool) or not isinstance(edges, int) or not 3 <= edges <= MAX_CONE_EDGES:
-        raise InputError(f"cone_edges: expected an integer in [3, {MAX_CONE_EDGES}], got {edges!r}")
-    measure = data.get("measure", "task" if "task" in data else "minmax")
-    if measure not in MEASURES:
-        raise InputError(f"measure: unknown {measure!r}; allowed: {', '.join(MEASURES)}")
     points, frames = _parse_contacts(data, planar)
     mu = _contact_friction(data, "mu")
     mu_torsion = _contact_friction(data, "mu_torsion")
     posture = None  # before the measures: a bad posture is refused at once
     if "posture" in data:
         posture = _posture(data["posture"], planar, model, points, frames)
-    com = _array(
-        data.get("center_of_mass", np.zeros(points.shape[1])), "center_of_mass", (points.shape[1],)
-    )
-    check_array(com, "center_of_mass", MAX_LENGTH, "m")
+    com = _center_of_mass(data, points)
     radius = check_grasp_size(points, com)
     k = len(points)
     G = grasp_map(points, frames, model, com)
     n = G.shape[1]
 
-    if "torque_scale" in data:
-        torque_scale = check_number(
-            data["torque_scale"], "torque_scale", MAX_LENGTH, low=MIN_LENGTH, unit="m"
-        )
-    else:
-        torque_scale = radius if radius > 0 else 1.0
+    torque_scale = _torque_scale(data, radius)
     scale = np.ones(d)
     scale[2 if planar else 3 :] = 1.0 / torque_scale
     F = primitive_contact_forces(k, model, mu, mu_torsion, edges, planar=planar)
@@ -240,12 +225,94 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
     if posture is not None:
         J_h = posture["J_h"]
     spectral = singular_value_measures(G, J_h)
+    D_A, c, D_B = _ellipsoids(data, task, d)
+    # one hull for epsilon_l1, the hull volume and the cone task form
+    hull = wrench_space_measures(W, scale, D_A if task is not None else None, c)
+    out = _grasp_measures(d, n, k, G, closure, spectral, hull, W_scaled, per_contact, torque_scale)
+    alpha = np.inf
+    if task is not None:
+        alpha = hull["task_cone_scale"]
+        out["task"] = task.id
+        out["task_epsilon"] = 0.0 if alpha == 0 else 1.0 / alpha
+    if posture is not None:
+        out |= {**posture, "J_h": posture["J_h"].tolist()}
+    if J_h is None:
+        return out
+
+    out |= _manipulation_measures(data, G, J_h, spectral, task, D_A, c, D_B)
+    if task is not None:
+        out["mu_w_task_cone"] = _task_cone_measure(J_h, F, alpha)
+    out |= _performance_measures(out, measure)
+    return out
+
+
+def _settings(data: Mapping) -> tuple[bool, ContactModel, int, str]:
+    """The input's ``planar``, contact model, ``cone_edges`` and ``measure``, checked (and
+    that it gives J_h or a posture, not both)."""
+    if "J_h" in data and "posture" in data:
+        raise InputError("posture: give either posture or J_h, not both (J_h is computed from it)")
+    planar = data.get("planar", False)
+    if not isinstance(planar, bool):
+        raise InputError(f"planar: expected true or false, got {planar!r}")
+    model = contact_model(data.get("contact_model", "pcwf"))
+    if planar and model is ContactModel.SOFT:
+        raise InputError("contact_model: 'soft' has no planar form; use 'frictionless' or 'pcwf'")
+    edges = data.get("cone_edges", 8)
+    if isinstance(edges, bool) or not isinstance(edges, int) or not 3 <= edges <= MAX_CONE_EDGES:
+        raise InputError(f"cone_edges: expected an integer in [3, {MAX_CONE_EDGES}], got {edges!r}")
+    measure = data.get("measure", "task" if "task" in data else "minmax")
+    if measure not in MEASURES:
+        raise InputError(f"measure: unknown {measure!r}; allowed: {', '.join(MEASURES)}")
+    return planar, model, edges, measure
+
+
+def _center_of_mass(data: Mapping, points: np.ndarray) -> np.ndarray:
+    """The input's ``center_of_mass`` (default the origin), checked, in the contacts'
+    dimension."""
+    com = _array(
+        data.get("center_of_mass", np.zeros(points.shape[1])), "center_of_mass", (points.shape[1],)
+    )
+    check_array(com, "center_of_mass", MAX_LENGTH, "m")
+    return com
+
+
+def _torque_scale(data: Mapping, radius: float) -> float:
+    """The input's ``torque_scale``, checked, else the grasp's ``radius`` (the largest
+    distance from the centre of mass to a contact; 1 when it is 0)."""
+    if "torque_scale" in data:
+        return check_number(
+            data["torque_scale"], "torque_scale", MAX_LENGTH, low=MIN_LENGTH, unit="m"
+        )
+    return radius if radius > 0 else 1.0
+
+
+def _ellipsoids(
+    data: Mapping, task: Task | None, d: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(D_A, c, D_B) of the task in body coordinates (:func:`_task_ellipsoids`); without a
+    task unit balls about the origin."""
     D_A, c, D_B = np.eye(d), np.zeros(d), np.eye(d)
     if task is not None:
         D_A, c, D_B = _task_ellipsoids(data, task)
-    # one hull for epsilon_l1, the hull volume and the cone task form
-    hull = wrench_space_measures(W, scale, D_A if task is not None else None, c)
-    out: dict[str, Any] = {
+    return D_A, c, D_B
+
+
+def _grasp_measures(
+    d: int,
+    n: int,
+    k: int,
+    G: np.ndarray,
+    closure: ForceClosure,
+    spectral: dict[str, np.ndarray],
+    hull: dict[str, float],
+    W_scaled: np.ndarray,
+    per_contact: int,
+    torque_scale: float,
+) -> dict[str, Any]:
+    """The measures of the grasp alone (:func:`evaluate_grasp`'s output up to ``G``), from
+    its force closure, its singular values, its hull and its ``k`` contacts' scaled
+    primitive wrenches (``per_contact`` columns each)."""
+    return {
         "dimension": d,
         DIMENSION_ALIAS: d,
         "n": n,
@@ -264,22 +331,27 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
         "torque_scale": torque_scale,
         "G": G.tolist(),
     }
-    alpha = np.inf
-    if task is not None:
-        alpha = hull["task_cone_scale"]
-        out["task"] = task.id
-        out["task_epsilon"] = 0.0 if alpha == 0 else 1.0 / alpha
-    if posture is not None:
-        out |= {**posture, "J_h": posture["J_h"].tolist()}
-    if J_h is None:
-        return out
 
+
+def _manipulation_measures(
+    data: Mapping,
+    G: np.ndarray,
+    J_h: np.ndarray,
+    spectral: dict[str, np.ndarray],
+    task: Task | None,
+    D_A: np.ndarray,
+    c: np.ndarray,
+    D_B: np.ndarray,
+) -> dict[str, Any]:
+    """The measures of the grasp with its hand Jacobian ``J_h`` (Definitions 3-5 and 3-6,
+    the task form in the ellipsoids D_A, c, D_B) and ``gamma``: the input's, else the task's,
+    else 0.5."""
     gamma = (
         check_number(data["gamma"], "gamma", 1.0)
         if "gamma" in data
         else (task.gamma if task is not None else 0.5)
     )
-    out |= {
+    return {
         "rank_J_h": int(spectral["rank_J_h"]),
         "manipulable": bool(is_manipulable(G, J_h)),
         **{
@@ -290,19 +362,27 @@ def evaluate_grasp(data: Mapping) -> dict[str, Any]:
         "mu_w_task": float(task_wrench_measure(G, J_h, D_A, c)),
         "gamma": gamma,
     }
-    if task is not None:
-        cost = np.linalg.norm(J_h.T @ F, axis=0).max()
-        denominator = alpha * cost
-        out["mu_w_task_cone"] = (
-            0.0 if not np.isfinite(denominator) or denominator == 0 else (1.0 / denominator)
-        )
+
+
+def _task_cone_measure(J_h: np.ndarray, F: np.ndarray, alpha: float) -> float:
+    """``mu_w_task_cone``: 1 / (alpha times the largest joint-torque cost of a primitive
+    contact force), 0 when that is 0 or not finite."""
+    cost = np.linalg.norm(J_h.T @ F, axis=0).max()
+    denominator = alpha * cost
+    return 0.0 if not np.isfinite(denominator) or denominator == 0 else (1.0 / denominator)
+
+
+def _performance_measures(out: Mapping[str, Any], measure: str) -> dict[str, Any]:
+    """PM (3.1-6) of each family of the measures in ``out`` with its ``gamma``, and ``pm``,
+    the one ``measure`` names (``epsilon``: ``epsilon_l1``)."""
+    pm: dict[str, Any] = {}
     for family in ("task", "minmax", "volume"):
-        out[f"pm_{family}"] = float(
-            performance_measure(out[f"mu_t_{family}"], out[f"mu_w_{family}"], gamma)
+        pm[f"pm_{family}"] = float(
+            performance_measure(out[f"mu_t_{family}"], out[f"mu_w_{family}"], out["gamma"])
         )
-    out["measure"] = measure
-    out["pm"] = out["epsilon_l1"] if measure == "epsilon" else out[f"pm_{measure}"]
-    return out
+    pm["measure"] = measure
+    pm["pm"] = out["epsilon_l1"] if measure == "epsilon" else pm[f"pm_{measure}"]
+    return pm
 
 
 def plan_evaluation_input(

@@ -209,6 +209,43 @@ def plan(
     report = _Reporter(progress, start)
     report("prepare", 0, 1)
     timings: dict[str, float] = {}
+    problem, budget_start = _prepared(mesh, hand, task, options, timings, start)
+    found, counts, budget_cut = _candidates(problem, options, budget_start, timings, report)
+    t = time.perf_counter()
+    top = _checked(problem, options, found, counts)
+    t = timed(timings, "check", t)
+    best_sampled = top[0].pm if top else 0.0
+    refinements: list[dict] = []
+    refined: dict[int, Grasp] = {}
+    if top and options.refine > 0:
+        end = budget_start + options.time_budget
+        refinements = _refinements(problem, top, end, budget_cut, report)
+        refined = {id(r): r.pop("grasp") for r in refinements if r["accepted"]}
+        top += list(refined.values())
+        t = timed(timings, "refine", t)
+    top, verification = _ordered(problem, options, top, timings, t, report)
+    ranked = list(top)  # every checked grasp, with its taking, before the cut to top_k
+    top = top[: options.top_k]
+    for r in refinements:  # where each accepted refinement ended up in the ranking
+        if r["accepted"]:
+            r |= _placement(refined[id(r)], ranked, top)
+    timings["total"] = time.perf_counter() - start
+    report("done", 1, 1)
+    return _plan_result(
+        problem, options, top, verification, counts, refinements, timings, budget_cut, best_sampled
+    )
+
+
+def _prepared(
+    mesh: ObjectMesh | str | None,
+    hand: Hand | str,
+    task: Task | str | None,
+    options: PlanOptions,
+    timings: dict[str, float],
+    start: float,
+) -> tuple[Problem, float]:
+    """The planning problem, with the friction of its object's pool computed (cached with the
+    object), and the ``perf_counter`` time preparing ended, from which the budget counts."""
     problem = planning_problem(mesh, hand, task, options)
     t = timed(timings, "prepare", start)
     if problem.model is not None:
@@ -216,7 +253,18 @@ def plan(
         k = len(problem.hand.fingers)
         effective_mu(problem.model, problem.hand, np.zeros((1, k), int), 1.0, options.curvature)
         t = timed(timings, "prepare", t)
-    budget_start = t
+    return problem, t
+
+
+def _candidates(
+    problem: Problem,
+    options: PlanOptions,
+    budget_start: float,
+    timings: dict[str, float],
+    report: _Reporter,
+) -> tuple[Candidates, StageCounts, list[str]]:
+    """Stage 1's candidates, its counts and what the time budget cut of it (``budget_cut``):
+    stage 1 may use :data:`STAGE1_SHARE` of the budget when refinements are asked for."""
     share = STAGE1_SHARE if options.refine > 0 else 1.0
     deadline = budget_start + share * options.time_budget
     counts = StageCounts()
@@ -228,8 +276,15 @@ def plan(
     else:
         found, cut = stage1_mesh(problem, deadline, counts, timings, rng, report)
     report("candidates", counts.sampled, counts.sampled)
-    budget_cut = [] if cut is None else [cut]
-    t = time.perf_counter()
+    return found, counts, [] if cut is None else [cut]
+
+
+def _checked(
+    problem: Problem, options: PlanOptions, found: Candidates, counts: StageCounts
+) -> list[Grasp]:
+    """The best distinct candidates, by PM, that pass the fine checks, as many as the plan
+    wants (``top_k``, ``refine``, the verification pool); each dropped one moves in ``counts``
+    from ``scored`` to ``collision``."""
     wanted = max(options.top_k, options.refine, VERIFY_POOL if options.verify else 0)
     top = []
     for i in _distinct_best(found, CHECK_FACTOR * wanted):
@@ -249,16 +304,20 @@ def plan(
             counts.collision += 1
         if len(top) == wanted:
             break
-    t = timed(timings, "check", t)
-    best_sampled = top[0].pm if top else 0.0
-    refinements: list[dict] = []
-    refined: dict[int, Grasp] = {}
-    if top and options.refine > 0:
-        end = budget_start + options.time_budget
-        refinements = _refinements(problem, top, end, budget_cut, report)
-        refined = {id(r): r.pop("grasp") for r in refinements if r["accepted"]}
-        top += list(refined.values())
-        t = timed(timings, "refine", t)
+    return top
+
+
+def _ordered(
+    problem: Problem,
+    options: PlanOptions,
+    top: list[Grasp],
+    timings: dict[str, float],
+    t: float,
+    report: _Reporter,
+) -> tuple[list[Grasp], dict | None]:
+    """The checked grasps in the planner's order (by PM; on a mesh with their takings, those
+    the hand can take first, and with ``verify`` verified by :func:`_verified`) and the
+    verification's summary (None without it). ``top`` is sorted in place."""
     top.sort(key=lambda g: -g.pm)
     verification = None
     if problem.model is not None and not problem.planar:
@@ -272,13 +331,22 @@ def plan(
                 problem, top[:VERIFY_POOL], options.verify, options.top_k, report
             )
             t = timed(timings, "verify", t)
-    ranked = list(top)  # every checked grasp, with its taking, before the cut to top_k
-    top = top[: options.top_k]
-    for r in refinements:  # where each accepted refinement ended up in the ranking
-        if r["accepted"]:
-            r |= _placement(refined[id(r)], ranked, top)
-    timings["total"] = time.perf_counter() - start
-    report("done", 1, 1)
+    return top, verification
+
+
+def _plan_result(
+    problem: Problem,
+    options: PlanOptions,
+    top: list[Grasp],
+    verification: dict | None,
+    counts: StageCounts,
+    refinements: list[dict],
+    timings: dict[str, float],
+    budget_cut: list[str],
+    best_sampled: float,
+) -> PlanResult:
+    """The plan's result: its first grasp that held (with ``verify``; else its first grasp),
+    ``top`` and every number needed to trust them, or why none was found."""
     held = top if verification is None else top[: verification["held"]]
     reason = _not_found_reason(top, held, counts, budget_cut, verification)
     return PlanResult(

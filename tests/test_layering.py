@@ -132,3 +132,42 @@ def test_the_circle_check_sees_function_level_and_relative_imports(tmp_path):
     (pkg / "c.py").write_text("import pkg.a\n")
     (pkg / "d.py").write_text("from pkg import a\n")
     assert cycles(import_graph(pkg)) == [["pkg.a", "pkg.c", "pkg.sub.b"]]
+
+
+MAX_MODULE_LINES = 600
+MAX_FUNCTION_LINES = 60
+"""docs/architecture.md's sizes: a module of one concept, a function that reads as its steps
+(its body after the docstring)."""
+
+
+def function_lengths(tree: ast.AST) -> dict[str, int]:
+    """Each function's body length in lines, its docstring left out, by name and line."""
+    out = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            first = node.body[0]
+            documented = isinstance(first, ast.Expr) and isinstance(
+                getattr(first, "value", None), ast.Constant
+            ) and isinstance(first.value.value, str)  # fmt: skip
+            start = first.end_lineno + 1 if documented else node.lineno
+            out[f"{node.name}:{node.lineno}"] = node.end_lineno - start + 1
+    return out
+
+
+@pytest.mark.parametrize("package", ["planner", "api"])
+def test_modules_and_functions_stay_small(package):
+    long_modules, long_functions = [], []
+    for path in sorted((ROOT / package).rglob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        if text.count("\n") > MAX_MODULE_LINES:
+            long_modules.append(f"{path.relative_to(ROOT)} ({text.count(chr(10))} lines)")
+        for name, length in function_lengths(ast.parse(text)).items():
+            if length > MAX_FUNCTION_LINES:
+                long_functions.append(f"{path.relative_to(ROOT)} {name} ({length} lines)")
+    assert not long_modules, long_modules
+    assert not long_functions, long_functions
+
+
+def test_the_size_check_measures_bodies_without_docstrings():
+    source = 'def f():\n    """doc\n\n    more"""\n    a = 1\n    return a\n\ndef g(): pass\n'
+    assert function_lengths(ast.parse(source)) == {"f:1": 2, "g:8": 1}

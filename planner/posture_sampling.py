@@ -19,7 +19,8 @@ For each set:
    and the fingertips' centroid at the chord's midpoint, turned about the chord by a uniform
    angle (the approach).
 3. Each fingertip's contact is the pool point nearest its centre at that posture; sets with
-   two fingers on one point are dropped.
+   two fingers on one point, and chords longer than the hand's widest opposition, are
+   dropped (stage 1 counts them as unreachable).
 
 The sets then go through stage 1's checks like any other (reach, force closure with mu_e,
 inverse kinematics, collisions, scores), the inverse kinematics started from the posture and
@@ -73,6 +74,10 @@ def posture_contact_sets(
         The posture that made each set.
     X_PO0 : ndarray, shape (S, 4, 4)
         The object pose in the palm that made it.
+
+    Draws without an antipode, with a chord longer than the hand's widest opposition (the
+    largest distance of the opposing fingertip from another, ``geometry.upper``) or with two
+    fingers on one point are dropped: ``count - S`` of them.
     """
     k = len(hand.fingers)
     first = weighted_choice(rng, weights, count)
@@ -81,7 +86,10 @@ def posture_contact_sets(
     first, anchor = first[has], anchor[has]
     p, p_far = model.points[first], model.points[anchor]
     chord = p_far - p
-    chord /= np.maximum(np.linalg.norm(chord, axis=1, keepdims=True), 1e-12)
+    length = np.linalg.norm(chord, axis=1)
+    spans = length <= geometry.upper[geometry.opposer].max()  # the hand can close across it
+    p, p_far, chord, length = p[spans], p_far[spans], chord[spans], length[spans]
+    chord /= np.maximum(length, 1e-12)[:, None]
     curl = rng.uniform(*CURLS, len(p))
     across = np.cross(chord, rng.normal(size=chord.shape))  # the approach: any perpendicular
     across /= np.maximum(np.linalg.norm(across, axis=1, keepdims=True), 1e-12)

@@ -418,7 +418,10 @@ def _posture_batch(
     t = time.perf_counter()
     sets, q0, X0 = posture_contact_sets(model, problem.hand, batcher.geometry, size,
                                         batcher.weights, rng)  # fmt: skip
-    counts.sampled += len(sets)
+    # a draw the hand cannot close across (posture_contact_sets) is an unreachable set
+    counts.sampled += size
+    counts.tried += size - len(sets)
+    counts.unreachable += size - len(sets)
     timed(timings, "sample", t)
     rows, closed = _closed(batcher, sets, counts, timings)
     if len(rows) == 0:

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from planner import stage1
+from planner.geometry.mesh import load_mesh
 from planner.hands.ik_solver import joint_limits
 from planner.hands.kinematics import forward_kinematics
 from planner.plan import PlanOptions
@@ -118,7 +119,27 @@ def test_a_posture_batch_counts_every_set_once(problem):
     c = counts.to_dict()
     dropped = ("unreachable", "not_closure", "ik_failed", "off_pad", "collision",
                "self_collision", "zero_measure")  # fmt: skip
-    assert c["tried"] == c["sampled"] > 0
+    assert c["tried"] == c["sampled"] == 96  # every draw, kept or dropped, is counted
     assert sum(c[key] for key in dropped) + c["scored"] == c["tried"]
     assert c["scored"] == len(found.pm) == batcher.survived[1]
     assert batcher.tried[1] == c["tried"] - c["unreachable"] - c["not_closure"]
+
+
+def test_a_chord_the_hand_cannot_close_across_gives_no_set():
+    """On a box twenty times the hand's size every chord is longer than the hand's widest
+    opposition: nothing is drawn, and stage 1 counts every draw as unreachable."""
+    huge = planning_problem(
+        load_mesh("sample:box", scale=20.0), "four-finger", "lift_and_place", PlanOptions(seed=0)
+    )
+    geometry = hand_geometry(huge.hand)
+    chords = np.linalg.norm(huge.model.points - huge.model.points[huge.model.partner], axis=1)
+    assert chords.min() > geometry.upper[geometry.opposer].max()
+    sets, q0, X = posture_contact_sets(
+        huge.model, huge.hand, geometry, 64, np.ones(len(huge.model)), np.random.default_rng(0)
+    )
+    assert len(sets) == len(q0) == len(X) == 0
+    batcher = stage1._Batcher.of(huge)
+    counts = StageCounts()
+    empty = stage1.Candidates.empty(len(huge.hand.fingers), huge.hand.dof, 3)
+    stage1._posture_batch(batcher, 64, empty, counts, {}, np.random.default_rng(0))
+    assert counts.sampled == counts.tried == counts.unreachable == 64
